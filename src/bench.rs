@@ -1,0 +1,89 @@
+//! Throughput measurement shared by `gpugym bench` and the criterion benches.
+
+use crate::envs::ObsMode;
+use crate::error::Result;
+use crate::render::FRAME_PIXELS;
+use crate::sim::VecEnv;
+use rand::SeedableRng;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Action buffers cycled during a benchmark (random actions without timing `rand`).
+const ACTION_SETS: usize = 8;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchResult {
+    pub env: String,
+    pub obs: ObsMode,
+    pub backend: String,
+    pub device: String,
+    pub num_envs: usize,
+    pub steps: usize,
+    pub seconds: f64,
+    /// Instance-steps per second: num_envs * steps / seconds.
+    pub steps_per_sec: f64,
+    /// Bytes the step writes per instance-step that must reach memory (pixel mode: the new frame).
+    pub bytes_written_per_step: usize,
+    /// Measured host memory write bandwidth (GB/s), pixel mode only.
+    pub write_bandwidth_gbs: Option<f64>,
+    /// steps_per_sec / (bandwidth / bytes per step): how close to the memory-write ceiling.
+    pub fraction_of_bandwidth: Option<f64>,
+}
+
+/// Random actions for `env`, `ACTION_SETS` buffers of `[N, action_dim]`.
+pub fn random_action_sets(env: &dyn VecEnv, seed: u64) -> Vec<Vec<f32>> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let n = env.num_envs() * env.action_space().dim();
+    (0..ACTION_SETS)
+        .map(|_| {
+            let mut a = vec![0.0; n];
+            env.action_space().sample(&mut rng, &mut a);
+            a
+        })
+        .collect()
+}
+
+/// Step `env` `warmup + steps` times with random actions and time the last `steps`.
+pub fn run(env: &mut dyn VecEnv, backend: &str, steps: usize, warmup: usize, seed: u64) -> Result<BenchResult> {
+    let sets = random_action_sets(env, seed);
+    for k in 0..warmup {
+        env.step(&sets[k % ACTION_SETS])?;
+    }
+    let start = Instant::now();
+    for k in 0..steps {
+        env.step(&sets[k % ACTION_SETS])?;
+    }
+    env.sync()?;
+    let seconds = start.elapsed().as_secs_f64().max(1e-9);
+    let steps_per_sec = (env.num_envs() * steps) as f64 / seconds;
+    let pixels = env.obs_mode() == ObsMode::Pixels;
+    let bytes = if pixels { FRAME_PIXELS } else { 0 };
+    let bw = (pixels && backend == "cpu").then(write_bandwidth_gbs);
+    Ok(BenchResult {
+        env: env.env_name().to_string(),
+        obs: env.obs_mode(),
+        backend: backend.to_string(),
+        device: env.describe(),
+        num_envs: env.num_envs(),
+        steps,
+        seconds,
+        steps_per_sec,
+        bytes_written_per_step: bytes,
+        write_bandwidth_gbs: bw,
+        fraction_of_bandwidth: bw.map(|g| steps_per_sec / (g * 1e9 / bytes as f64)),
+    })
+}
+
+/// Host memory write bandwidth in GB/s: all cores filling a 1 GiB buffer, best of 5.
+pub fn write_bandwidth_gbs() -> f64 {
+    use rayon::prelude::*;
+    let mut buf = vec![0u8; 1 << 30];
+    let mut best = f64::MAX;
+    for r in 0..5u8 {
+        let t = Instant::now();
+        buf.par_chunks_mut(1 << 20).for_each(|c| c.fill(r.wrapping_add(1)));
+        best = best.min(t.elapsed().as_secs_f64());
+        std::hint::black_box(&buf);
+    }
+    buf.len() as f64 / best / 1e9
+}

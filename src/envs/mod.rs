@@ -1,0 +1,241 @@
+//! The environments: the [`Env`] trait every env implements, the spaces, and the registry
+//! that maps a name to an env.
+//!
+//! An env is a *specification in code*: a params struct (constants, serde, `Default` = the
+//! values of `ENVS.md`), a `#[repr(C)]` state struct that WGSL mirrors, and pure
+//! `reset` / `step` / `observe` / `draw` functions. Everything shared by all envs
+//! (batching, auto-reset, truncation, episode statistics, frame stacking) lives in
+//! [`crate::sim`], written once.
+
+pub mod cartpole;
+pub mod dino;
+pub mod lander;
+pub mod moon;
+pub mod quadcopter;
+
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+use serde::{Serialize, de::DeserializeOwned};
+use std::fmt::Debug;
+
+/// The action space of an env, as Gymnasium names them.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ActionSpace {
+    /// One integer action in `0..n`, passed to `step` as a single `f32`.
+    Discrete(u32),
+    /// A vector of `low.len()` floats, each in `[low[i], high[i]]`.
+    Box { low: Vec<f32>, high: Vec<f32> },
+}
+
+impl ActionSpace {
+    /// Floats per instance in an action buffer.
+    pub fn dim(&self) -> usize {
+        match self {
+            ActionSpace::Discrete(_) => 1,
+            ActionSpace::Box { low, .. } => low.len(),
+        }
+    }
+
+    pub fn is_discrete(&self) -> bool {
+        matches!(self, ActionSpace::Discrete(_))
+    }
+
+    /// Gymnasium-style description: `Discrete(2)`, `Box(-1.0, 1.0, (3,))`.
+    pub fn describe(&self) -> String {
+        match self {
+            ActionSpace::Discrete(n) => format!("Discrete({n})"),
+            ActionSpace::Box { low, high } => {
+                let same = low.iter().all(|&l| l == low[0]) && high.iter().all(|&h| h == high[0]);
+                if same {
+                    format!("Box({:?}, {:?}, ({},))", low[0], high[0], low.len())
+                } else {
+                    format!("Box({low:?}, {high:?})")
+                }
+            }
+        }
+    }
+
+    /// Check one instance's action: length, finiteness, range.
+    pub fn check(&self, index: usize, a: &[f32]) -> Result<()> {
+        let bad = |component: String, message: String| Err(Error::Action { index, component, message });
+        match self {
+            ActionSpace::Discrete(n) => {
+                let v = a[0];
+                if !(v.is_finite() && v >= 0.0 && v < *n as f32 && v.fract() == 0.0) {
+                    return bad(String::new(), format!("{v} is not an integer in 0..{n} (Discrete({n}))"));
+                }
+            }
+            ActionSpace::Box { low, high } => {
+                for (i, &v) in a.iter().enumerate() {
+                    if v.is_nan() {
+                        return bad(format!(" component {i}"), "NaN".into());
+                    }
+                    if v < low[i] || v > high[i] {
+                        return bad(format!(" component {i}"), format!("{v} is outside [{}, {}]", low[i], high[i]));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which action space an env that offers both uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    #[default]
+    Continuous,
+    Discrete,
+}
+
+/// What one step of one instance returns besides the new state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOut {
+    pub reward: f32,
+    pub terminated: bool,
+}
+
+/// One environment: a pure specification, stepped by the batch layer.
+pub trait Env: Sized + Send + Sync + 'static {
+    /// Registry name, also the name of the config and the WGSL file.
+    const NAME: &'static str;
+    /// Constants; `Default` is the ENVS.md specification.
+    type Params: Clone + Default + Debug + Serialize + DeserializeOwned + Send + Sync;
+    /// Changing fields; `#[repr(C)]`, 4-byte fields only, mirrored in WGSL.
+    type State: bytemuck::Pod + Debug + PartialEq + Serialize + DeserializeOwned + Send + Sync;
+
+    /// Named presets besides `default`: `source` where ENVS.md deviates from the source.
+    fn preset(name: &str) -> Option<Self::Params> {
+        (name == "default").then(Self::Params::default)
+    }
+    /// Range checks that serde cannot express; the error names the field.
+    fn validate(p: &Self::Params) -> Result<()>;
+    fn max_episode_steps(p: &Self::Params) -> u32;
+    fn action_space(p: &Self::Params) -> ActionSpace;
+    /// Lower and upper bounds of each state-observation component.
+    fn obs_bounds(p: &Self::Params) -> (Vec<f32>, Vec<f32>);
+    fn obs_dim(p: &Self::Params) -> usize {
+        Self::obs_bounds(p).0.len()
+    }
+    /// A fresh episode's start state. Draws come from stream 0 of the episode key.
+    fn reset(rng: &mut Rng, p: &Self::Params) -> Self::State;
+    /// Advance one step in place. `action` has `action_space(p).dim()` floats, already checked.
+    fn step(s: &mut Self::State, action: &[f32], rng: &mut Rng, p: &Self::Params) -> StepOut;
+    /// Write the state observation (`obs_dim` floats).
+    fn observe(s: &Self::State, p: &Self::Params, out: &mut [f32]);
+    /// Rasterise the 64x64 frame.
+    fn draw(s: &Self::State, p: &Self::Params, frame: &mut [u8]);
+    /// Name of the env's own per-episode metric (`hits`, `landings`), if it has one.
+    fn metric_name() -> Option<&'static str> {
+        None
+    }
+    /// The metric's value for the episode so far.
+    fn metric(_s: &Self::State) -> f32 {
+        0.0
+    }
+}
+
+/// Observation mode: a small f32 vector, or the 4-frame stack of 64x64 u8 frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum ObsMode {
+    #[default]
+    State,
+    Pixels,
+}
+
+/// One registry entry.
+pub struct EnvInfo {
+    pub name: &'static str,
+    pub summary: &'static str,
+    /// The observation mode its config uses unless told otherwise.
+    pub default_obs: ObsMode,
+}
+
+/// Every registered env, in ENVS.md order.
+pub const REGISTRY: &[EnvInfo] = &[
+    EnvInfo { name: "moon", summary: "rocket chases the moon (800x600, continuous or 12 discrete actions)", default_obs: ObsMode::State },
+    EnvInfo { name: "pixel_lander", summary: "`moon` through 64x64 pixels, 3 gray levels: the headline", default_obs: ObsMode::Pixels },
+    EnvInfo { name: "lander", summary: "land the rocket on a platform (8 discrete switch actions)", default_obs: ObsMode::State },
+    EnvInfo { name: "quadcopter", summary: "hover at a target height (1-D, discrete) or point (planar, continuous)", default_obs: ObsMode::State },
+    EnvInfo { name: "dino", summary: "the offline-browser dinosaur runner (jump / duck)", default_obs: ObsMode::State },
+    EnvInfo { name: "cartpole", summary: "Gymnasium CartPole-v1, transition for transition", default_obs: ObsMode::State },
+];
+
+pub fn info(name: &str) -> Result<&'static EnvInfo> {
+    REGISTRY.iter().find(|e| e.name == name).ok_or_else(|| Error::UnknownEnv {
+        name: name.to_string(),
+        expected: REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", "),
+    })
+}
+
+/// Call `$body` with `$E` bound to the env type registered as `$name`.
+#[macro_export]
+macro_rules! with_env {
+    ($name:expr, $E:ident => $body:expr) => {{
+        match $name {
+            "moon" | "pixel_lander" => {
+                type $E = $crate::envs::moon::Moon;
+                Ok($body)
+            }
+            "lander" => {
+                type $E = $crate::envs::lander::Lander;
+                Ok($body)
+            }
+            "quadcopter" => {
+                type $E = $crate::envs::quadcopter::Quadcopter;
+                Ok($body)
+            }
+            "dino" => {
+                type $E = $crate::envs::dino::Dino;
+                Ok($body)
+            }
+            "cartpole" => {
+                type $E = $crate::envs::cartpole::CartPole;
+                Ok($body)
+            }
+            other => $crate::envs::info(other).map(|_| unreachable!("registered env without a type")),
+        }
+    }};
+}
+
+/// Wrap an angle in degrees into `[-180, 180)`.
+#[inline(always)]
+pub fn wrap180(a: f32) -> f32 {
+    a - 360.0 * ((a + 180.0) / 360.0).floor()
+}
+
+/// `max_episode_steps` must be at least 1.
+pub(crate) fn check_steps(n: u32) -> Result<()> {
+    if n == 0 {
+        return Err(Error::invalid("max_episode_steps", "0; expected >= 1"));
+    }
+    Ok(())
+}
+
+/// A finite, strictly positive parameter.
+pub(crate) fn check_positive(fields: &[(&str, f32)]) -> Result<()> {
+    for &(field, v) in fields {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(Error::invalid(field, format!("{v}; expected a finite value > 0")));
+        }
+    }
+    Ok(())
+}
+
+impl ActionSpace {
+    /// Fill `out` (`[n, dim]`) with uniformly random valid actions (host-side `rand`).
+    pub fn sample(&self, rng: &mut impl rand::RngExt, out: &mut [f32]) {
+        match self {
+            ActionSpace::Discrete(n) => out.iter_mut().for_each(|a| *a = rng.random_range(0..*n) as f32),
+            ActionSpace::Box { low, high } => {
+                for a in out.chunks_exact_mut(low.len()) {
+                    for (j, v) in a.iter_mut().enumerate() {
+                        *v = rng.random_range(low[j]..=high[j]);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,333 @@
+//! `moon` (and `pixel_lander`): a rocket chases the moon; each touch moves the moon.
+//!
+//! Source: seed 000, "NEAT Rocket Version Two" and its PPO/SAC sections; `pixel_lander` is
+//! the same env observed through `pixels` ("Rocket Vision").
+//!
+//! * World 800 x 600, y down. The nose points along `(-sin a, -cos a)`: angle 0 is up,
+//!   positive angles turn left (counter-clockwise on screen).
+//! * Actions: `Box(-1, 1, (3,))` (default) — `a0` right rotation (> 0.5 strong, > 0.1 weak),
+//!   `a1` left rotation (same levels), `a2` thrust (> 0.7 strong 1.0, > 0.3 medium 0.6,
+//!   > 0 weak 0.3); or `action_mode = "discrete"`: `Discrete(12)`, index = rotation * 4 +
+//!   thrust with rotation 0 none / 1 left / 2 right and thrust 0 none / 1 weak / 2 medium /
+//!   3 strong (strong rotation).
+//! * Observation (8):
+//!
+//!   | index | meaning | bounds |
+//!   |---|---|---|
+//!   | 0 | (moon.x - x) / W | [-1, 1] |
+//!   | 1 | (moon.y - y) / H | [-1, 1] |
+//!   | 2 | wrap180(angle - angle_to_moon) / 180 | [-1, 1] |
+//!   | 3, 4 | vx / max_speed, vy / max_speed | [-1, 1] |
+//!   | 5 | angular velocity / rotation_speed | [-1, 1] |
+//!   | 6 | min(x, W - x) / W | [0, 0.5] |
+//!   | 7 | min(y, H - y) / H | [0, 0.5] |
+//!
+//! * Reward (times `reward_scale`): `5 (d_prev - d)`, plus `10 (d_prev - d)` more when the
+//!   distance grew; alignment `(90 - |err|) / 9`; -5 for thrusting with `|err| > 90`; -0.1 time
+//!   penalty; path efficiency `-0.01 (steps since spawn - spawn distance / max_speed)`
+//!   clamped to [-1, 0]; a touch gives `1000 + max(0, 2000 - 2 steps since spawn)`.
+//!   `shaped = false` keeps only the touch reward and the time penalty.
+//! * Start: rocket uniform in the world (away from the edges by `spawn_margin`), at rest,
+//!   pointing up; moon uniform, at least `min_spawn_dist` from the rocket (up to 8 draws).
+//! * Terminated: speed < 0.1 for more than 300 consecutive steps (-100, shaped only).
+//!   Truncated: 2000 steps. Metric: `hits` (moon touches per episode).
+//! * Differences from the source: ENVS.md's reading of the alignment formula; rewards scaled
+//!   by 0.01 (`source` preset: 1.0). Pixels: background 0, moon 128, rocket 255 (a triangle
+//!   `rocket_draw_length` long, larger than its collision radius so that its heading shows).
+
+use super::{ActionMode, ActionSpace, Env, StepOut, wrap180};
+use crate::error::{Error, Result};
+use crate::render::{View, raster};
+use crate::rng::Rng;
+use bytemuck::{Pod, Zeroable};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoonParams {
+    pub width: f32,
+    pub height: f32,
+    /// Added to vy every step.
+    pub gravity: f32,
+    /// Velocity added along the nose per step at full thrust.
+    pub thrust: f32,
+    /// Degrees per step at full rotation.
+    pub rotation_speed: f32,
+    pub max_speed: f32,
+    pub rocket_radius: f32,
+    pub moon_radius: f32,
+    /// Multiplies every reward term.
+    pub reward_scale: f32,
+    /// false: only the touch reward and the time penalty.
+    pub shaped: bool,
+    /// "continuous" (Box(-1, 1, (3,))) or "discrete" (Discrete(12)).
+    pub action_mode: ActionMode,
+    /// Below this speed a step counts as stationary.
+    pub slow_speed: f32,
+    /// More stationary steps than this in a row terminate the episode.
+    pub slow_steps_limit: u32,
+    /// A new moon is drawn at least this far from the rocket (up to 8 tries).
+    pub min_spawn_dist: f32,
+    /// Spawn points keep this distance from the edges.
+    pub spawn_margin: f32,
+    /// Length of the rocket's triangle in pixel observations (world units).
+    pub rocket_draw_length: f32,
+    pub max_episode_steps: u32,
+}
+
+impl Default for MoonParams {
+    fn default() -> Self {
+        Self {
+            width: 800.0,
+            height: 600.0,
+            gravity: 0.05,
+            thrust: 0.5,
+            rotation_speed: 3.0,
+            max_speed: 3.0,
+            rocket_radius: 10.0,
+            moon_radius: 20.0,
+            reward_scale: 0.01,
+            shaped: true,
+            action_mode: ActionMode::Continuous,
+            slow_speed: 0.1,
+            slow_steps_limit: 300,
+            min_spawn_dist: 150.0,
+            spawn_margin: 40.0,
+            rocket_draw_length: 80.0,
+            max_episode_steps: 2000,
+        }
+    }
+}
+
+/// GPU mirror: `shaders/envs/moon.wgsl` `State`, 48 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoonState {
+    pub x: f32,
+    pub y: f32,
+    pub vx: f32,
+    pub vy: f32,
+    /// Degrees in [-180, 180).
+    pub angle: f32,
+    /// Degrees turned in the last step.
+    pub ang_vel: f32,
+    pub moon_x: f32,
+    pub moon_y: f32,
+    /// Straight-line distance when the current moon spawned.
+    pub spawn_dist: f32,
+    pub steps_since_spawn: u32,
+    pub slow_steps: u32,
+    pub hits: u32,
+}
+const _: () = assert!(std::mem::size_of::<MoonState>() == 48);
+
+pub struct Moon;
+
+/// Nose direction of a rocket at `angle` degrees (y down, 0 = up, + = left).
+#[inline(always)]
+pub fn nose(angle: f32) -> (f32, f32) {
+    let (s, c) = angle.to_radians().sin_cos();
+    (-s, -c)
+}
+
+/// The heading (degrees) at which the nose points from `(x, y)` to `(tx, ty)`.
+#[inline(always)]
+pub fn heading_to(x: f32, y: f32, tx: f32, ty: f32) -> f32 {
+    (-(tx - x)).atan2(-(ty - y)).to_degrees()
+}
+
+fn spawn_moon(s: &mut MoonState, rng: &mut Rng, p: &MoonParams) {
+    let m = p.spawn_margin;
+    for _ in 0..8 {
+        s.moon_x = rng.range(m, p.width - m);
+        s.moon_y = rng.range(m, p.height - m);
+        if (s.moon_x - s.x).hypot(s.moon_y - s.y) >= p.min_spawn_dist {
+            break;
+        }
+    }
+    s.spawn_dist = (s.moon_x - s.x).hypot(s.moon_y - s.y);
+    s.steps_since_spawn = 0;
+}
+
+/// (right rotation, left rotation, thrust) levels of an action.
+#[inline(always)]
+fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
+    const THRUST: [f32; 4] = [0.0, 0.3, 0.6, 1.0];
+    match mode {
+        ActionMode::Discrete => {
+            let i = action[0] as u32;
+            let (rot, thr) = (i / 4, i % 4);
+            let right = if rot == 2 { 1.0 } else { 0.0 };
+            let left = if rot == 1 { 1.0 } else { 0.0 };
+            (right, left, THRUST[thr as usize])
+        }
+        ActionMode::Continuous => {
+            let level = |a: f32| if a > 0.5 { 1.0 } else if a > 0.1 { 0.5 } else { 0.0 };
+            let t = action[2];
+            let thrust = if t > 0.7 { 1.0 } else if t > 0.3 { 0.6 } else if t > 0.0 { 0.3 } else { 0.0 };
+            (level(action[0]), level(action[1]), thrust)
+        }
+    }
+}
+
+impl Env for Moon {
+    const NAME: &'static str = "moon";
+    type Params = MoonParams;
+    type State = MoonState;
+
+    fn preset(name: &str) -> Option<MoonParams> {
+        match name {
+            "default" => Some(MoonParams::default()),
+            "source" => Some(MoonParams { reward_scale: 1.0, ..MoonParams::default() }),
+            _ => None,
+        }
+    }
+
+    fn validate(p: &MoonParams) -> Result<()> {
+        super::check_positive(&[
+            ("width", p.width),
+            ("height", p.height),
+            ("rotation_speed", p.rotation_speed),
+            ("max_speed", p.max_speed),
+            ("rocket_radius", p.rocket_radius),
+            ("moon_radius", p.moon_radius),
+            ("rocket_draw_length", p.rocket_draw_length),
+        ])?;
+        for (f, v) in [("gravity", p.gravity), ("thrust", p.thrust), ("reward_scale", p.reward_scale), ("slow_speed", p.slow_speed), ("min_spawn_dist", p.min_spawn_dist)] {
+            if !v.is_finite() {
+                return Err(Error::invalid(f, format!("{v}; expected a finite value")));
+            }
+        }
+        if !(p.spawn_margin >= 0.0 && 2.0 * p.spawn_margin < p.width.min(p.height)) {
+            return Err(Error::invalid("spawn_margin", format!("{}; expected 0 <= margin < min(width, height) / 2", p.spawn_margin)));
+        }
+        super::check_steps(p.max_episode_steps)
+    }
+
+    fn max_episode_steps(p: &MoonParams) -> u32 {
+        p.max_episode_steps
+    }
+
+    fn action_space(p: &MoonParams) -> ActionSpace {
+        match p.action_mode {
+            ActionMode::Continuous => ActionSpace::Box { low: vec![-1.0; 3], high: vec![1.0; 3] },
+            ActionMode::Discrete => ActionSpace::Discrete(12),
+        }
+    }
+
+    fn obs_bounds(_: &MoonParams) -> (Vec<f32>, Vec<f32>) {
+        (vec![-1.0, -1.0, -1.0, -1.0, -1.0, -1.0, 0.0, 0.0], vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5])
+    }
+
+    fn reset(rng: &mut Rng, p: &MoonParams) -> MoonState {
+        let m = p.spawn_margin;
+        let mut s = MoonState::zeroed();
+        s.x = rng.range(m, p.width - m);
+        s.y = rng.range(m, p.height - m);
+        spawn_moon(&mut s, rng, p);
+        s
+    }
+
+    fn step(s: &mut MoonState, action: &[f32], rng: &mut Rng, p: &MoonParams) -> StepOut {
+        let (right, left, thrust) = controls(action, p.action_mode);
+        s.steps_since_spawn += 1;
+        let d_prev = (s.moon_x - s.x).hypot(s.moon_y - s.y);
+
+        s.ang_vel = p.rotation_speed * (left - right);
+        s.angle = wrap180(s.angle + s.ang_vel);
+        let (nx, ny) = nose(s.angle);
+        s.vx += nx * p.thrust * thrust;
+        s.vy += ny * p.thrust * thrust + p.gravity;
+        let speed = s.vx.hypot(s.vy);
+        if speed > p.max_speed {
+            let k = p.max_speed / speed;
+            s.vx *= k;
+            s.vy *= k;
+        }
+        s.x += s.vx;
+        s.y += s.vy;
+        // Edges bounce: the velocity component into the wall is inverted, the position clamped.
+        let r = p.rocket_radius;
+        if s.x < r {
+            s.x = r;
+            s.vx = s.vx.abs();
+        } else if s.x > p.width - r {
+            s.x = p.width - r;
+            s.vx = -s.vx.abs();
+        }
+        if s.y < r {
+            s.y = r;
+            s.vy = s.vy.abs();
+        } else if s.y > p.height - r {
+            s.y = p.height - r;
+            s.vy = -s.vy.abs();
+        }
+
+        let d = (s.moon_x - s.x).hypot(s.moon_y - s.y);
+        let err = wrap180(s.angle - heading_to(s.x, s.y, s.moon_x, s.moon_y)).abs();
+        let mut reward = -0.1;
+        if p.shaped {
+            reward += 5.0 * (d_prev - d);
+            if d > d_prev {
+                reward += 10.0 * (d_prev - d);
+            }
+            reward += (90.0 - err) / 9.0;
+            if thrust > 0.0 && err > 90.0 {
+                reward -= 5.0;
+            }
+            let lag = s.steps_since_spawn as f32 - s.spawn_dist / p.max_speed;
+            reward += (-0.01 * lag).clamp(-1.0, 0.0);
+        }
+        if d < p.rocket_radius + p.moon_radius {
+            reward += 1000.0 + (2000.0 - 2.0 * s.steps_since_spawn as f32).max(0.0);
+            s.hits += 1;
+            spawn_moon(s, rng, p);
+        }
+        let moving = s.vx.hypot(s.vy) >= p.slow_speed;
+        s.slow_steps = if moving { 0 } else { s.slow_steps + 1 };
+        let terminated = s.slow_steps > p.slow_steps_limit;
+        if terminated && p.shaped {
+            reward -= 100.0;
+        }
+        StepOut { reward: reward * p.reward_scale, terminated }
+    }
+
+    fn observe(s: &MoonState, p: &MoonParams, out: &mut [f32]) {
+        let err = wrap180(s.angle - heading_to(s.x, s.y, s.moon_x, s.moon_y));
+        out[0] = (s.moon_x - s.x) / p.width;
+        out[1] = (s.moon_y - s.y) / p.height;
+        out[2] = err / 180.0;
+        out[3] = s.vx / p.max_speed;
+        out[4] = s.vy / p.max_speed;
+        out[5] = s.ang_vel / p.rotation_speed;
+        out[6] = s.x.min(p.width - s.x) / p.width;
+        out[7] = s.y.min(p.height - s.y) / p.height;
+    }
+
+    fn draw(s: &MoonState, p: &MoonParams, frame: &mut [u8]) {
+        let view = View::screen(p.width, p.height);
+        raster::clear(frame, 0);
+        raster::fill_disc(frame, &view, s.moon_x, s.moon_y, p.moon_radius, 128);
+        draw_rocket(frame, &view, s.x, s.y, s.angle, p.rocket_draw_length, 255);
+    }
+
+    fn metric_name() -> Option<&'static str> {
+        Some("hits")
+    }
+
+    fn metric(s: &MoonState) -> f32 {
+        s.hits as f32
+    }
+}
+
+/// The rocket as a triangle of length `len` pointing along its nose (shared with `lander`).
+pub fn draw_rocket(frame: &mut [u8], view: &View, x: f32, y: f32, angle: f32, len: f32, level: u8) {
+    let (nx, ny) = nose(angle);
+    let (px, py) = (-ny, nx);
+    let (front, back, half) = (0.6 * len, 0.4 * len, len / 3.0);
+    let tip = [x + nx * front, y + ny * front];
+    let l = [x - nx * back + px * half, y - ny * back + py * half];
+    let r = [x - nx * back - px * half, y - ny * back - py * half];
+    raster::fill_triangle(frame, view, tip, l, r, level);
+}

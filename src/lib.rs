@@ -1,0 +1,19 @@
+//! gpugym: thousands of small RL environments stepped and rendered at once.
+//!
+//! Data flows one way: [`envs`] (pure specifications) -> [`render`] (64x64 frames and the
+//! frame stack) -> [`sim`] (the batch layer, CPU reference and GPU backends) -> the CLI.
+//! See `ARCHITECTURE.md`.
+
+pub mod bench;
+pub mod config;
+pub mod envs;
+pub mod oracle;
+pub mod error;
+pub mod render;
+pub mod rng;
+pub mod sim;
+
+pub use config::EnvConfig;
+pub use envs::{ActionSpace, Env, ObsMode};
+pub use error::{Error, Result};
+pub use sim::{Backend, BatchConfig, CpuVecEnv, VecEnv};

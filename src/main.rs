@@ -1,0 +1,249 @@
+//! The `gpugym` command line: the only place that picks a backend.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use gpugym::envs::{ObsMode, REGISTRY};
+use gpugym::render::{FRAME_PIXELS, FRAME_SIDE, StackView};
+use gpugym::sim::{Backend, VecEnv};
+use gpugym::{EnvConfig, Env};
+use rand::SeedableRng;
+use std::io::{BufRead, Write};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "gpugym", version, about = "Thousands of small RL environments at once, on the GPU or the CPU")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// List the environments with their spaces.
+    Envs {
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure env steps per second.
+    Bench(BenchArgs),
+    /// Transition oracle: JSON lines {"state": {...}, "action": a} in, next state out.
+    Step {
+        #[command(flatten)]
+        env: EnvArgs,
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: Backend,
+    },
+    /// Write a strip of the 64x64 frames an agent sees under random actions.
+    Render {
+        #[command(flatten)]
+        env: EnvArgs,
+        #[arg(long, default_value_t = 0)]
+        seed: u32,
+        /// Frames after the first.
+        #[arg(long, default_value_t = 7)]
+        steps: usize,
+        /// Pixel scale of the PNG.
+        #[arg(long, default_value_t = 2)]
+        scale: usize,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: Backend,
+    },
+}
+
+/// Which env, with which params.
+#[derive(Args, Clone)]
+struct EnvArgs {
+    /// Registry name (see `gpugym envs`).
+    #[arg(long)]
+    env: Option<String>,
+    /// An env config TOML (configs/envs/<env>.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override a config value: `params.gravity=9.81`, `obs=pixels`, `preset=source`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
+impl EnvArgs {
+    fn resolve(&self) -> Result<EnvConfig> {
+        let mut cfg = match (&self.config, &self.env) {
+            (Some(path), env) => {
+                let cfg = EnvConfig::load(path)?;
+                if let Some(e) = env.as_deref().filter(|&e| e != cfg.env) {
+                    bail!("--env {e} disagrees with `env = \"{}\"` in {}", cfg.env, path.display());
+                }
+                cfg
+            }
+            (None, Some(env)) => EnvConfig::new(env)?,
+            (None, None) => bail!("name an env with --env (one of: {}) or a config with --config", names()),
+        };
+        for s in &self.sets {
+            cfg.set(s)?;
+        }
+        Ok(cfg)
+    }
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Registry name, or `all`.
+    #[arg(long, default_value = "all")]
+    env: String,
+    #[arg(long, value_enum)]
+    obs: Option<ObsMode>,
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: Backend,
+    #[arg(long, default_value_t = 4096)]
+    num_envs: usize,
+    #[arg(long, default_value_t = 1000)]
+    steps: usize,
+    #[arg(long, default_value_t = 20)]
+    warmup: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// One JSON object per env instead of a table row.
+    #[arg(long)]
+    json: bool,
+}
+
+fn names() -> String {
+    REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", ")
+}
+
+/// Build the batch on the requested backend; says which one runs on stderr.
+fn make(cfg: &EnvConfig, n: usize, seed: u32, backend: Backend) -> Result<(Box<dyn VecEnv>, &'static str)> {
+    match backend {
+        Backend::Cpu | Backend::Auto => Ok((gpugym::sim::make_cpu(cfg, n, seed)?, "cpu")),
+        Backend::Gpu => bail!("backend `gpu` is not available in this build yet; use --backend cpu"),
+    }
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Envs { json } => envs(json),
+        Cmd::Bench(a) => bench(a),
+        Cmd::Step { env, backend } => step(env.resolve()?, backend),
+        Cmd::Render { env, seed, steps, scale, out, backend } => render(env.resolve()?, seed, steps, scale, &out, backend),
+    }
+}
+
+fn envs(json: bool) -> Result<()> {
+    for info in REGISTRY {
+        let env = gpugym::sim::make_cpu(&EnvConfig::new(info.name)?, 1, 0)?;
+        let space = env.action_space().describe();
+        if json {
+            let v = serde_json::json!({"env": info.name, "obs": info.default_obs, "obs_dim": env.obs_dim(), "pixels": [4, 64, 64], "action_space": space, "max_episode_steps": env.max_episode_steps(), "metric": env.metric_name(), "summary": info.summary});
+            println!("{v}");
+        } else {
+            println!("{:<13} obs: state ({}) | pixels (4, 64, 64)   actions: {:<22} limit: {:>5}   {}", info.name, env.obs_dim(), space, env.max_episode_steps(), info.summary);
+        }
+    }
+    Ok(())
+}
+
+fn bench(a: BenchArgs) -> Result<()> {
+    let list: Vec<&str> = if a.env == "all" { REGISTRY.iter().map(|e| e.name).collect() } else { vec![a.env.as_str()] };
+    for name in list {
+        let mut cfg = EnvConfig::new(name)?;
+        for s in &a.sets {
+            cfg.set(s)?;
+        }
+        if let Some(obs) = a.obs {
+            cfg.obs = Some(obs);
+        }
+        let (mut env, backend) = make(&cfg, a.num_envs, a.seed, a.backend)?;
+        let r = gpugym::bench::run(env.as_mut(), backend, a.steps, a.warmup, a.seed as u64)?;
+        if a.json {
+            println!("{}", serde_json::to_string(&r)?);
+        } else {
+            let frac = r.fraction_of_bandwidth.map(|f| format!("  ({:.0}% of {:.1} GB/s write bandwidth at 4 KiB/step)", 100.0 * f, r.write_bandwidth_gbs.unwrap_or(0.0))).unwrap_or_default();
+            println!("{:<13} {:<6} {:<4} N={:<8} {:>10.2} M steps/s{frac}", r.env, format!("{:?}", r.obs).to_lowercase(), r.backend, r.num_envs, r.steps_per_sec / 1e6);
+        }
+    }
+    Ok(())
+}
+
+fn step(cfg: EnvConfig, backend: Backend) -> Result<()> {
+    if backend == Backend::Gpu {
+        bail!("backend `gpu` is not available in this build yet; use --backend cpu");
+    }
+    gpugym::with_env!(cfg.env.as_str(), E => step_lines::<E>(&cfg))??;
+    Ok(())
+}
+
+fn step_lines<E: Env>(cfg: &EnvConfig) -> Result<()> {
+    let p = cfg.params::<E>()?;
+    let stdin = std::io::stdin();
+    let mut out = std::io::stdout().lock();
+    for (k, line) in stdin.lock().lines().enumerate() {
+        let line = line?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let req = gpugym::oracle::parse::<E>(&line, &p).with_context(|| format!("input line {}", k + 1))?;
+        writeln!(out, "{}", gpugym::oracle::answer::<E>(&req, &p))?;
+    }
+    Ok(())
+}
+
+fn render(mut cfg: EnvConfig, seed: u32, steps: usize, scale: usize, out: &std::path::Path, backend: Backend) -> Result<()> {
+    if !(1..=16).contains(&scale) {
+        bail!("--scale {scale}: expected 1..=16");
+    }
+    if steps > 4096 {
+        bail!("--steps {steps}: expected at most 4096 frames in one strip");
+    }
+    cfg.obs = Some(ObsMode::Pixels);
+    let (mut env, _) = make(&cfg, 1, seed, backend)?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed as u64);
+    let mut frames = vec![newest_frame(env.as_ref())?];
+    let mut a = vec![0.0; env.action_space().dim()];
+    for _ in 0..steps {
+        env.action_space().sample(&mut rng, &mut a);
+        env.step(&a)?;
+        frames.push(newest_frame(env.as_ref())?);
+    }
+    write_strip(&frames, scale, out)?;
+    eprintln!("wrote {} frames of {} to {}", frames.len(), cfg.env, out.display());
+    Ok(())
+}
+
+/// The newest 64x64 frame of instance 0.
+fn newest_frame(env: &dyn VecEnv) -> Result<Vec<u8>> {
+    let mut stack = vec![0u8; 4 * FRAME_PIXELS];
+    env.pixels_into(&mut stack)?;
+    Ok(stack[3 * FRAME_PIXELS..].to_vec())
+}
+
+/// Frames side by side, each scaled by `scale`, with a 2-pixel gray gap.
+fn write_strip(frames: &[Vec<u8>], scale: usize, out: &std::path::Path) -> Result<()> {
+    let side = FRAME_SIDE * scale;
+    let gap = 2;
+    let w = frames.len() * (side + gap) - gap;
+    let mut img = vec![96u8; w * side];
+    for (k, f) in frames.iter().enumerate() {
+        for y in 0..side {
+            for x in 0..side {
+                img[y * w + k * (side + gap) + x] = f[(y / scale) * FRAME_SIDE + x / scale];
+            }
+        }
+    }
+    let file = std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w as u32, side as u32);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.write_header()?.write_image_data(&img)?;
+    let _ = StackView::START;
+    Ok(())
+}

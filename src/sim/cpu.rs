@@ -1,0 +1,366 @@
+//! The CPU reference backend: the batch pipeline of [`crate::sim`] on plain Rust, split over
+//! all cores with `rayon::join` (contiguous chunks, so each core streams its own memory).
+
+use super::vec_env::{BatchConfig, EpisodeStat, Meta, VecEnv};
+use crate::envs::{ActionSpace, Env, ObsMode};
+use crate::error::{Error, Result};
+use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
+use crate::rng::{Rng, episode_key};
+use bytemuck::Zeroable;
+
+/// Bytes of one instance's frame ring.
+const RING_BYTES: usize = RING_SLOTS * FRAME_PIXELS;
+
+/// N instances of env `E` on the CPU.
+pub struct CpuVecEnv<E: Env> {
+    name: String,
+    params: E::Params,
+    batch: BatchConfig,
+    space: ActionSpace,
+    obs_dim: usize,
+    max_steps: u32,
+    states: Vec<E::State>,
+    meta: Vec<Meta>,
+    obs: Vec<f32>,
+    ring: Vec<u8>,
+    rewards: Vec<f32>,
+    terminated: Vec<u8>,
+    truncated: Vec<u8>,
+    final_states: Vec<E::State>,
+    final_obs: Vec<f32>,
+    final_meta: Vec<Meta>,
+}
+
+/// Mutable views of a contiguous range of instances: what one core works on.
+struct Lanes<'a, S> {
+    first: usize,
+    states: &'a mut [S],
+    meta: &'a mut [Meta],
+    obs: &'a mut [f32],
+    ring: &'a mut [u8],
+    rewards: &'a mut [f32],
+    terminated: &'a mut [u8],
+    truncated: &'a mut [u8],
+    final_states: &'a mut [S],
+    final_obs: &'a mut [f32],
+    final_meta: &'a mut [Meta],
+    actions: &'a [f32],
+}
+
+impl<'a, S> Lanes<'a, S> {
+    fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Split after `n` instances; `od` floats of obs, `ad` of actions, `rb` ring bytes each.
+    fn split(self, n: usize, od: usize, ad: usize, rb: usize) -> (Self, Self) {
+        let (s0, s1) = self.states.split_at_mut(n);
+        let (m0, m1) = self.meta.split_at_mut(n);
+        let (o0, o1) = self.obs.split_at_mut((n * od).min(self.obs.len()));
+        let (g0, g1) = self.ring.split_at_mut((n * rb).min(self.ring.len()));
+        let (r0, r1) = self.rewards.split_at_mut(n);
+        let (t0, t1) = self.terminated.split_at_mut(n);
+        let (u0, u1) = self.truncated.split_at_mut(n);
+        let (fs0, fs1) = self.final_states.split_at_mut(n);
+        let (fo0, fo1) = self.final_obs.split_at_mut((n * od).min(self.final_obs.len()));
+        let (fm0, fm1) = self.final_meta.split_at_mut(n);
+        let (a0, a1) = self.actions.split_at((n * ad).min(self.actions.len()));
+        (
+            Lanes { first: self.first, states: s0, meta: m0, obs: o0, ring: g0, rewards: r0, terminated: t0, truncated: u0, final_states: fs0, final_obs: fo0, final_meta: fm0, actions: a0 },
+            Lanes { first: self.first + n, states: s1, meta: m1, obs: o1, ring: g1, rewards: r1, terminated: t1, truncated: u1, final_states: fs1, final_obs: fo1, final_meta: fm1, actions: a1 },
+        )
+    }
+}
+
+impl<E: Env> CpuVecEnv<E> {
+    pub fn new(name: &str, params: E::Params, batch: BatchConfig) -> Result<Self> {
+        if batch.num_envs == 0 {
+            return Err(Error::invalid("num_envs", "0; expected >= 1"));
+        }
+        let n = batch.num_envs;
+        let obs_dim = E::obs_dim(&params);
+        let pixels = batch.obs == ObsMode::Pixels;
+        let ring_len = if pixels { n.checked_mul(RING_BYTES) } else { Some(0) };
+        let ring_len = ring_len.filter(|&b| b <= isize::MAX as usize).ok_or_else(|| Error::invalid("num_envs", format!("{n} pixel instances do not fit in memory")))?;
+        let state_obs = if pixels { 0 } else { n * obs_dim };
+        let mut env = Self {
+            name: name.to_string(),
+            space: E::action_space(&params),
+            max_steps: E::max_episode_steps(&params),
+            obs_dim,
+            params,
+            batch,
+            states: vec![E::State::zeroed(); n],
+            meta: vec![Meta::default(); n],
+            obs: vec![0.0; state_obs],
+            ring: vec![0; ring_len],
+            rewards: vec![0.0; n],
+            terminated: vec![0; n],
+            truncated: vec![0; n],
+            final_states: vec![E::State::zeroed(); n],
+            final_obs: vec![0.0; state_obs],
+            final_meta: vec![Meta::default(); n],
+        };
+        env.reset()?;
+        Ok(env)
+    }
+
+    pub fn params(&self) -> &E::Params {
+        &self.params
+    }
+    pub fn states(&self) -> &[E::State] {
+        &self.states
+    }
+    pub fn states_mut(&mut self) -> &mut [E::State] {
+        &mut self.states
+    }
+    pub fn meta(&self) -> &[Meta] {
+        &self.meta
+    }
+    pub fn meta_mut(&mut self) -> &mut [Meta] {
+        &mut self.meta
+    }
+    /// The states that instances ended their last episode with.
+    pub fn final_states(&self) -> &[E::State] {
+        &self.final_states
+    }
+    /// Zero-copy pixel access: `[N, RING_SLOTS, 64, 64]` frames; instance `i`'s stack is
+    /// `StackView(meta()[i].stack)`.
+    pub fn frame_ring(&self) -> &[u8] {
+        &self.ring
+    }
+
+    /// Instances per task below which splitting further does not pay.
+    fn grain(&self) -> usize {
+        if self.batch.obs == ObsMode::Pixels { 512 } else { 8192 }
+    }
+
+    fn run_parallel(&mut self, actions: &[f32], reset: bool) {
+        let (od, ad, grain) = (self.obs_dim, self.space.dim(), self.grain());
+        let rb = if self.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
+        let od = if self.batch.obs == ObsMode::Pixels { 0 } else { od };
+        let ctx = Ctx::<E> { params: &self.params, seed: self.batch.seed, max_steps: self.max_steps, od, ad, rb };
+        let lanes = Lanes {
+            first: 0,
+            states: &mut self.states,
+            meta: &mut self.meta,
+            obs: &mut self.obs,
+            ring: &mut self.ring,
+            rewards: &mut self.rewards,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            final_states: &mut self.final_states,
+            final_obs: &mut self.final_obs,
+            final_meta: &mut self.final_meta,
+            actions,
+        };
+        fn go<E: Env>(ctx: &Ctx<E>, lanes: Lanes<'_, E::State>, grain: usize, reset: bool) {
+            if lanes.len() > grain {
+                let half = lanes.len() / 2;
+                let (a, b) = lanes.split(half, ctx.od, ctx.ad, ctx.rb);
+                rayon::join(|| go(ctx, a, grain, reset), || go(ctx, b, grain, reset));
+            } else if reset {
+                ctx.reset_lanes(lanes);
+            } else {
+                ctx.step_lanes(lanes);
+            }
+        }
+        go(&ctx, lanes, grain, reset);
+    }
+
+    fn check_actions(&self, actions: &[f32]) -> Result<()> {
+        let ad = self.space.dim();
+        let n = self.batch.num_envs;
+        if actions.len() != n * ad {
+            return Err(Error::Shape { what: "actions".into(), expected: format!("[{n}, {ad}] = {} floats for {}", n * ad, self.space.describe()), got: format!("{} floats", actions.len()) });
+        }
+        match &self.space {
+            // Fast path: one comparison chain per instance, the detailed message on failure.
+            ActionSpace::Discrete(k) => {
+                let k = *k as f32;
+                if let Some(i) = actions.iter().position(|&a| !(a >= 0.0 && a < k && a.fract() == 0.0)) {
+                    return self.space.check(i, &actions[i..i + 1]);
+                }
+            }
+            space => {
+                for (i, a) in actions.chunks_exact(ad).enumerate() {
+                    space.check(i, a)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Everything a lane needs besides its slices.
+struct Ctx<'a, E: Env> {
+    params: &'a E::Params,
+    seed: u32,
+    max_steps: u32,
+    od: usize,
+    ad: usize,
+    rb: usize,
+}
+
+impl<E: Env> Ctx<'_, E> {
+    #[inline(always)]
+    fn draw(&self, s: &E::State, ring: &mut [u8], view: StackView) {
+        let slot = view.head() as usize * FRAME_PIXELS;
+        E::draw(s, self.params, &mut ring[slot..slot + FRAME_PIXELS]);
+    }
+
+    fn reset_lanes(&self, l: Lanes<'_, E::State>) {
+        for k in 0..l.len() {
+            let i = (l.first + k) as u32;
+            let s = &mut l.states[k];
+            *s = E::reset(&mut Rng::new(episode_key(self.seed, i, 0), 0), self.params);
+            l.meta[k] = Meta { episode: 0, t: 0, ep_return: 0.0, stack: StackView::START.0 };
+            l.rewards[k] = 0.0;
+            l.terminated[k] = 0;
+            l.truncated[k] = 0;
+            if self.rb > 0 {
+                self.draw(s, &mut l.ring[k * self.rb..(k + 1) * self.rb], StackView::START);
+            } else {
+                E::observe(s, self.params, &mut l.obs[k * self.od..(k + 1) * self.od]);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn step_lanes(&self, l: Lanes<'_, E::State>) {
+        let (od, ad, rb) = (self.od, self.ad, self.rb);
+        for k in 0..l.len() {
+            let i = (l.first + k) as u32;
+            let s = &mut l.states[k];
+            let m = &mut l.meta[k];
+            let mut rng = Rng::new(episode_key(self.seed, i, m.episode), m.t + 1);
+            let out = E::step(s, &l.actions[k * ad..(k + 1) * ad], &mut rng, self.params);
+            m.t += 1;
+            m.ep_return += out.reward;
+            let truncated = m.t >= self.max_steps;
+            l.rewards[k] = out.reward;
+            l.terminated[k] = out.terminated as u8;
+            l.truncated[k] = truncated as u8;
+            let mut view = StackView(m.stack).push();
+            if out.terminated || truncated {
+                l.final_states[k] = *s;
+                l.final_meta[k] = *m;
+                if rb > 0 {
+                    self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
+                    view = view.restart();
+                } else {
+                    E::observe(s, self.params, &mut l.final_obs[k * od..(k + 1) * od]);
+                }
+                m.episode += 1;
+                m.t = 0;
+                m.ep_return = 0.0;
+                *s = E::reset(&mut Rng::new(episode_key(self.seed, i, m.episode), 0), self.params);
+            }
+            if rb > 0 {
+                self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
+                m.stack = view.0;
+            } else {
+                E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
+            }
+        }
+    }
+}
+
+impl<E: Env> VecEnv for CpuVecEnv<E> {
+    fn env_name(&self) -> &str {
+        &self.name
+    }
+    fn num_envs(&self) -> usize {
+        self.batch.num_envs
+    }
+    fn obs_mode(&self) -> ObsMode {
+        self.batch.obs
+    }
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        E::obs_bounds(&self.params)
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.space
+    }
+    fn max_episode_steps(&self) -> u32 {
+        self.max_steps
+    }
+    fn metric_name(&self) -> Option<&'static str> {
+        E::metric_name()
+    }
+    fn describe(&self) -> String {
+        format!("cpu ({} threads)", rayon::current_num_threads())
+    }
+
+    fn reset(&mut self) -> Result<()> {
+        self.run_parallel(&[], true);
+        Ok(())
+    }
+
+    fn step(&mut self, actions: &[f32]) -> Result<()> {
+        self.check_actions(actions)?;
+        self.run_parallel(actions, false);
+        Ok(())
+    }
+
+    fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+
+    fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
+        let n = self.batch.num_envs;
+        let stack_bytes = STACK * FRAME_PIXELS;
+        if self.batch.obs != ObsMode::Pixels {
+            return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
+        }
+        if out.len() != n * stack_bytes {
+            return Err(Error::Shape { what: "pixel buffer".into(), expected: format!("[{n}, 4, 64, 64] = {} bytes", n * stack_bytes), got: format!("{} bytes", out.len()) });
+        }
+        use rayon::prelude::*;
+        out.par_chunks_mut(stack_bytes).zip(self.ring.par_chunks(RING_BYTES)).zip(self.meta.par_iter()).with_min_len(256).for_each(|((o, r), m)| StackView(m.stack).gather(r, o));
+        Ok(())
+    }
+
+    fn rewards(&self) -> &[f32] {
+        &self.rewards
+    }
+    fn terminated(&self) -> &[u8] {
+        &self.terminated
+    }
+    fn truncated(&self) -> &[u8] {
+        &self.truncated
+    }
+
+    fn final_obs(&self, i: usize) -> &[f32] {
+        let od = if self.final_obs.is_empty() { 0 } else { self.obs_dim };
+        &self.final_obs[i * od..(i + 1) * od]
+    }
+
+    fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
+        if self.batch.obs != ObsMode::Pixels {
+            return Err(Error::invalid("obs", "final pixels were asked for, but this batch runs in state mode"));
+        }
+        if out.len() != STACK * FRAME_PIXELS || i >= self.batch.num_envs {
+            return Err(Error::Shape { what: "final pixel buffer".into(), expected: format!("16384 bytes for an instance < {}", self.batch.num_envs), got: format!("{} bytes for instance {i}", out.len()) });
+        }
+        StackView(self.meta[i].stack).final_stack().gather(&self.ring[i * RING_BYTES..(i + 1) * RING_BYTES], out);
+        Ok(())
+    }
+
+    fn episodes(&self) -> Vec<EpisodeStat> {
+        (0..self.batch.num_envs)
+            .filter(|&i| self.terminated[i] != 0 || self.truncated[i] != 0)
+            .map(|i| EpisodeStat {
+                env_index: i,
+                ret: self.final_meta[i].ep_return,
+                length: self.final_meta[i].t,
+                metric: E::metric(&self.final_states[i]),
+                terminated: self.terminated[i] != 0,
+                truncated: self.truncated[i] != 0,
+            })
+            .collect()
+    }
+}
