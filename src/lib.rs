@@ -7,8 +7,9 @@
 pub mod bench;
 pub mod config;
 pub mod envs;
-pub mod oracle;
 pub mod error;
+pub mod math;
+pub mod oracle;
 pub mod render;
 pub mod rng;
 pub mod sim;

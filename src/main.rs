@@ -5,13 +5,17 @@ use clap::{Args, Parser, Subcommand};
 use gpugym::envs::{ObsMode, REGISTRY};
 use gpugym::render::{FRAME_PIXELS, FRAME_SIDE, StackView};
 use gpugym::sim::{Backend, VecEnv};
-use gpugym::{EnvConfig, Env};
+use gpugym::{Env, EnvConfig};
 use rand::SeedableRng;
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "gpugym", version, about = "Thousands of small RL environments at once, on the GPU or the CPU")]
+#[command(
+    name = "gpugym",
+    version,
+    about = "Thousands of small RL environments at once, on the GPU or the CPU"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -72,12 +76,19 @@ impl EnvArgs {
             (Some(path), env) => {
                 let cfg = EnvConfig::load(path)?;
                 if let Some(e) = env.as_deref().filter(|&e| e != cfg.env) {
-                    bail!("--env {e} disagrees with `env = \"{}\"` in {}", cfg.env, path.display());
+                    bail!(
+                        "--env {e} disagrees with `env = \"{}\"` in {}",
+                        cfg.env,
+                        path.display()
+                    );
                 }
                 cfg
             }
             (None, Some(env)) => EnvConfig::new(env)?,
-            (None, None) => bail!("name an env with --env (one of: {}) or a config with --config", names()),
+            (None, None) => bail!(
+                "name an env with --env (one of: {}) or a config with --config",
+                names()
+            ),
         };
         for s in &self.sets {
             cfg.set(s)?;
@@ -111,14 +122,25 @@ struct BenchArgs {
 }
 
 fn names() -> String {
-    REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", ")
+    REGISTRY
+        .iter()
+        .map(|e| e.name)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Build the batch on the requested backend; says which one runs on stderr.
-fn make(cfg: &EnvConfig, n: usize, seed: u32, backend: Backend) -> Result<(Box<dyn VecEnv>, &'static str)> {
+fn make(
+    cfg: &EnvConfig,
+    n: usize,
+    seed: u32,
+    backend: Backend,
+) -> Result<(Box<dyn VecEnv>, &'static str)> {
     match backend {
         Backend::Cpu | Backend::Auto => Ok((gpugym::sim::make_cpu(cfg, n, seed)?, "cpu")),
-        Backend::Gpu => bail!("backend `gpu` is not available in this build yet; use --backend cpu"),
+        Backend::Gpu => {
+            bail!("backend `gpu` is not available in this build yet; use --backend cpu")
+        }
     }
 }
 
@@ -134,7 +156,14 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Envs { json } => envs(json),
         Cmd::Bench(a) => bench(a),
         Cmd::Step { env, backend } => step(env.resolve()?, backend),
-        Cmd::Render { env, seed, steps, scale, out, backend } => render(env.resolve()?, seed, steps, scale, &out, backend),
+        Cmd::Render {
+            env,
+            seed,
+            steps,
+            scale,
+            out,
+            backend,
+        } => render(env.resolve()?, seed, steps, scale, &out, backend),
     }
 }
 
@@ -146,14 +175,25 @@ fn envs(json: bool) -> Result<()> {
             let v = serde_json::json!({"env": info.name, "obs": info.default_obs, "obs_dim": env.obs_dim(), "pixels": [4, 64, 64], "action_space": space, "max_episode_steps": env.max_episode_steps(), "metric": env.metric_name(), "summary": info.summary});
             println!("{v}");
         } else {
-            println!("{:<13} obs: state ({}) | pixels (4, 64, 64)   actions: {:<22} limit: {:>5}   {}", info.name, env.obs_dim(), space, env.max_episode_steps(), info.summary);
+            println!(
+                "{:<13} obs: state ({}) | pixels (4, 64, 64)   actions: {:<22} limit: {:>5}   {}",
+                info.name,
+                env.obs_dim(),
+                space,
+                env.max_episode_steps(),
+                info.summary
+            );
         }
     }
     Ok(())
 }
 
 fn bench(a: BenchArgs) -> Result<()> {
-    let list: Vec<&str> = if a.env == "all" { REGISTRY.iter().map(|e| e.name).collect() } else { vec![a.env.as_str()] };
+    let list: Vec<&str> = if a.env == "all" {
+        REGISTRY.iter().map(|e| e.name).collect()
+    } else {
+        vec![a.env.as_str()]
+    };
     for name in list {
         let mut cfg = EnvConfig::new(name)?;
         for s in &a.sets {
@@ -167,8 +207,24 @@ fn bench(a: BenchArgs) -> Result<()> {
         if a.json {
             println!("{}", serde_json::to_string(&r)?);
         } else {
-            let frac = r.fraction_of_bandwidth.map(|f| format!("  ({:.0}% of {:.1} GB/s write bandwidth at 4 KiB/step)", 100.0 * f, r.write_bandwidth_gbs.unwrap_or(0.0))).unwrap_or_default();
-            println!("{:<13} {:<6} {:<4} N={:<8} {:>10.2} M steps/s{frac}", r.env, format!("{:?}", r.obs).to_lowercase(), r.backend, r.num_envs, r.steps_per_sec / 1e6);
+            let frac = r
+                .fraction_of_bandwidth
+                .map(|f| {
+                    format!(
+                        "  ({:.0}% of {:.1} GB/s write bandwidth at 4 KiB/step)",
+                        100.0 * f,
+                        r.write_bandwidth_gbs.unwrap_or(0.0)
+                    )
+                })
+                .unwrap_or_default();
+            println!(
+                "{:<13} {:<6} {:<4} N={:<8} {:>10.2} M steps/s{frac}",
+                r.env,
+                format!("{:?}", r.obs).to_lowercase(),
+                r.backend,
+                r.num_envs,
+                r.steps_per_sec / 1e6
+            );
         }
     }
     Ok(())
@@ -191,13 +247,21 @@ fn step_lines<E: Env>(cfg: &EnvConfig) -> Result<()> {
         if line.trim().is_empty() {
             continue;
         }
-        let req = gpugym::oracle::parse::<E>(&line, &p).with_context(|| format!("input line {}", k + 1))?;
+        let req = gpugym::oracle::parse::<E>(&line, &p)
+            .with_context(|| format!("input line {}", k + 1))?;
         writeln!(out, "{}", gpugym::oracle::answer::<E>(&req, &p))?;
     }
     Ok(())
 }
 
-fn render(mut cfg: EnvConfig, seed: u32, steps: usize, scale: usize, out: &std::path::Path, backend: Backend) -> Result<()> {
+fn render(
+    mut cfg: EnvConfig,
+    seed: u32,
+    steps: usize,
+    scale: usize,
+    out: &std::path::Path,
+    backend: Backend,
+) -> Result<()> {
     if !(1..=16).contains(&scale) {
         bail!("--scale {scale}: expected 1..=16");
     }
@@ -215,7 +279,12 @@ fn render(mut cfg: EnvConfig, seed: u32, steps: usize, scale: usize, out: &std::
         frames.push(newest_frame(env.as_ref())?);
     }
     write_strip(&frames, scale, out)?;
-    eprintln!("wrote {} frames of {} to {}", frames.len(), cfg.env, out.display());
+    eprintln!(
+        "wrote {} frames of {} to {}",
+        frames.len(),
+        cfg.env,
+        out.display()
+    );
     Ok(())
 }
 

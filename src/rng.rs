@@ -30,9 +30,16 @@ pub fn episode_key(seed: u32, env_index: u32, episode: u32) -> u32 {
 }
 
 /// A stream of draws: one per (episode, step). Copy it, draw from it, drop it.
+///
+/// The stream's base hash is computed at the first draw, so a step that draws nothing (most
+/// steps of most envs) costs no hashing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Rng {
-    base: u32,
+    /// `[seed, env_index, episode]`, or `[key, 0, 0]` for a stream made from a key.
+    parts: [u32; 3],
+    from_parts: bool,
+    stream: u32,
+    base: Option<u32>,
     counter: u32,
 }
 
@@ -40,13 +47,49 @@ impl Rng {
     /// The stream `stream` (0 = reset, `t + 1` = the step out of step count `t`) of `key`.
     #[inline(always)]
     pub fn new(key: u32, stream: u32) -> Self {
-        Self { base: pcg(key ^ stream), counter: 0 }
+        Self {
+            parts: [key, 0, 0],
+            from_parts: false,
+            stream,
+            base: None,
+            counter: 0,
+        }
+    }
+
+    /// `Rng::new(episode_key(seed, env_index, episode), stream)`, hashed only when drawn from.
+    #[inline(always)]
+    pub fn for_episode(seed: u32, env_index: u32, episode: u32, stream: u32) -> Self {
+        Self {
+            parts: [seed, env_index, episode],
+            from_parts: true,
+            stream,
+            base: None,
+            counter: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn base(&mut self) -> u32 {
+        match self.base {
+            Some(b) => b,
+            None => {
+                let [a, b, c] = self.parts;
+                let key = if self.from_parts {
+                    episode_key(a, b, c)
+                } else {
+                    a
+                };
+                let base = pcg(key ^ self.stream);
+                self.base = Some(base);
+                base
+            }
+        }
     }
 
     /// Next raw 32-bit draw.
     #[inline(always)]
     pub fn next_u32(&mut self) -> u32 {
-        let v = pcg(self.base ^ self.counter);
+        let v = pcg(self.base() ^ self.counter);
         self.counter = self.counter.wrapping_add(1);
         v
     }
@@ -67,6 +110,15 @@ impl Rng {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lazy_and_eager_streams_agree() {
+        let mut a = Rng::for_episode(3, 4, 5, 6);
+        let mut b = Rng::new(episode_key(3, 4, 5), 6);
+        for _ in 0..10 {
+            assert_eq!(a.next_u32(), b.next_u32());
+        }
+    }
 
     #[test]
     fn uniform_is_in_unit_interval() {

@@ -22,6 +22,7 @@
 
 use super::{ActionSpace, Env, StepOut};
 use crate::error::{Error, Result};
+use crate::math;
 use crate::render::{View, raster};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
@@ -94,7 +95,10 @@ impl Env for CartPole {
             ("x_threshold", p.x_threshold),
         ])?;
         if !(p.reset_bound.is_finite() && p.reset_bound >= 0.0) {
-            return Err(Error::invalid("reset_bound", format!("{}; expected >= 0", p.reset_bound)));
+            return Err(Error::invalid(
+                "reset_bound",
+                format!("{}; expected >= 0", p.reset_bound),
+            ));
         }
         if !p.force_mag.is_finite() {
             return Err(Error::invalid("force_mag", "expected a finite value"));
@@ -112,25 +116,40 @@ impl Env for CartPole {
 
     fn obs_bounds(p: &CartPoleParams) -> (Vec<f32>, Vec<f32>) {
         let (x, t) = (2.0 * p.x_threshold, 2.0 * p.theta_threshold_radians);
-        (vec![-x, f32::NEG_INFINITY, -t, f32::NEG_INFINITY], vec![x, f32::INFINITY, t, f32::INFINITY])
+        (
+            vec![-x, f32::NEG_INFINITY, -t, f32::NEG_INFINITY],
+            vec![x, f32::INFINITY, t, f32::INFINITY],
+        )
     }
 
     fn reset(rng: &mut Rng, p: &CartPoleParams) -> CartPoleState {
         let b = p.reset_bound;
-        CartPoleState { x: rng.range(-b, b), x_dot: rng.range(-b, b), theta: rng.range(-b, b), theta_dot: rng.range(-b, b) }
+        CartPoleState {
+            x: rng.range(-b, b),
+            x_dot: rng.range(-b, b),
+            theta: rng.range(-b, b),
+            theta_dot: rng.range(-b, b),
+        }
     }
 
     #[inline(always)]
     fn step(s: &mut CartPoleState, action: &[f32], _rng: &mut Rng, p: &CartPoleParams) -> StepOut {
         // Gymnasium's CartPoleEnv.step, Euler integration, line for line.
-        let force = if action[0] >= 0.5 { p.force_mag } else { -p.force_mag };
-        let total_mass = p.masspole + p.masscart;
+        let force = if action[0] >= 0.5 {
+            p.force_mag
+        } else {
+            -p.force_mag
+        };
+        // Divisions by the constant total mass become products with its reciprocal (within
+        // an ulp of Gymnasium's; the fixture test holds us to 1e-5 relative).
+        let inv_total_mass = 1.0 / (p.masspole + p.masscart);
         let polemass_length = p.masspole * p.length;
-        let (sintheta, costheta) = s.theta.sin_cos();
-        let temp = (force + polemass_length * s.theta_dot * s.theta_dot * sintheta) / total_mass;
+        let (sintheta, costheta) = math::sin_cos(s.theta);
+        let temp =
+            (force + polemass_length * s.theta_dot * s.theta_dot * sintheta) * inv_total_mass;
         let thetaacc = (p.gravity * sintheta - costheta * temp)
-            / (p.length * (4.0 / 3.0 - p.masspole * costheta * costheta / total_mass));
-        let xacc = temp - polemass_length * thetaacc * costheta / total_mass;
+            / (p.length * (4.0 / 3.0 - p.masspole * costheta * costheta * inv_total_mass));
+        let xacc = temp - polemass_length * thetaacc * costheta * inv_total_mass;
         s.x += p.tau * s.x_dot;
         s.x_dot += p.tau * xacc;
         s.theta += p.tau * s.theta_dot;
@@ -139,7 +158,10 @@ impl Env for CartPole {
             || s.x > p.x_threshold
             || s.theta < -p.theta_threshold_radians
             || s.theta > p.theta_threshold_radians;
-        StepOut { reward: 1.0, terminated }
+        StepOut {
+            reward: 1.0,
+            terminated,
+        }
     }
 
     #[inline(always)]
@@ -154,9 +176,19 @@ impl Env for CartPole {
         raster::clear(frame, 0);
         raster::fill_rect(frame, &view, -half, -0.05, half, 0.0, 64);
         raster::fill_rect(frame, &view, s.x - 0.25, 0.0, s.x + 0.25, 0.15, 255);
-        let (sin, cos) = s.theta.sin_cos();
+        let (sin, cos) = math::sin_cos(s.theta);
         let pole = 2.0 * p.length;
         // Pole: a box from the cart top along the angle (theta = 0 is upright, + leans right).
-        raster::fill_box(frame, &view, s.x + 0.5 * pole * sin, 0.15 + 0.5 * pole * cos, 0.04, 0.5 * pole, cos, -sin, 192);
+        raster::fill_box(
+            frame,
+            &view,
+            s.x + 0.5 * pole * sin,
+            0.15 + 0.5 * pole * cos,
+            0.04,
+            0.5 * pole,
+            cos,
+            -sin,
+            192,
+        );
     }
 }

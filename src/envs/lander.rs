@@ -30,6 +30,7 @@
 use super::moon::{draw_rocket, nose};
 use super::{ActionMode, ActionSpace, Env, StepOut, wrap180};
 use crate::error::{Error, Result};
+use crate::math;
 use crate::render::{View, raster};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
@@ -133,7 +134,10 @@ fn spawn_rocket(s: &mut LanderState, rng: &mut Rng, p: &LanderParams) {
     let (x, y) = match p.spawn {
         SpawnMode::Left => (100.0, 150.0),
         SpawnMode::RandomX => (rng.range(50.0, p.width - 50.0), 100.0),
-        SpawnMode::Anywhere => (rng.range(50.0, p.width - 50.0), rng.range(50.0, p.platform_y - 100.0)),
+        SpawnMode::Anywhere => (
+            rng.range(50.0, p.width - 50.0),
+            rng.range(50.0, p.platform_y - 100.0),
+        ),
     };
     (s.x, s.y, s.vx, s.vy, s.angle) = (x, y, 0.0, 0.0, 0.0);
     s.slow_steps = 0;
@@ -154,7 +158,10 @@ fn switches(action: &[f32], mode: ActionMode) -> (bool, bool, bool) {
 
 impl Lander {
     fn platform_centre(s: &LanderState, p: &LanderParams) -> (f32, f32) {
-        (s.platform_x + 0.5 * p.platform_width, p.platform_y + 0.5 * p.platform_height)
+        (
+            s.platform_x + 0.5 * p.platform_width,
+            p.platform_y + 0.5 * p.platform_height,
+        )
     }
 }
 
@@ -166,7 +173,11 @@ impl Env for Lander {
     fn preset(name: &str) -> Option<LanderParams> {
         match name {
             "default" => Some(LanderParams::default()),
-            "source" => Some(LanderParams { max_landing_angle: 360.0, max_landing_speed: 10.0, ..LanderParams::default() }),
+            "source" => Some(LanderParams {
+                max_landing_angle: 360.0,
+                max_landing_speed: 10.0,
+                ..LanderParams::default()
+            }),
             _ => None,
         }
     }
@@ -182,16 +193,33 @@ impl Env for Lander {
             ("platform_height", p.platform_height),
             ("rocket_draw_length", p.rocket_draw_length),
         ])?;
-        for (f, v) in [("gravity", p.gravity), ("thrust", p.thrust), ("reward_scale", p.reward_scale), ("max_landing_angle", p.max_landing_angle), ("max_landing_speed", p.max_landing_speed), ("slow_speed", p.slow_speed), ("still_vx", p.still_vx)] {
+        for (f, v) in [
+            ("gravity", p.gravity),
+            ("thrust", p.thrust),
+            ("reward_scale", p.reward_scale),
+            ("max_landing_angle", p.max_landing_angle),
+            ("max_landing_speed", p.max_landing_speed),
+            ("slow_speed", p.slow_speed),
+            ("still_vx", p.still_vx),
+        ] {
             if !v.is_finite() {
                 return Err(Error::invalid(f, format!("{v}; expected a finite value")));
             }
         }
         if p.width < 100.0 + p.platform_width {
-            return Err(Error::invalid("platform_width", "expected at most width - 100"));
+            return Err(Error::invalid(
+                "platform_width",
+                "expected at most width - 100",
+            ));
         }
         if !(p.platform_y > 150.0 && p.platform_y + p.platform_height <= p.height) {
-            return Err(Error::invalid("platform_y", format!("{}; expected 150 < platform_y <= height - platform_height", p.platform_y)));
+            return Err(Error::invalid(
+                "platform_y",
+                format!(
+                    "{}; expected 150 < platform_y <= height - platform_height",
+                    p.platform_y
+                ),
+            ));
         }
         super::check_steps(p.max_episode_steps)
     }
@@ -203,12 +231,18 @@ impl Env for Lander {
     fn action_space(p: &LanderParams) -> ActionSpace {
         match p.action_mode {
             ActionMode::Discrete => ActionSpace::Discrete(8),
-            ActionMode::Continuous => ActionSpace::Box { low: vec![-1.0; 3], high: vec![1.0; 3] },
+            ActionMode::Continuous => ActionSpace::Box {
+                low: vec![-1.0; 3],
+                high: vec![1.0; 3],
+            },
         }
     }
 
     fn obs_bounds(_: &LanderParams) -> (Vec<f32>, Vec<f32>) {
-        (vec![-0.05, -0.05, -1.0, -1.0, -0.5, -1.05, -1.05], vec![1.05, 1.05, 1.0, 1.0, 0.5, 1.05, 1.05])
+        (
+            vec![-0.05, -0.05, -1.0, -1.0, -0.5, -1.05, -1.05],
+            vec![1.05, 1.05, 1.0, 1.0, 0.5, 1.05, 1.05],
+        )
     }
 
     fn reset(rng: &mut Rng, p: &LanderParams) -> LanderState {
@@ -221,7 +255,7 @@ impl Env for Lander {
     fn step(s: &mut LanderState, action: &[f32], rng: &mut Rng, p: &LanderParams) -> StepOut {
         let (left, right, thrust) = switches(action, p.action_mode);
         let (cx, cy) = Self::platform_centre(s, p);
-        let d_prev = (cx - s.x).hypot(cy - s.y);
+        let d_prev = math::length(cx - s.x, cy - s.y);
         s.angle = wrap180(s.angle + p.rotation_speed * (left as u32 as f32 - right as u32 as f32));
         if thrust {
             let (nx, ny) = nose(s.angle);
@@ -229,7 +263,7 @@ impl Env for Lander {
             s.vy += ny * p.thrust;
         }
         s.vy += p.gravity;
-        let mut speed = s.vx.hypot(s.vy);
+        let mut speed = math::length(s.vx, s.vy);
         if speed > p.max_speed {
             let k = p.max_speed / speed;
             s.vx *= k;
@@ -238,16 +272,25 @@ impl Env for Lander {
         }
         s.x += s.vx;
         s.y += s.vy;
-        let d = (cx - s.x).hypot(cy - s.y);
+        let d = math::length(cx - s.x, cy - s.y);
         let mut reward = d_prev - d;
 
         // Circle-rectangle touch: nearest point of the platform to the rocket's centre.
         let qx = s.x.clamp(s.platform_x, s.platform_x + p.platform_width);
         let qy = s.y.clamp(p.platform_y, p.platform_y + p.platform_height);
-        let touch = (s.x - qx) * (s.x - qx) + (s.y - qy) * (s.y - qy) <= p.rocket_radius * p.rocket_radius;
+        let touch =
+            (s.x - qx) * (s.x - qx) + (s.y - qy) * (s.y - qy) <= p.rocket_radius * p.rocket_radius;
         let off_screen = s.x < 0.0 || s.x > p.width || s.y < 0.0 || s.y > p.height;
-        s.slow_steps = if speed < p.slow_speed { s.slow_steps + 1 } else { 0 };
-        s.still_steps = if s.vx.abs() < p.still_vx { s.still_steps + 1 } else { 0 };
+        s.slow_steps = if speed < p.slow_speed {
+            s.slow_steps + 1
+        } else {
+            0
+        };
+        s.still_steps = if s.vx.abs() < p.still_vx {
+            s.still_steps + 1
+        } else {
+            0
+        };
         let stalled = s.slow_steps > p.stall_steps_limit || s.still_steps > p.stall_steps_limit;
 
         let mut crash = off_screen || stalled;
@@ -263,7 +306,10 @@ impl Env for Lander {
         if crash {
             reward -= 100.0;
         }
-        StepOut { reward: reward * p.reward_scale, terminated: crash }
+        StepOut {
+            reward: reward * p.reward_scale,
+            terminated: crash,
+        }
     }
 
     fn observe(s: &LanderState, p: &LanderParams, out: &mut [f32]) {
@@ -280,7 +326,15 @@ impl Env for Lander {
     fn draw(s: &LanderState, p: &LanderParams, frame: &mut [u8]) {
         let view = View::screen(p.width, p.height);
         raster::clear(frame, 0);
-        raster::fill_rect(frame, &view, s.platform_x, p.platform_y, s.platform_x + p.platform_width, p.platform_y + p.platform_height, 128);
+        raster::fill_rect(
+            frame,
+            &view,
+            s.platform_x,
+            p.platform_y,
+            s.platform_x + p.platform_width,
+            p.platform_y + p.platform_height,
+            128,
+        );
         draw_rocket(frame, &view, s.x, s.y, s.angle, p.rocket_draw_length, 255);
     }
 

@@ -57,12 +57,21 @@ impl ActionSpace {
 
     /// Check one instance's action: length, finiteness, range.
     pub fn check(&self, index: usize, a: &[f32]) -> Result<()> {
-        let bad = |component: String, message: String| Err(Error::Action { index, component, message });
+        let bad = |component: String, message: String| {
+            Err(Error::Action {
+                index,
+                component,
+                message,
+            })
+        };
         match self {
             ActionSpace::Discrete(n) => {
                 let v = a[0];
-                if !(v.is_finite() && v >= 0.0 && v < *n as f32 && v.fract() == 0.0) {
-                    return bad(String::new(), format!("{v} is not an integer in 0..{n} (Discrete({n}))"));
+                if !(v.is_finite() && v >= 0.0 && v < *n as f32 && v as u32 as f32 == v) {
+                    return bad(
+                        String::new(),
+                        format!("{v} is not an integer in 0..{n} (Discrete({n}))"),
+                    );
                 }
             }
             ActionSpace::Box { low, high } => {
@@ -71,7 +80,10 @@ impl ActionSpace {
                         return bad(format!(" component {i}"), "NaN".into());
                     }
                     if v < low[i] || v > high[i] {
-                        return bad(format!(" component {i}"), format!("{v} is outside [{}, {}]", low[i], high[i]));
+                        return bad(
+                            format!(" component {i}"),
+                            format!("{v} is outside [{}, {}]", low[i], high[i]),
+                        );
                     }
                 }
             }
@@ -137,7 +149,9 @@ pub trait Env: Sized + Send + Sync + 'static {
 }
 
 /// Observation mode: a small f32 vector, or the 4-frame stack of 64x64 u8 frames.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum ObsMode {
     #[default]
@@ -155,19 +169,50 @@ pub struct EnvInfo {
 
 /// Every registered env, in ENVS.md order.
 pub const REGISTRY: &[EnvInfo] = &[
-    EnvInfo { name: "moon", summary: "rocket chases the moon (800x600, continuous or 12 discrete actions)", default_obs: ObsMode::State },
-    EnvInfo { name: "pixel_lander", summary: "`moon` through 64x64 pixels, 3 gray levels: the headline", default_obs: ObsMode::Pixels },
-    EnvInfo { name: "lander", summary: "land the rocket on a platform (8 discrete switch actions)", default_obs: ObsMode::State },
-    EnvInfo { name: "quadcopter", summary: "hover at a target height (1-D, discrete) or point (planar, continuous)", default_obs: ObsMode::State },
-    EnvInfo { name: "dino", summary: "the offline-browser dinosaur runner (jump / duck)", default_obs: ObsMode::State },
-    EnvInfo { name: "cartpole", summary: "Gymnasium CartPole-v1, transition for transition", default_obs: ObsMode::State },
+    EnvInfo {
+        name: "moon",
+        summary: "rocket chases the moon (800x600, continuous or 12 discrete actions)",
+        default_obs: ObsMode::State,
+    },
+    EnvInfo {
+        name: "pixel_lander",
+        summary: "`moon` through 64x64 pixels, 3 gray levels: the headline",
+        default_obs: ObsMode::Pixels,
+    },
+    EnvInfo {
+        name: "lander",
+        summary: "land the rocket on a platform (8 discrete switch actions)",
+        default_obs: ObsMode::State,
+    },
+    EnvInfo {
+        name: "quadcopter",
+        summary: "hover at a target height (1-D, discrete) or point (planar, continuous)",
+        default_obs: ObsMode::State,
+    },
+    EnvInfo {
+        name: "dino",
+        summary: "the offline-browser dinosaur runner (jump / duck)",
+        default_obs: ObsMode::State,
+    },
+    EnvInfo {
+        name: "cartpole",
+        summary: "Gymnasium CartPole-v1, transition for transition",
+        default_obs: ObsMode::State,
+    },
 ];
 
 pub fn info(name: &str) -> Result<&'static EnvInfo> {
-    REGISTRY.iter().find(|e| e.name == name).ok_or_else(|| Error::UnknownEnv {
-        name: name.to_string(),
-        expected: REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", "),
-    })
+    REGISTRY
+        .iter()
+        .find(|e| e.name == name)
+        .ok_or_else(|| Error::UnknownEnv {
+            name: name.to_string(),
+            expected: REGISTRY
+                .iter()
+                .map(|e| e.name)
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
 }
 
 /// Call `$body` with `$E` bound to the env type registered as `$name`.
@@ -195,7 +240,9 @@ macro_rules! with_env {
                 type $E = $crate::envs::cartpole::CartPole;
                 Ok($body)
             }
-            other => $crate::envs::info(other).map(|_| unreachable!("registered env without a type")),
+            other => {
+                $crate::envs::info(other).map(|_| unreachable!("registered env without a type"))
+            }
         }
     }};
 }
@@ -203,7 +250,7 @@ macro_rules! with_env {
 /// Wrap an angle in degrees into `[-180, 180)`.
 #[inline(always)]
 pub fn wrap180(a: f32) -> f32 {
-    a - 360.0 * ((a + 180.0) / 360.0).floor()
+    a - 360.0 * crate::math::floor((a + 180.0) / 360.0)
 }
 
 /// `max_episode_steps` must be at least 1.
@@ -218,7 +265,10 @@ pub(crate) fn check_steps(n: u32) -> Result<()> {
 pub(crate) fn check_positive(fields: &[(&str, f32)]) -> Result<()> {
     for &(field, v) in fields {
         if !(v.is_finite() && v > 0.0) {
-            return Err(Error::invalid(field, format!("{v}; expected a finite value > 0")));
+            return Err(Error::invalid(
+                field,
+                format!("{v}; expected a finite value > 0"),
+            ));
         }
     }
     Ok(())
@@ -228,7 +278,9 @@ impl ActionSpace {
     /// Fill `out` (`[n, dim]`) with uniformly random valid actions (host-side `rand`).
     pub fn sample(&self, rng: &mut impl rand::RngExt, out: &mut [f32]) {
         match self {
-            ActionSpace::Discrete(n) => out.iter_mut().for_each(|a| *a = rng.random_range(0..*n) as f32),
+            ActionSpace::Discrete(n) => out
+                .iter_mut()
+                .for_each(|a| *a = rng.random_range(0..*n) as f32),
             ActionSpace::Box { low, high } => {
                 for a in out.chunks_exact_mut(low.len()) {
                     for (j, v) in a.iter_mut().enumerate() {

@@ -6,8 +6,8 @@
 //! * World 800 x 600, y down. The nose points along `(-sin a, -cos a)`: angle 0 is up,
 //!   positive angles turn left (counter-clockwise on screen).
 //! * Actions: `Box(-1, 1, (3,))` (default) — `a0` right rotation (> 0.5 strong, > 0.1 weak),
-//!   `a1` left rotation (same levels), `a2` thrust (> 0.7 strong 1.0, > 0.3 medium 0.6,
-//!   > 0 weak 0.3); or `action_mode = "discrete"`: `Discrete(12)`, index = rotation * 4 +
+//!   `a1` left rotation (same levels), `a2` thrust (above 0.7 strong 1.0, above 0.3
+//!   medium 0.6, above 0 weak 0.3); or `action_mode = "discrete"`: `Discrete(12)`, index = rotation * 4 +
 //!   thrust with rotation 0 none / 1 left / 2 right and thrust 0 none / 1 weak / 2 medium /
 //!   3 strong (strong rotation).
 //! * Observation (8):
@@ -37,6 +37,7 @@
 
 use super::{ActionMode, ActionSpace, Env, StepOut, wrap180};
 use crate::error::{Error, Result};
+use crate::math;
 use crate::render::{View, raster};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
@@ -127,14 +128,14 @@ pub struct Moon;
 /// Nose direction of a rocket at `angle` degrees (y down, 0 = up, + = left).
 #[inline(always)]
 pub fn nose(angle: f32) -> (f32, f32) {
-    let (s, c) = angle.to_radians().sin_cos();
+    let (s, c) = math::sin_cos(math::radians(angle));
     (-s, -c)
 }
 
 /// The heading (degrees) at which the nose points from `(x, y)` to `(tx, ty)`.
 #[inline(always)]
 pub fn heading_to(x: f32, y: f32, tx: f32, ty: f32) -> f32 {
-    (-(tx - x)).atan2(-(ty - y)).to_degrees()
+    math::degrees(math::atan2(-(tx - x), -(ty - y)))
 }
 
 fn spawn_moon(s: &mut MoonState, rng: &mut Rng, p: &MoonParams) {
@@ -142,11 +143,11 @@ fn spawn_moon(s: &mut MoonState, rng: &mut Rng, p: &MoonParams) {
     for _ in 0..8 {
         s.moon_x = rng.range(m, p.width - m);
         s.moon_y = rng.range(m, p.height - m);
-        if (s.moon_x - s.x).hypot(s.moon_y - s.y) >= p.min_spawn_dist {
+        if math::length(s.moon_x - s.x, s.moon_y - s.y) >= p.min_spawn_dist {
             break;
         }
     }
-    s.spawn_dist = (s.moon_x - s.x).hypot(s.moon_y - s.y);
+    s.spawn_dist = math::length(s.moon_x - s.x, s.moon_y - s.y);
     s.steps_since_spawn = 0;
 }
 
@@ -154,6 +155,9 @@ fn spawn_moon(s: &mut MoonState, rng: &mut Rng, p: &MoonParams) {
 #[inline(always)]
 fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
     const THRUST: [f32; 4] = [0.0, 0.3, 0.6, 1.0];
+    const LEVEL: [f32; 3] = [0.0, 0.5, 1.0];
+    // Thresholds count up to a table index: no branch on a (random) action value.
+    let n = |a: f32, t: &[f32]| t.iter().map(|&x| (a > x) as usize).sum::<usize>();
     match mode {
         ActionMode::Discrete => {
             let i = action[0] as u32;
@@ -163,10 +167,12 @@ fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
             (right, left, THRUST[thr as usize])
         }
         ActionMode::Continuous => {
-            let level = |a: f32| if a > 0.5 { 1.0 } else if a > 0.1 { 0.5 } else { 0.0 };
-            let t = action[2];
-            let thrust = if t > 0.7 { 1.0 } else if t > 0.3 { 0.6 } else if t > 0.0 { 0.3 } else { 0.0 };
-            (level(action[0]), level(action[1]), thrust)
+            let level = |a: f32| LEVEL[n(a, &[0.1, 0.5])];
+            (
+                level(action[0]),
+                level(action[1]),
+                THRUST[n(action[2], &[0.0, 0.3, 0.7])],
+            )
         }
     }
 }
@@ -179,7 +185,10 @@ impl Env for Moon {
     fn preset(name: &str) -> Option<MoonParams> {
         match name {
             "default" => Some(MoonParams::default()),
-            "source" => Some(MoonParams { reward_scale: 1.0, ..MoonParams::default() }),
+            "source" => Some(MoonParams {
+                reward_scale: 1.0,
+                ..MoonParams::default()
+            }),
             _ => None,
         }
     }
@@ -194,13 +203,25 @@ impl Env for Moon {
             ("moon_radius", p.moon_radius),
             ("rocket_draw_length", p.rocket_draw_length),
         ])?;
-        for (f, v) in [("gravity", p.gravity), ("thrust", p.thrust), ("reward_scale", p.reward_scale), ("slow_speed", p.slow_speed), ("min_spawn_dist", p.min_spawn_dist)] {
+        for (f, v) in [
+            ("gravity", p.gravity),
+            ("thrust", p.thrust),
+            ("reward_scale", p.reward_scale),
+            ("slow_speed", p.slow_speed),
+            ("min_spawn_dist", p.min_spawn_dist),
+        ] {
             if !v.is_finite() {
                 return Err(Error::invalid(f, format!("{v}; expected a finite value")));
             }
         }
         if !(p.spawn_margin >= 0.0 && 2.0 * p.spawn_margin < p.width.min(p.height)) {
-            return Err(Error::invalid("spawn_margin", format!("{}; expected 0 <= margin < min(width, height) / 2", p.spawn_margin)));
+            return Err(Error::invalid(
+                "spawn_margin",
+                format!(
+                    "{}; expected 0 <= margin < min(width, height) / 2",
+                    p.spawn_margin
+                ),
+            ));
         }
         super::check_steps(p.max_episode_steps)
     }
@@ -211,13 +232,19 @@ impl Env for Moon {
 
     fn action_space(p: &MoonParams) -> ActionSpace {
         match p.action_mode {
-            ActionMode::Continuous => ActionSpace::Box { low: vec![-1.0; 3], high: vec![1.0; 3] },
+            ActionMode::Continuous => ActionSpace::Box {
+                low: vec![-1.0; 3],
+                high: vec![1.0; 3],
+            },
             ActionMode::Discrete => ActionSpace::Discrete(12),
         }
     }
 
     fn obs_bounds(_: &MoonParams) -> (Vec<f32>, Vec<f32>) {
-        (vec![-1.0, -1.0, -1.0, -1.0, -1.0, -1.0, 0.0, 0.0], vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5])
+        (
+            vec![-1.0, -1.0, -1.0, -1.0, -1.0, -1.0, 0.0, 0.0],
+            vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5],
+        )
     }
 
     fn reset(rng: &mut Rng, p: &MoonParams) -> MoonState {
@@ -229,22 +256,21 @@ impl Env for Moon {
         s
     }
 
+    #[inline(always)]
     fn step(s: &mut MoonState, action: &[f32], rng: &mut Rng, p: &MoonParams) -> StepOut {
         let (right, left, thrust) = controls(action, p.action_mode);
         s.steps_since_spawn += 1;
-        let d_prev = (s.moon_x - s.x).hypot(s.moon_y - s.y);
+        let d_prev = math::length(s.moon_x - s.x, s.moon_y - s.y);
 
         s.ang_vel = p.rotation_speed * (left - right);
         s.angle = wrap180(s.angle + s.ang_vel);
         let (nx, ny) = nose(s.angle);
         s.vx += nx * p.thrust * thrust;
         s.vy += ny * p.thrust * thrust + p.gravity;
-        let speed = s.vx.hypot(s.vy);
-        if speed > p.max_speed {
-            let k = p.max_speed / speed;
-            s.vx *= k;
-            s.vy *= k;
-        }
+        // Clamp the speed: k = 1 below max_speed (and at rest, where max / 0 = inf).
+        let k = (p.max_speed / math::length(s.vx, s.vy)).min(1.0);
+        s.vx *= k;
+        s.vy *= k;
         s.x += s.vx;
         s.y += s.vy;
         // Edges bounce: the velocity component into the wall is inverted, the position clamped.
@@ -264,19 +290,15 @@ impl Env for Moon {
             s.vy = -s.vy.abs();
         }
 
-        let d = (s.moon_x - s.x).hypot(s.moon_y - s.y);
+        let d = math::length(s.moon_x - s.x, s.moon_y - s.y);
         let err = wrap180(s.angle - heading_to(s.x, s.y, s.moon_x, s.moon_y)).abs();
         let mut reward = -0.1;
         if p.shaped {
-            reward += 5.0 * (d_prev - d);
-            if d > d_prev {
-                reward += 10.0 * (d_prev - d);
-            }
-            reward += (90.0 - err) / 9.0;
-            if thrust > 0.0 && err > 90.0 {
-                reward -= 5.0;
-            }
-            let lag = s.steps_since_spawn as f32 - s.spawn_dist / p.max_speed;
+            // 5x the approach, 15x in all when the distance grew.
+            reward += 5.0 * (d_prev - d) + 10.0 * (d_prev - d).min(0.0);
+            reward += (90.0 - err) * (1.0 / 9.0);
+            reward -= 5.0 * (thrust > 0.0 && err > 90.0) as u32 as f32;
+            let lag = s.steps_since_spawn as f32 - s.spawn_dist * (1.0 / p.max_speed);
             reward += (-0.01 * lag).clamp(-1.0, 0.0);
         }
         if d < p.rocket_radius + p.moon_radius {
@@ -284,25 +306,31 @@ impl Env for Moon {
             s.hits += 1;
             spawn_moon(s, rng, p);
         }
-        let moving = s.vx.hypot(s.vy) >= p.slow_speed;
+        let moving = math::length(s.vx, s.vy) >= p.slow_speed;
         s.slow_steps = if moving { 0 } else { s.slow_steps + 1 };
         let terminated = s.slow_steps > p.slow_steps_limit;
         if terminated && p.shaped {
             reward -= 100.0;
         }
-        StepOut { reward: reward * p.reward_scale, terminated }
+        StepOut {
+            reward: reward * p.reward_scale,
+            terminated,
+        }
     }
 
+    #[inline(always)]
     fn observe(s: &MoonState, p: &MoonParams, out: &mut [f32]) {
         let err = wrap180(s.angle - heading_to(s.x, s.y, s.moon_x, s.moon_y));
-        out[0] = (s.moon_x - s.x) / p.width;
-        out[1] = (s.moon_y - s.y) / p.height;
-        out[2] = err / 180.0;
-        out[3] = s.vx / p.max_speed;
-        out[4] = s.vy / p.max_speed;
+        // Products with reciprocals: one division per constant, not per component.
+        let (iw, ih, iv) = (1.0 / p.width, 1.0 / p.height, 1.0 / p.max_speed);
+        out[0] = (s.moon_x - s.x) * iw;
+        out[1] = (s.moon_y - s.y) * ih;
+        out[2] = err * (1.0 / 180.0);
+        out[3] = s.vx * iv;
+        out[4] = s.vy * iv;
         out[5] = s.ang_vel / p.rotation_speed;
-        out[6] = s.x.min(p.width - s.x) / p.width;
-        out[7] = s.y.min(p.height - s.y) / p.height;
+        out[6] = s.x.min(p.width - s.x) * iw;
+        out[7] = s.y.min(p.height - s.y) * ih;
     }
 
     fn draw(s: &MoonState, p: &MoonParams, frame: &mut [u8]) {

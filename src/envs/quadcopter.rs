@@ -29,6 +29,7 @@
 
 use super::{ActionSpace, Env, StepOut};
 use crate::error::{Error, Result};
+use crate::math;
 use crate::render::{View, raster};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
@@ -130,30 +131,60 @@ impl Env for Quadcopter {
     fn preset(name: &str) -> Option<QuadcopterParams> {
         match name {
             "default" => Some(QuadcopterParams::default()),
-            "source" => Some(QuadcopterParams { start_spread: 0.0, ..QuadcopterParams::default() }),
+            "source" => Some(QuadcopterParams {
+                start_spread: 0.0,
+                ..QuadcopterParams::default()
+            }),
             _ => None,
         }
     }
 
     fn validate(p: &QuadcopterParams) -> Result<()> {
-        super::check_positive(&[("dt", p.dt), ("max_rotor_thrust", p.max_rotor_thrust), ("arm", p.arm), ("inertia", p.inertia), ("max_tilt", p.max_tilt)])?;
-        for (f, v) in [("gravity", p.gravity), ("thrust", p.thrust), ("reverse_thrust", p.reverse_thrust), ("tilt_cost", p.tilt_cost), ("spin_cost", p.spin_cost)] {
+        super::check_positive(&[
+            ("dt", p.dt),
+            ("max_rotor_thrust", p.max_rotor_thrust),
+            ("arm", p.arm),
+            ("inertia", p.inertia),
+            ("max_tilt", p.max_tilt),
+        ])?;
+        for (f, v) in [
+            ("gravity", p.gravity),
+            ("thrust", p.thrust),
+            ("reverse_thrust", p.reverse_thrust),
+            ("tilt_cost", p.tilt_cost),
+            ("spin_cost", p.spin_cost),
+        ] {
             if !v.is_finite() {
                 return Err(Error::invalid(f, format!("{v}; expected a finite value")));
             }
         }
         if !(p.num_actions == 2 || p.num_actions == 3) {
-            return Err(Error::invalid("num_actions", format!("{}; expected 2 or 3", p.num_actions)));
+            return Err(Error::invalid(
+                "num_actions",
+                format!("{}; expected 2 or 3", p.num_actions),
+            ));
         }
         if !(p.y_min < p.target_y && p.target_y < p.y_max) {
-            return Err(Error::invalid("target_y", format!("{}; expected y_min < target_y < y_max", p.target_y)));
+            return Err(Error::invalid(
+                "target_y",
+                format!("{}; expected y_min < target_y < y_max", p.target_y),
+            ));
         }
         if !(p.x_min < p.target_x && p.target_x < p.x_max) {
-            return Err(Error::invalid("target_x", format!("{}; expected x_min < target_x < x_max", p.target_x)));
+            return Err(Error::invalid(
+                "target_x",
+                format!("{}; expected x_min < target_x < x_max", p.target_x),
+            ));
         }
         let room = (p.target_y - p.y_min).min(p.y_max - p.target_y);
         if !(p.start_spread >= 0.0 && p.start_spread < room) {
-            return Err(Error::invalid("start_spread", format!("{}; expected 0 <= spread < {room} (the distance from target_y to the nearest bound)", p.start_spread)));
+            return Err(Error::invalid(
+                "start_spread",
+                format!(
+                    "{}; expected 0 <= spread < {room} (the distance from target_y to the nearest bound)",
+                    p.start_spread
+                ),
+            ));
         }
         super::check_steps(p.max_episode_steps)
     }
@@ -165,14 +196,20 @@ impl Env for Quadcopter {
     fn action_space(p: &QuadcopterParams) -> ActionSpace {
         match p.mode {
             QuadMode::OneD => ActionSpace::Discrete(p.num_actions),
-            QuadMode::Planar => ActionSpace::Box { low: vec![0.0; 2], high: vec![p.max_rotor_thrust; 2] },
+            QuadMode::Planar => ActionSpace::Box {
+                low: vec![0.0; 2],
+                high: vec![p.max_rotor_thrust; 2],
+            },
         }
     }
 
     fn obs_bounds(p: &QuadcopterParams) -> (Vec<f32>, Vec<f32>) {
         match p.mode {
             QuadMode::OneD => (vec![-1.0, -3.0], vec![1.1, 3.0]),
-            QuadMode::Planar => (vec![-1.2, -1.2, -1.0, -3.0, -3.0, -1.0], vec![1.2, 1.2, 1.0, 3.0, 3.0, 1.0]),
+            QuadMode::Planar => (
+                vec![-1.2, -1.2, -1.0, -3.0, -3.0, -1.0],
+                vec![1.2, 1.2, 1.0, 3.0, 3.0, 1.0],
+            ),
         }
     }
 
@@ -186,7 +223,12 @@ impl Env for Quadcopter {
         s
     }
 
-    fn step(s: &mut QuadcopterState, action: &[f32], _rng: &mut Rng, p: &QuadcopterParams) -> StepOut {
+    fn step(
+        s: &mut QuadcopterState,
+        action: &[f32],
+        _rng: &mut Rng,
+        p: &QuadcopterParams,
+    ) -> StepOut {
         match p.mode {
             QuadMode::OneD => {
                 let a = match action[0] as u32 {
@@ -197,21 +239,28 @@ impl Env for Quadcopter {
                 s.vy += (a - p.gravity) * p.dt;
                 s.y += s.vy * p.dt;
                 let reward = -(s.y - p.target_y).abs() / 100.0;
-                StepOut { reward, terminated: s.y > p.y_max || s.y < p.y_min }
+                StepOut {
+                    reward,
+                    terminated: s.y > p.y_max || s.y < p.y_min,
+                }
             }
             QuadMode::Planar => {
                 let (t1, t2) = (action[0], action[1]);
-                let (sin, cos) = s.theta.sin_cos();
+                let (sin, cos) = math::sin_cos(s.theta);
                 s.vx += -(t1 + t2) * sin * p.dt;
                 s.vy += ((t1 + t2) * cos - p.gravity) * p.dt;
                 s.omega += p.arm * (t2 - t1) / p.inertia * p.dt;
                 s.x += s.vx * p.dt;
                 s.y += s.vy * p.dt;
                 s.theta += s.omega * p.dt;
-                let dist = (s.x - p.target_x).hypot(s.y - p.target_y);
-                let reward = -dist / 100.0 - p.tilt_cost * s.theta.abs() - p.spin_cost * s.omega.abs();
+                let dist = math::length(s.x - p.target_x, s.y - p.target_y);
+                let reward =
+                    -dist / 100.0 - p.tilt_cost * s.theta.abs() - p.spin_cost * s.omega.abs();
                 let out = s.x < p.x_min || s.x > p.x_max || s.y < p.y_min || s.y > p.y_max;
-                StepOut { reward, terminated: out || s.theta.abs() > p.max_tilt }
+                StepOut {
+                    reward,
+                    terminated: out || s.theta.abs() > p.max_tilt,
+                }
             }
         }
     }
@@ -238,10 +287,18 @@ impl Env for Quadcopter {
         raster::clear(frame, 0);
         match p.mode {
             // One pixel row (600 / 64 world units) centred on the target height.
-            QuadMode::OneD => raster::fill_rect(frame, &view, 0.0, p.target_y - 4.6875, 600.0, p.target_y + 4.6875, 128),
+            QuadMode::OneD => raster::fill_rect(
+                frame,
+                &view,
+                0.0,
+                p.target_y - 4.6875,
+                600.0,
+                p.target_y + 4.6875,
+                128,
+            ),
             QuadMode::Planar => raster::fill_disc(frame, &view, p.target_x, p.target_y, 10.0, 128),
         }
-        let (sin, cos) = s.theta.sin_cos();
+        let (sin, cos) = math::sin_cos(s.theta);
         let at = |u: f32, v: f32| (s.x + u * cos - v * sin, s.y + u * sin + v * cos);
         raster::fill_box(frame, &view, s.x, s.y, 40.0, 6.0, cos, sin, 255);
         for side in [-34.0, 34.0] {

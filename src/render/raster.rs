@@ -26,14 +26,24 @@ pub struct View {
 impl View {
     /// A screen-style world `[0, w) x [0, h)` with y pointing down.
     pub fn screen(w: f32, h: f32) -> Self {
-        Self { sx: SIDE / w, sy: SIDE / h, ox: 0.0, oy: 0.0 }
+        Self {
+            sx: SIDE / w,
+            sy: SIDE / h,
+            ox: 0.0,
+            oy: 0.0,
+        }
     }
 
     /// A world window `[x0, x1) x [y0, y1)` with y pointing up (row 0 shows `y1`).
     pub fn y_up(x0: f32, x1: f32, y0: f32, y1: f32) -> Self {
         let sx = SIDE / (x1 - x0);
         let sy = SIDE / (y1 - y0);
-        Self { sx, sy: -sy, ox: -x0 * sx, oy: y1 * sy }
+        Self {
+            sx,
+            sy: -sy,
+            ox: -x0 * sx,
+            oy: y1 * sy,
+        }
     }
 
     #[inline(always)]
@@ -45,7 +55,7 @@ impl View {
 /// First pixel whose centre is >= `a`, clamped to the frame.
 #[inline(always)]
 fn first_px(a: f32) -> i32 {
-    ((a - 0.5).ceil() as i32).clamp(0, FRAME_SIDE as i32)
+    (crate::math::ceil(a - 0.5) as i32).clamp(0, FRAME_SIDE as i32)
 }
 
 /// Fill the whole frame with `level`.
@@ -98,7 +108,14 @@ fn edge(ax: f32, ay: f32, bx: f32, by: f32, px: f32, py: f32) -> f32 {
 
 /// Fill the world triangle `a, b, c` (either winding).
 #[inline]
-pub fn fill_triangle(frame: &mut [u8], view: &View, a: [f32; 2], b: [f32; 2], c: [f32; 2], level: u8) {
+pub fn fill_triangle(
+    frame: &mut [u8],
+    view: &View,
+    a: [f32; 2],
+    b: [f32; 2],
+    c: [f32; 2],
+    level: u8,
+) {
     let (ax, ay) = view.map(a[0], a[1]);
     let (mut bx, mut by) = view.map(b[0], b[1]);
     let (mut cx, mut cy) = view.map(c[0], c[1]);
@@ -106,8 +123,14 @@ pub fn fill_triangle(frame: &mut [u8], view: &View, a: [f32; 2], b: [f32; 2], c:
         std::mem::swap(&mut bx, &mut cx);
         std::mem::swap(&mut by, &mut cy);
     }
-    let (px0, px1) = (first_px(ax.min(bx).min(cx)), first_px(ax.max(bx).max(cx) + 1.0));
-    let (py0, py1) = (first_px(ay.min(by).min(cy)), first_px(ay.max(by).max(cy) + 1.0));
+    let (px0, px1) = (
+        first_px(ax.min(bx).min(cx)),
+        first_px(ax.max(bx).max(cx) + 1.0),
+    );
+    let (py0, py1) = (
+        first_px(ay.min(by).min(cy)),
+        first_px(ay.max(by).max(cy) + 1.0),
+    );
     for py in py0..py1 {
         let y = py as f32 + 0.5;
         let row = py as usize * FRAME_SIDE;
@@ -125,7 +148,15 @@ pub fn fill_triangle(frame: &mut [u8], view: &View, a: [f32; 2], b: [f32; 2], c:
 
 /// Fill the world quadrilateral `a, b, c, d` (convex, in order) as two triangles.
 #[inline]
-pub fn fill_quad(frame: &mut [u8], view: &View, a: [f32; 2], b: [f32; 2], c: [f32; 2], d: [f32; 2], level: u8) {
+pub fn fill_quad(
+    frame: &mut [u8],
+    view: &View,
+    a: [f32; 2],
+    b: [f32; 2],
+    c: [f32; 2],
+    d: [f32; 2],
+    level: u8,
+) {
     fill_triangle(frame, view, a, b, c, level);
     fill_triangle(frame, view, a, c, d, level);
 }
@@ -134,9 +165,27 @@ pub fn fill_quad(frame: &mut [u8], view: &View, a: [f32; 2], b: [f32; 2], c: [f3
 /// `(cos, sin)` in world coordinates.
 #[inline]
 #[allow(clippy::too_many_arguments)]
-pub fn fill_box(frame: &mut [u8], view: &View, cx: f32, cy: f32, hw: f32, hh: f32, cos: f32, sin: f32, level: u8) {
+pub fn fill_box(
+    frame: &mut [u8],
+    view: &View,
+    cx: f32,
+    cy: f32,
+    hw: f32,
+    hh: f32,
+    cos: f32,
+    sin: f32,
+    level: u8,
+) {
     let p = |u: f32, v: f32| [cx + u * cos - v * sin, cy + u * sin + v * cos];
-    fill_quad(frame, view, p(-hw, -hh), p(hw, -hh), p(hw, hh), p(-hw, hh), level);
+    fill_quad(
+        frame,
+        view,
+        p(-hw, -hh),
+        p(hw, -hh),
+        p(hw, hh),
+        p(-hw, hh),
+        level,
+    );
 }
 
 #[cfg(test)]

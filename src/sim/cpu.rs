@@ -62,12 +62,40 @@ impl<'a, S> Lanes<'a, S> {
         let (t0, t1) = self.terminated.split_at_mut(n);
         let (u0, u1) = self.truncated.split_at_mut(n);
         let (fs0, fs1) = self.final_states.split_at_mut(n);
-        let (fo0, fo1) = self.final_obs.split_at_mut((n * od).min(self.final_obs.len()));
+        let (fo0, fo1) = self
+            .final_obs
+            .split_at_mut((n * od).min(self.final_obs.len()));
         let (fm0, fm1) = self.final_meta.split_at_mut(n);
         let (a0, a1) = self.actions.split_at((n * ad).min(self.actions.len()));
         (
-            Lanes { first: self.first, states: s0, meta: m0, obs: o0, ring: g0, rewards: r0, terminated: t0, truncated: u0, final_states: fs0, final_obs: fo0, final_meta: fm0, actions: a0 },
-            Lanes { first: self.first + n, states: s1, meta: m1, obs: o1, ring: g1, rewards: r1, terminated: t1, truncated: u1, final_states: fs1, final_obs: fo1, final_meta: fm1, actions: a1 },
+            Lanes {
+                first: self.first,
+                states: s0,
+                meta: m0,
+                obs: o0,
+                ring: g0,
+                rewards: r0,
+                terminated: t0,
+                truncated: u0,
+                final_states: fs0,
+                final_obs: fo0,
+                final_meta: fm0,
+                actions: a0,
+            },
+            Lanes {
+                first: self.first + n,
+                states: s1,
+                meta: m1,
+                obs: o1,
+                ring: g1,
+                rewards: r1,
+                terminated: t1,
+                truncated: u1,
+                final_states: fs1,
+                final_obs: fo1,
+                final_meta: fm1,
+                actions: a1,
+            },
         )
     }
 }
@@ -80,8 +108,19 @@ impl<E: Env> CpuVecEnv<E> {
         let n = batch.num_envs;
         let obs_dim = E::obs_dim(&params);
         let pixels = batch.obs == ObsMode::Pixels;
-        let ring_len = if pixels { n.checked_mul(RING_BYTES) } else { Some(0) };
-        let ring_len = ring_len.filter(|&b| b <= isize::MAX as usize).ok_or_else(|| Error::invalid("num_envs", format!("{n} pixel instances do not fit in memory")))?;
+        let ring_len = if pixels {
+            n.checked_mul(RING_BYTES)
+        } else {
+            Some(0)
+        };
+        let ring_len = ring_len
+            .filter(|&b| b <= isize::MAX as usize)
+            .ok_or_else(|| {
+                Error::invalid(
+                    "num_envs",
+                    format!("{n} pixel instances do not fit in memory"),
+                )
+            })?;
         let state_obs = if pixels { 0 } else { n * obs_dim };
         let mut env = Self {
             name: name.to_string(),
@@ -132,14 +171,33 @@ impl<E: Env> CpuVecEnv<E> {
 
     /// Instances per task below which splitting further does not pay.
     fn grain(&self) -> usize {
-        if self.batch.obs == ObsMode::Pixels { 512 } else { 8192 }
+        if self.batch.obs == ObsMode::Pixels {
+            512
+        } else {
+            8192
+        }
     }
 
     fn run_parallel(&mut self, actions: &[f32], reset: bool) {
         let (od, ad, grain) = (self.obs_dim, self.space.dim(), self.grain());
-        let rb = if self.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
-        let od = if self.batch.obs == ObsMode::Pixels { 0 } else { od };
-        let ctx = Ctx::<E> { params: &self.params, seed: self.batch.seed, max_steps: self.max_steps, od, ad, rb };
+        let rb = if self.batch.obs == ObsMode::Pixels {
+            RING_BYTES
+        } else {
+            0
+        };
+        let od = if self.batch.obs == ObsMode::Pixels {
+            0
+        } else {
+            od
+        };
+        let ctx = Ctx::<E> {
+            params: &self.params,
+            seed: self.batch.seed,
+            max_steps: self.max_steps,
+            od,
+            ad,
+            rb,
+        };
         let lanes = Lanes {
             first: 0,
             states: &mut self.states,
@@ -172,19 +230,37 @@ impl<E: Env> CpuVecEnv<E> {
         let ad = self.space.dim();
         let n = self.batch.num_envs;
         if actions.len() != n * ad {
-            return Err(Error::Shape { what: "actions".into(), expected: format!("[{n}, {ad}] = {} floats for {}", n * ad, self.space.describe()), got: format!("{} floats", actions.len()) });
+            return Err(Error::Shape {
+                what: "actions".into(),
+                expected: format!(
+                    "[{n}, {ad}] = {} floats for {}",
+                    n * ad,
+                    self.space.describe()
+                ),
+                got: format!("{} floats", actions.len()),
+            });
         }
         match &self.space {
             // Fast path: one comparison chain per instance, the detailed message on failure.
             ActionSpace::Discrete(k) => {
                 let k = *k as f32;
-                if let Some(i) = actions.iter().position(|&a| !(a >= 0.0 && a < k && a.fract() == 0.0)) {
+                let valid = |a: f32| a >= 0.0 && a < k && a as u32 as f32 == a;
+                // A branch-free pass (vectorises); the failing index only on failure.
+                if !actions.iter().fold(true, |ok, &a| ok & valid(a)) {
+                    let i = actions.iter().position(|&a| !valid(a)).unwrap_or(0);
                     return self.space.check(i, &actions[i..i + 1]);
                 }
             }
-            space => {
-                for (i, a) in actions.chunks_exact(ad).enumerate() {
-                    space.check(i, a)?;
+            ActionSpace::Box { low, high } => {
+                let ok = actions.chunks_exact(ad).fold(true, |ok, a| {
+                    a.iter()
+                        .zip(low.iter().zip(high))
+                        .fold(ok, |ok, (&v, (&l, &h))| ok & (v >= l) & (v <= h))
+                });
+                if !ok {
+                    for (i, a) in actions.chunks_exact(ad).enumerate() {
+                        self.space.check(i, a)?;
+                    }
                 }
             }
         }
@@ -214,52 +290,90 @@ impl<E: Env> Ctx<'_, E> {
             let i = (l.first + k) as u32;
             let s = &mut l.states[k];
             *s = E::reset(&mut Rng::new(episode_key(self.seed, i, 0), 0), self.params);
-            l.meta[k] = Meta { episode: 0, t: 0, ep_return: 0.0, stack: StackView::START.0 };
+            l.meta[k] = Meta {
+                episode: 0,
+                t: 0,
+                ep_return: 0.0,
+                stack: StackView::START.0,
+            };
             l.rewards[k] = 0.0;
             l.terminated[k] = 0;
             l.truncated[k] = 0;
             if self.rb > 0 {
-                self.draw(s, &mut l.ring[k * self.rb..(k + 1) * self.rb], StackView::START);
+                self.draw(
+                    s,
+                    &mut l.ring[k * self.rb..(k + 1) * self.rb],
+                    StackView::START,
+                );
             } else {
                 E::observe(s, self.params, &mut l.obs[k * self.od..(k + 1) * self.od]);
             }
         }
     }
 
-    #[inline(always)]
     fn step_lanes(&self, l: Lanes<'_, E::State>) {
+        if self.rb > 0 {
+            self.step_lanes_mode::<true>(l)
+        } else {
+            self.step_lanes_mode::<false>(l)
+        }
+    }
+
+    /// The step loop, compiled once per observation mode so the hot path has no mode test.
+    ///
+    /// Pass 1 steps every instance and writes its observation (or frame) as if nothing
+    /// finished: a short loop without a data-dependent branch, which the CPU overlaps across
+    /// instances. Pass 2 visits only the finished instances (rare): it keeps what pass 1
+    /// wrote as the final observation, resets, and writes the new episode's first one.
+    #[inline(always)]
+    fn step_lanes_mode<const PIXELS: bool>(&self, l: Lanes<'_, E::State>) {
         let (od, ad, rb) = (self.od, self.ad, self.rb);
-        for k in 0..l.len() {
+        let rows = l
+            .states
+            .iter_mut()
+            .zip(l.meta.iter_mut())
+            .zip(l.rewards.iter_mut())
+            .zip(l.terminated.iter_mut())
+            .zip(l.truncated.iter_mut())
+            .zip(l.actions.chunks_exact(ad));
+        for (k, (((((s, m), reward), term), trunc), action)) in rows.enumerate() {
             let i = (l.first + k) as u32;
-            let s = &mut l.states[k];
-            let m = &mut l.meta[k];
-            let mut rng = Rng::new(episode_key(self.seed, i, m.episode), m.t + 1);
-            let out = E::step(s, &l.actions[k * ad..(k + 1) * ad], &mut rng, self.params);
+            let mut rng = Rng::for_episode(self.seed, i, m.episode, m.t + 1);
+            let out = E::step(s, action, &mut rng, self.params);
             m.t += 1;
             m.ep_return += out.reward;
-            let truncated = m.t >= self.max_steps;
-            l.rewards[k] = out.reward;
-            l.terminated[k] = out.terminated as u8;
-            l.truncated[k] = truncated as u8;
-            let mut view = StackView(m.stack).push();
-            if out.terminated || truncated {
-                l.final_states[k] = *s;
-                l.final_meta[k] = *m;
-                if rb > 0 {
-                    self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
-                    view = view.restart();
-                } else {
-                    E::observe(s, self.params, &mut l.final_obs[k * od..(k + 1) * od]);
-                }
-                m.episode += 1;
-                m.t = 0;
-                m.ep_return = 0.0;
-                *s = E::reset(&mut Rng::new(episode_key(self.seed, i, m.episode), 0), self.params);
-            }
-            if rb > 0 {
+            *reward = out.reward;
+            *term = out.terminated as u8;
+            *trunc = (m.t >= self.max_steps) as u8;
+            if PIXELS {
+                let view = StackView(m.stack).push();
                 self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
                 m.stack = view.0;
             } else {
+                E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
+            }
+        }
+        for k in 0..l.states.len() {
+            if l.terminated[k] | l.truncated[k] == 0 {
+                continue;
+            }
+            let i = (l.first + k) as u32;
+            let (s, m) = (&mut l.states[k], &mut l.meta[k]);
+            l.final_states[k] = *s;
+            l.final_meta[k] = *m;
+            m.episode += 1;
+            m.t = 0;
+            m.ep_return = 0.0;
+            *s = E::reset(
+                &mut Rng::new(episode_key(self.seed, i, m.episode), 0),
+                self.params,
+            );
+            if PIXELS {
+                let view = StackView(m.stack).restart();
+                self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
+                m.stack = view.0;
+            } else {
+                l.final_obs[k * od..(k + 1) * od].copy_from_slice(&l.obs[k * od..(k + 1) * od]);
                 E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
             }
         }
@@ -314,13 +428,24 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
         let n = self.batch.num_envs;
         let stack_bytes = STACK * FRAME_PIXELS;
         if self.batch.obs != ObsMode::Pixels {
-            return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
+            return Err(Error::invalid(
+                "obs",
+                "pixels were asked for, but this batch runs in state mode",
+            ));
         }
         if out.len() != n * stack_bytes {
-            return Err(Error::Shape { what: "pixel buffer".into(), expected: format!("[{n}, 4, 64, 64] = {} bytes", n * stack_bytes), got: format!("{} bytes", out.len()) });
+            return Err(Error::Shape {
+                what: "pixel buffer".into(),
+                expected: format!("[{n}, 4, 64, 64] = {} bytes", n * stack_bytes),
+                got: format!("{} bytes", out.len()),
+            });
         }
         use rayon::prelude::*;
-        out.par_chunks_mut(stack_bytes).zip(self.ring.par_chunks(RING_BYTES)).zip(self.meta.par_iter()).with_min_len(256).for_each(|((o, r), m)| StackView(m.stack).gather(r, o));
+        out.par_chunks_mut(stack_bytes)
+            .zip(self.ring.par_chunks(RING_BYTES))
+            .zip(self.meta.par_iter())
+            .with_min_len(256)
+            .for_each(|((o, r), m)| StackView(m.stack).gather(r, o));
         Ok(())
     }
 
@@ -335,18 +460,31 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn final_obs(&self, i: usize) -> &[f32] {
-        let od = if self.final_obs.is_empty() { 0 } else { self.obs_dim };
+        let od = if self.final_obs.is_empty() {
+            0
+        } else {
+            self.obs_dim
+        };
         &self.final_obs[i * od..(i + 1) * od]
     }
 
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
         if self.batch.obs != ObsMode::Pixels {
-            return Err(Error::invalid("obs", "final pixels were asked for, but this batch runs in state mode"));
+            return Err(Error::invalid(
+                "obs",
+                "final pixels were asked for, but this batch runs in state mode",
+            ));
         }
         if out.len() != STACK * FRAME_PIXELS || i >= self.batch.num_envs {
-            return Err(Error::Shape { what: "final pixel buffer".into(), expected: format!("16384 bytes for an instance < {}", self.batch.num_envs), got: format!("{} bytes for instance {i}", out.len()) });
+            return Err(Error::Shape {
+                what: "final pixel buffer".into(),
+                expected: format!("16384 bytes for an instance < {}", self.batch.num_envs),
+                got: format!("{} bytes for instance {i}", out.len()),
+            });
         }
-        StackView(self.meta[i].stack).final_stack().gather(&self.ring[i * RING_BYTES..(i + 1) * RING_BYTES], out);
+        StackView(self.meta[i].stack)
+            .final_stack()
+            .gather(&self.ring[i * RING_BYTES..(i + 1) * RING_BYTES], out);
         Ok(())
     }
 

@@ -77,7 +77,11 @@ pub trait VecEnv: Send {
     /// `step` with integer actions, for discrete spaces.
     fn step_discrete(&mut self, actions: &[u32]) -> Result<()> {
         if !self.action_space().is_discrete() {
-            return Err(Error::Shape { what: "actions".into(), expected: format!("continuous actions for {}", self.action_space().describe()), got: "discrete actions".into() });
+            return Err(Error::Shape {
+                what: "actions".into(),
+                expected: format!("continuous actions for {}", self.action_space().describe()),
+                got: "discrete actions".into(),
+            });
         }
         let a: Vec<f32> = actions.iter().map(|&a| a as f32).collect();
         self.step(&a)
@@ -106,7 +110,11 @@ pub trait VecEnv: Send {
 
 /// Build the CPU reference batch for a config.
 pub fn make_cpu(cfg: &EnvConfig, num_envs: usize, seed: u32) -> Result<Box<dyn VecEnv>> {
-    let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode() };
+    let batch = BatchConfig {
+        num_envs,
+        seed,
+        obs: cfg.obs_mode(),
+    };
     crate::with_env!(cfg.env.as_str(), E => {
         let params = cfg.params::<E>()?;
         Box::new(crate::sim::CpuVecEnv::<E>::new(&cfg.env, params, batch)?) as Box<dyn VecEnv>
