@@ -11,18 +11,8 @@ use std::time::Duration;
 
 fn env_step(c: &mut Criterion) {
     for obs in [ObsMode::State, ObsMode::Pixels] {
-        let mut group = c.benchmark_group(format!(
-            "cpu_{}",
-            if obs == ObsMode::State {
-                "state"
-            } else {
-                "pixels"
-            }
-        ));
-        group
-            .sample_size(10)
-            .warm_up_time(Duration::from_millis(300))
-            .measurement_time(Duration::from_secs(1));
+        let mut group = c.benchmark_group(format!("cpu_{}", if obs == ObsMode::State { "state" } else { "pixels" }));
+        group.sample_size(10).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(1));
         for info in REGISTRY {
             for n in [1usize, 64, 4096, 65536] {
                 let mut cfg = EnvConfig::new(info.name).unwrap();

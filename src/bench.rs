@@ -44,13 +44,7 @@ pub fn random_action_sets(env: &dyn VecEnv, seed: u64) -> Vec<Vec<f32>> {
 }
 
 /// Step `env` `warmup + steps` times with random actions and time the last `steps`.
-pub fn run(
-    env: &mut dyn VecEnv,
-    backend: &str,
-    steps: usize,
-    warmup: usize,
-    seed: u64,
-) -> Result<BenchResult> {
+pub fn run(env: &mut dyn VecEnv, backend: &str, steps: usize, warmup: usize, seed: u64) -> Result<BenchResult> {
     let sets = random_action_sets(env, seed);
     for k in 0..warmup {
         env.step(&sets[k % ACTION_SETS])?;
@@ -87,8 +81,7 @@ pub fn write_bandwidth_gbs() -> f64 {
     let mut best = f64::MAX;
     for r in 0..5u8 {
         let t = Instant::now();
-        buf.par_chunks_mut(1 << 20)
-            .for_each(|c| c.fill(r.wrapping_add(1)));
+        buf.par_chunks_mut(1 << 20).for_each(|c| c.fill(r.wrapping_add(1)));
         best = best.min(t.elapsed().as_secs_f64());
         std::hint::black_box(&buf);
     }

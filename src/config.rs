@@ -31,26 +31,18 @@ impl EnvConfig {
     /// The default config of a registered env.
     pub fn new(env: &str) -> Result<Self> {
         info(env)?;
-        Ok(Self {
-            env: env.to_string(),
-            obs: None,
-            preset: None,
-            params: toml::Table::new(),
-        })
+        Ok(Self { env: env.to_string(), obs: None, preset: None, params: toml::Table::new() })
     }
 
     pub fn from_toml(text: &str) -> Result<Self> {
-        let cfg: EnvConfig =
-            toml::from_str(text).map_err(|e| Error::Config(e.message().to_string()))?;
+        let cfg: EnvConfig = toml::from_str(text).map_err(|e| Error::Config(e.message().to_string()))?;
         info(&cfg.env)?;
         Ok(cfg)
     }
 
     pub fn load(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
         Self::from_toml(&text).map_err(|e| match e {
             Error::Config(m) => Error::Config(format!("{}: {m}", path.display())),
             other => other,
@@ -59,16 +51,13 @@ impl EnvConfig {
 
     /// The observation mode: the config's, else the env's default.
     pub fn obs_mode(&self) -> ObsMode {
-        self.obs
-            .unwrap_or_else(|| info(&self.env).map(|i| i.default_obs).unwrap_or_default())
+        self.obs.unwrap_or_else(|| info(&self.env).map(|i| i.default_obs).unwrap_or_default())
     }
 
     /// Apply `key=value` (value in TOML syntax; bare words are strings). `obs`, `preset`
     /// or `params.<field>` / `<field>`.
     pub fn set(&mut self, assignment: &str) -> Result<()> {
-        let (key, raw) = assignment
-            .split_once('=')
-            .ok_or_else(|| Error::invalid(assignment, "expected key=value"))?;
+        let (key, raw) = assignment.split_once('=').ok_or_else(|| Error::invalid(assignment, "expected key=value"))?;
         let (key, raw) = (key.trim(), raw.trim());
         let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
             .ok()
@@ -76,16 +65,15 @@ impl EnvConfig {
             .unwrap_or_else(|| toml::Value::String(raw.to_string()));
         match key {
             "obs" => {
-                self.obs = Some(value.try_into().map_err(|_| {
-                    Error::invalid("obs", format!("`{raw}`; expected \"state\" or \"pixels\""))
-                })?)
+                self.obs = Some(
+                    value
+                        .try_into()
+                        .map_err(|_| Error::invalid("obs", format!("`{raw}`; expected \"state\" or \"pixels\"")))?,
+                )
             }
             "preset" => self.preset = Some(raw.trim_matches('"').to_string()),
             "env" => {
-                return Err(Error::invalid(
-                    "env",
-                    "cannot be changed with --set; use --env or the config file",
-                ));
+                return Err(Error::invalid("env", "cannot be changed with --set; use --env or the config file"));
             }
             _ => {
                 let field = key.strip_prefix("params.").unwrap_or(key);
@@ -98,9 +86,13 @@ impl EnvConfig {
     /// Resolve the params of env type `E`: the preset, overlaid with `[params]`, validated.
     pub fn params<E: Env>(&self) -> Result<E::Params> {
         let preset = self.preset.as_deref().unwrap_or("default");
-        let base_params = E::preset(preset).ok_or_else(|| Error::invalid("preset", format!("`{preset}` for env {}; expected \"default\" or \"source\" (where the env has one)", self.env)))?;
-        let mut base =
-            toml::Table::try_from(&base_params).map_err(|e| Error::Config(e.to_string()))?;
+        let base_params = E::preset(preset).ok_or_else(|| {
+            Error::invalid(
+                "preset",
+                format!("`{preset}` for env {}; expected \"default\" or \"source\" (where the env has one)", self.env),
+            )
+        })?;
+        let mut base = toml::Table::try_from(&base_params).map_err(|e| Error::Config(e.to_string()))?;
         for (k, v) in &self.params {
             if !base.contains_key(k) {
                 let mut expected: Vec<&str> = base.keys().map(String::as_str).collect();
@@ -112,14 +104,11 @@ impl EnvConfig {
             }
             base.insert(k.clone(), v.clone());
         }
-        let p: E::Params = base.try_into().map_err(|e: toml::de::Error| {
-            Error::Config(format!("[params] of env {}: {}", self.env, e.message()))
-        })?;
+        let p: E::Params = base
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::Config(format!("[params] of env {}: {}", self.env, e.message())))?;
         E::validate(&p).map_err(|e| match e {
-            Error::InvalidValue { field, message } => Error::InvalidValue {
-                field: format!("params.{field}"),
-                message,
-            },
+            Error::InvalidValue { field, message } => Error::InvalidValue { field: format!("params.{field}"), message },
             other => other,
         })?;
         Ok(p)

@@ -18,43 +18,25 @@ pub enum Error {
     Config(String),
 
     #[error("wrong shape for `{what}`: expected {expected}, got {got}")]
-    Shape {
-        what: String,
-        expected: String,
-        got: String,
-    },
+    Shape { what: String, expected: String, got: String },
 
     #[error("invalid action for instance {index}{component}: {message}")]
-    Action {
-        index: usize,
-        component: String,
-        message: String,
-    },
+    Action { index: usize, component: String, message: String },
 
     #[error("unknown state field `{field}` for env {env}; expected one of: {expected}")]
-    UnknownStateField {
-        env: String,
-        field: String,
-        expected: String,
-    },
+    UnknownStateField { env: String, field: String, expected: String },
 
     #[error("gpu: {0}")]
     Gpu(String),
 
     #[error("io error on {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Error::InvalidValue {
-            field: field.into(),
-            message: message.into(),
-        }
+        Error::InvalidValue { field: field.into(), message: message.into() }
     }
 }

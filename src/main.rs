@@ -11,11 +11,7 @@ use std::io::{BufRead, Write};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(
-    name = "gpugym",
-    version,
-    about = "Thousands of small RL environments at once, on the GPU or the CPU"
-)]
+#[command(name = "gpugym", version, about = "Thousands of small RL environments at once, on the GPU or the CPU")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -76,19 +72,12 @@ impl EnvArgs {
             (Some(path), env) => {
                 let cfg = EnvConfig::load(path)?;
                 if let Some(e) = env.as_deref().filter(|&e| e != cfg.env) {
-                    bail!(
-                        "--env {e} disagrees with `env = \"{}\"` in {}",
-                        cfg.env,
-                        path.display()
-                    );
+                    bail!("--env {e} disagrees with `env = \"{}\"` in {}", cfg.env, path.display());
                 }
                 cfg
             }
             (None, Some(env)) => EnvConfig::new(env)?,
-            (None, None) => bail!(
-                "name an env with --env (one of: {}) or a config with --config",
-                names()
-            ),
+            (None, None) => bail!("name an env with --env (one of: {}) or a config with --config", names()),
         };
         for s in &self.sets {
             cfg.set(s)?;
@@ -122,20 +111,11 @@ struct BenchArgs {
 }
 
 fn names() -> String {
-    REGISTRY
-        .iter()
-        .map(|e| e.name)
-        .collect::<Vec<_>>()
-        .join(", ")
+    REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", ")
 }
 
 /// Build the batch on the requested backend; says which one runs on stderr.
-fn make(
-    cfg: &EnvConfig,
-    n: usize,
-    seed: u32,
-    backend: Backend,
-) -> Result<(Box<dyn VecEnv>, &'static str)> {
+fn make(cfg: &EnvConfig, n: usize, seed: u32, backend: Backend) -> Result<(Box<dyn VecEnv>, &'static str)> {
     match backend {
         Backend::Cpu | Backend::Auto => Ok((gpugym::sim::make_cpu(cfg, n, seed)?, "cpu")),
         Backend::Gpu => {
@@ -156,14 +136,9 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Envs { json } => envs(json),
         Cmd::Bench(a) => bench(a),
         Cmd::Step { env, backend } => step(env.resolve()?, backend),
-        Cmd::Render {
-            env,
-            seed,
-            steps,
-            scale,
-            out,
-            backend,
-        } => render(env.resolve()?, seed, steps, scale, &out, backend),
+        Cmd::Render { env, seed, steps, scale, out, backend } => {
+            render(env.resolve()?, seed, steps, scale, &out, backend)
+        }
     }
 }
 
@@ -189,11 +164,7 @@ fn envs(json: bool) -> Result<()> {
 }
 
 fn bench(a: BenchArgs) -> Result<()> {
-    let list: Vec<&str> = if a.env == "all" {
-        REGISTRY.iter().map(|e| e.name).collect()
-    } else {
-        vec![a.env.as_str()]
-    };
+    let list: Vec<&str> = if a.env == "all" { REGISTRY.iter().map(|e| e.name).collect() } else { vec![a.env.as_str()] };
     for name in list {
         let mut cfg = EnvConfig::new(name)?;
         for s in &a.sets {
@@ -247,8 +218,7 @@ fn step_lines<E: Env>(cfg: &EnvConfig) -> Result<()> {
         if line.trim().is_empty() {
             continue;
         }
-        let req = gpugym::oracle::parse::<E>(&line, &p)
-            .with_context(|| format!("input line {}", k + 1))?;
+        let req = gpugym::oracle::parse::<E>(&line, &p).with_context(|| format!("input line {}", k + 1))?;
         writeln!(out, "{}", gpugym::oracle::answer::<E>(&req, &p))?;
     }
     Ok(())
@@ -279,12 +249,7 @@ fn render(
         frames.push(newest_frame(env.as_ref())?);
     }
     write_strip(&frames, scale, out)?;
-    eprintln!(
-        "wrote {} frames of {} to {}",
-        frames.len(),
-        cfg.env,
-        out.display()
-    );
+    eprintln!("wrote {} frames of {} to {}", frames.len(), cfg.env, out.display());
     Ok(())
 }
 

@@ -59,13 +59,9 @@ fn atan_unit(t: f32) -> f32 {
     // Above tan(pi/8): atan t = pi/4 + atan((t - 1) / (t + 1)).
     let reduced = (t - 1.0) / (t + 1.0);
     let big = t > 0.414_213_57;
-    let (base, u) = (
-        if big { FRAC_PI_4 } else { 0.0 },
-        if big { reduced } else { t },
-    );
+    let (base, u) = (if big { FRAC_PI_4 } else { 0.0 }, if big { reduced } else { t });
     let z = u * u;
-    base + (((8.053_744_5e-2 * z - 1.387_768_5e-1) * z + 1.997_771_1e-1) * z - 3.333_295e-1) * z * u
-        + u
+    base + (((8.053_744_5e-2 * z - 1.387_768_5e-1) * z + 1.997_771_1e-1) * z - 3.333_295e-1) * z * u + u
 }
 
 /// `atan2(y, x)` in radians, in [-pi, pi]; `atan2(0, 0) = 0`.
@@ -145,19 +141,7 @@ mod tests {
             assert_eq!(floor(x), x.floor(), "{x}");
             assert_eq!(ceil(x), x.ceil(), "{x}");
         }
-        for x in [
-            0.0f32,
-            -0.0,
-            0.5,
-            -0.5,
-            1.5,
-            -1.5,
-            2.5,
-            4_194_303.5,
-            -4_194_303.5,
-            1e-30,
-            -1e-30,
-        ] {
+        for x in [0.0f32, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, 4_194_303.5, -4_194_303.5, 1e-30, -1e-30] {
             assert_eq!(floor(x), x.floor(), "{x}");
             assert_eq!(ceil(x), x.ceil(), "{x}");
         }

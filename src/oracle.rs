@@ -31,31 +31,21 @@ fn u32_field(obj: &Map<String, Value>, key: &str) -> Result<u32> {
         Some(v) => v
             .as_u64()
             .and_then(|x| u32::try_from(x).ok())
-            .ok_or_else(|| {
-                Error::invalid(key, format!("{v}; expected an integer in 0..=4294967295"))
-            }),
+            .ok_or_else(|| Error::invalid(key, format!("{v}; expected an integer in 0..=4294967295"))),
     }
 }
 
 /// Parse one line for env `E`.
 pub fn parse<E: Env>(line: &str, p: &E::Params) -> Result<Request<E::State>> {
-    let v: Value =
-        serde_json::from_str(line).map_err(|e| Error::Config(format!("not a JSON object: {e}")))?;
-    let obj = v.as_object().ok_or_else(|| {
-        Error::Config("expected a JSON object {\"state\": {...}, \"action\": ...}".into())
-    })?;
+    let v: Value = serde_json::from_str(line).map_err(|e| Error::Config(format!("not a JSON object: {e}")))?;
+    let obj = v
+        .as_object()
+        .ok_or_else(|| Error::Config("expected a JSON object {\"state\": {...}, \"action\": ...}".into()))?;
     if let Some(k) = obj.keys().find(|k| !KEYS.contains(&k.as_str())) {
-        return Err(Error::UnknownKey {
-            key: k.clone(),
-            expected: KEYS.join(", "),
-        });
+        return Err(Error::UnknownKey { key: k.clone(), expected: KEYS.join(", ") });
     }
-    let (seed, env_index, episode, t) = (
-        u32_field(obj, "seed")?,
-        u32_field(obj, "env_index")?,
-        u32_field(obj, "episode")?,
-        u32_field(obj, "t")?,
-    );
+    let (seed, env_index, episode, t) =
+        (u32_field(obj, "seed")?, u32_field(obj, "env_index")?, u32_field(obj, "episode")?, u32_field(obj, "t")?);
     let reset = E::reset(&mut Rng::new(episode_key(seed, env_index, episode), 0), p);
     let base = match serde_json::to_value(reset) {
         Ok(Value::Object(m)) => m,
@@ -82,29 +72,21 @@ pub fn parse<E: Env>(line: &str, p: &E::Params) -> Result<Request<E::State>> {
             }
         }
         Some(other) => {
-            return Err(Error::invalid(
-                "state",
-                format!("{other}; expected an object of state fields"),
-            ));
+            return Err(Error::invalid("state", format!("{other}; expected an object of state fields")));
         }
     }
-    let state: E::State = serde_json::from_value(Value::Object(merged))
-        .map_err(|e| Error::invalid("state", e.to_string()))?;
+    let state: E::State =
+        serde_json::from_value(Value::Object(merged)).map_err(|e| Error::invalid("state", e.to_string()))?;
     let space = E::action_space(p);
     let action: Vec<f32> = match obj.get("action") {
         None => {
-            return Err(Error::invalid(
-                "action",
-                format!("missing; expected an action of {}", space.describe()),
-            ));
+            return Err(Error::invalid("action", format!("missing; expected an action of {}", space.describe())));
         }
         Some(Value::Number(n)) => vec![n.as_f64().unwrap_or(f64::NAN) as f32],
         Some(Value::Array(a)) => a
             .iter()
             .map(|x| {
-                x.as_f64()
-                    .map(|f| f as f32)
-                    .ok_or_else(|| Error::invalid("action", format!("{x} is not a number")))
+                x.as_f64().map(|f| f as f32).ok_or_else(|| Error::invalid("action", format!("{x} is not a number")))
             })
             .collect::<Result<_>>()?,
         // JSON has no NaN literal; accept the strings "NaN"/"nan" so that they are refused
@@ -113,10 +95,7 @@ pub fn parse<E: Env>(line: &str, p: &E::Params) -> Result<Request<E::State>> {
         Some(other) => {
             return Err(Error::invalid(
                 "action",
-                format!(
-                    "{other}; expected a number or an array of numbers for {}",
-                    space.describe()
-                ),
+                format!("{other}; expected a number or an array of numbers for {}", space.describe()),
             ));
         }
     };
@@ -128,14 +107,7 @@ pub fn parse<E: Env>(line: &str, p: &E::Params) -> Result<Request<E::State>> {
         });
     }
     space.check(0, &action)?;
-    Ok(Request {
-        state,
-        action,
-        t,
-        seed,
-        env_index,
-        episode,
-    })
+    Ok(Request { state, action, t, seed, env_index, episode })
 }
 
 /// Answer one request: the CPU reference step.
@@ -145,22 +117,10 @@ pub fn answer<E: Env>(req: &Request<E::State>, p: &E::Params) -> Value {
     let out = E::step(&mut s, &req.action, &mut rng, p);
     let mut obs = vec![0.0; E::obs_dim(p)];
     E::observe(&s, p, &mut obs);
-    respond::<E>(
-        &s,
-        &obs,
-        out.reward,
-        out.terminated,
-        req.t + 1 >= E::max_episode_steps(p),
-    )
+    respond::<E>(&s, &obs, out.reward, out.terminated, req.t + 1 >= E::max_episode_steps(p))
 }
 
 /// The output line.
-pub fn respond<E: Env>(
-    s: &E::State,
-    obs: &[f32],
-    reward: f32,
-    terminated: bool,
-    truncated: bool,
-) -> Value {
+pub fn respond<E: Env>(s: &E::State, obs: &[f32], reward: f32, terminated: bool, truncated: bool) -> Value {
     json!({ "state": s, "obs": obs, "reward": reward, "terminated": terminated, "truncated": truncated })
 }

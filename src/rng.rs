@@ -47,25 +47,13 @@ impl Rng {
     /// The stream `stream` (0 = reset, `t + 1` = the step out of step count `t`) of `key`.
     #[inline(always)]
     pub fn new(key: u32, stream: u32) -> Self {
-        Self {
-            parts: [key, 0, 0],
-            from_parts: false,
-            stream,
-            base: None,
-            counter: 0,
-        }
+        Self { parts: [key, 0, 0], from_parts: false, stream, base: None, counter: 0 }
     }
 
     /// `Rng::new(episode_key(seed, env_index, episode), stream)`, hashed only when drawn from.
     #[inline(always)]
     pub fn for_episode(seed: u32, env_index: u32, episode: u32, stream: u32) -> Self {
-        Self {
-            parts: [seed, env_index, episode],
-            from_parts: true,
-            stream,
-            base: None,
-            counter: 0,
-        }
+        Self { parts: [seed, env_index, episode], from_parts: true, stream, base: None, counter: 0 }
     }
 
     #[inline(always)]
@@ -74,11 +62,7 @@ impl Rng {
             Some(b) => b,
             None => {
                 let [a, b, c] = self.parts;
-                let key = if self.from_parts {
-                    episode_key(a, b, c)
-                } else {
-                    a
-                };
+                let key = if self.from_parts { episode_key(a, b, c) } else { a };
                 let base = pcg(key ^ self.stream);
                 self.base = Some(base);
                 base

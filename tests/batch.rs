@@ -11,11 +11,7 @@ use gpugym::sim::{BatchConfig, CpuVecEnv, VecEnv};
 use rand::{RngExt, SeedableRng};
 
 fn batch(n: usize, seed: u32, obs: ObsMode) -> BatchConfig {
-    BatchConfig {
-        num_envs: n,
-        seed,
-        obs,
-    }
+    BatchConfig { num_envs: n, seed, obs }
 }
 
 fn observe<E: Env>(s: &E::State, p: &E::Params) -> Vec<f32> {
@@ -27,14 +23,10 @@ fn observe<E: Env>(s: &E::State, p: &E::Params) -> Vec<f32> {
 #[test]
 fn reset_obs_comes_from_the_episode_key() {
     let p = CartPoleParams::default();
-    let env =
-        CpuVecEnv::<CartPole>::new("cartpole", p.clone(), batch(5, 11, ObsMode::State)).unwrap();
+    let env = CpuVecEnv::<CartPole>::new("cartpole", p.clone(), batch(5, 11, ObsMode::State)).unwrap();
     for i in 0..5 {
         let s = CartPole::reset(&mut Rng::new(episode_key(11, i as u32, 0), 0), &p);
-        assert_eq!(
-            &env.obs()[i * 4..i * 4 + 4],
-            observe::<CartPole>(&s, &p).as_slice()
-        );
+        assert_eq!(&env.obs()[i * 4..i * 4 + 4], observe::<CartPole>(&s, &p).as_slice());
         assert!(env.obs()[i * 4..i * 4 + 4].iter().all(|v| v.abs() <= 0.05));
     }
 }
@@ -43,8 +35,7 @@ fn reset_obs_comes_from_the_episode_key() {
 fn done_instances_reset_in_the_same_step_and_keep_their_final_obs() {
     let p = CartPoleParams::default();
     let n = 64;
-    let mut env =
-        CpuVecEnv::<CartPole>::new("cartpole", p.clone(), batch(n, 3, ObsMode::State)).unwrap();
+    let mut env = CpuVecEnv::<CartPole>::new("cartpole", p.clone(), batch(n, 3, ObsMode::State)).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(0);
     let mut returns = vec![0.0f32; n];
     let mut lengths = vec![0u32; n];
@@ -64,71 +55,44 @@ fn done_instances_reset_in_the_same_step_and_keep_their_final_obs() {
             assert_eq!(out.terminated, env.terminated()[i] != 0);
             if done {
                 finished += 1;
-                assert_eq!(
-                    env.final_obs(i),
-                    observe::<CartPole>(&s, &p).as_slice(),
-                    "final obs of {i}"
-                );
+                assert_eq!(env.final_obs(i), observe::<CartPole>(&s, &p).as_slice(), "final obs of {i}");
                 let m = env.meta()[i];
                 assert_eq!(m.t, 0);
-                let fresh =
-                    CartPole::reset(&mut Rng::new(episode_key(3, i as u32, m.episode), 0), &p);
+                let fresh = CartPole::reset(&mut Rng::new(episode_key(3, i as u32, m.episode), 0), &p);
                 assert_eq!(
                     &env.obs()[i * 4..i * 4 + 4],
                     observe::<CartPole>(&fresh, &p).as_slice(),
                     "reset obs of {i}"
                 );
-                let st = stats
-                    .iter()
-                    .find(|e| e.env_index == i)
-                    .expect("an episode stat for every done instance");
+                let st = stats.iter().find(|e| e.env_index == i).expect("an episode stat for every done instance");
                 assert_eq!(st.length, lengths[i]);
                 assert!((st.ret - returns[i]).abs() < 1e-3);
                 returns[i] = 0.0;
                 lengths[i] = 0;
             } else {
-                assert_eq!(
-                    &env.obs()[i * 4..i * 4 + 4],
-                    observe::<CartPole>(&s, &p).as_slice()
-                );
+                assert_eq!(&env.obs()[i * 4..i * 4 + 4], observe::<CartPole>(&s, &p).as_slice());
             }
         }
-        assert_eq!(
-            stats.len(),
-            (0..n)
-                .filter(|&i| env.terminated()[i] != 0 || env.truncated()[i] != 0)
-                .count()
-        );
+        assert_eq!(stats.len(), (0..n).filter(|&i| env.terminated()[i] != 0 || env.truncated()[i] != 0).count());
     }
     assert!(finished > 100, "only {finished} episodes finished");
 }
 
 #[test]
 fn truncation_follows_max_episode_steps() {
-    let p = CartPoleParams {
-        max_episode_steps: 5,
-        ..Default::default()
-    };
+    let p = CartPoleParams { max_episode_steps: 5, ..Default::default() };
     let mut env = CpuVecEnv::<CartPole>::new("cartpole", p, batch(8, 0, ObsMode::State)).unwrap();
     // Alternate pushes so no pole falls within 5 steps.
     for t in 1..=15u32 {
         let a: Vec<u32> = vec![t % 2; 8];
         env.step_discrete(&a).unwrap();
         let expect = (t % 5 == 0) as u8;
-        assert!(
-            env.truncated().iter().all(|&x| x == expect),
-            "step {t}: {:?}",
-            env.truncated()
-        );
+        assert!(env.truncated().iter().all(|&x| x == expect), "step {t}: {:?}", env.truncated());
         assert!(env.terminated().iter().all(|&x| x == 0));
         if expect == 1 {
             let stats = env.episodes();
             assert_eq!(stats.len(), 8);
-            assert!(
-                stats
-                    .iter()
-                    .all(|s| s.length == 5 && s.ret == 5.0 && s.truncated && !s.terminated)
-            );
+            assert!(stats.iter().all(|s| s.length == 5 && s.ret == 5.0 && s.truncated && !s.terminated));
             assert!(env.meta().iter().all(|m| m.episode == t / 5));
         }
     }
@@ -143,23 +107,17 @@ fn frames(env: &CpuVecEnv<Moon>, i: usize) -> Vec<Vec<u8>> {
 
 fn draw(s: &<Moon as Env>::State, p: &MoonParams) -> Vec<u8> {
     let mut f = vec![0u8; FRAME_PIXELS];
-    Moon::draw(s, p, &mut f);
+    gpugym::render::rasterize(&Moon::draw(s, p), &mut f);
     f
 }
 
 #[test]
 fn frame_stack_pads_with_the_first_frame_and_keeps_the_final_stack() {
     // A 6-step episode limit makes every instance finish at steps 6, 12, ...
-    let p = MoonParams {
-        max_episode_steps: 6,
-        ..Default::default()
-    };
+    let p = MoonParams { max_episode_steps: 6, ..Default::default() };
     let mut env = CpuVecEnv::<Moon>::new("moon", p.clone(), batch(3, 9, ObsMode::Pixels)).unwrap();
     let first = draw(&env.states()[1], &p);
-    assert!(
-        frames(&env, 1).iter().all(|f| *f == first),
-        "after reset all four frames are the first"
-    );
+    assert!(frames(&env, 1).iter().all(|f| *f == first), "after reset all four frames are the first");
     let thrust = [0.0, 0.6, 1.0].repeat(3);
     let mut history = vec![first.clone()];
     for t in 1..=6 {
@@ -168,9 +126,7 @@ fn frame_stack_pads_with_the_first_frame_and_keeps_the_final_stack() {
             history.push(draw(&env.states()[1], &p));
             let f = frames(&env, 1);
             let h = history.len();
-            let want: Vec<&Vec<u8>> = (0..4)
-                .map(|j| &history[(h as i64 - 4 + j as i64).max(0) as usize])
-                .collect();
+            let want: Vec<&Vec<u8>> = (0..4).map(|j| &history[(h as i64 - 4 + j as i64).max(0) as usize]).collect();
             assert!(
                 f.iter().zip(&want).all(|(a, b)| a == *b),
                 "step {t}: stack is not the last four frames, oldest first, padded"
@@ -183,10 +139,7 @@ fn frame_stack_pads_with_the_first_frame_and_keeps_the_final_stack() {
     env.final_pixels_into(1, &mut fin).unwrap();
     let terminal = draw(&env.final_states()[1], &p);
     assert_eq!(&fin[3 * FRAME_PIXELS..], terminal.as_slice());
-    assert_eq!(
-        &fin[2 * FRAME_PIXELS..3 * FRAME_PIXELS],
-        history[5].as_slice()
-    );
+    assert_eq!(&fin[2 * FRAME_PIXELS..3 * FRAME_PIXELS], history[5].as_slice());
     assert_eq!(&fin[..FRAME_PIXELS], history[3].as_slice());
     // ... and the new episode's stack is its first frame four times.
     let fresh = draw(&env.states()[1], &p);

@@ -29,12 +29,7 @@ fn rows() -> Vec<Row> {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
             let f = |i: usize| v[i] as f32;
             Row {
-                state: CartPoleState {
-                    x: f(0),
-                    x_dot: f(1),
-                    theta: f(2),
-                    theta_dot: f(3),
-                },
+                state: CartPoleState { x: f(0), x_dot: f(1), theta: f(2), theta_dot: f(3) },
                 action: v[4] as u32,
                 next: [f(5), f(6), f(7), f(8)],
                 terminated: v[9] != 0.0,
@@ -50,8 +45,7 @@ fn close(ours: f32, gym: f32) -> bool {
 }
 
 fn near_threshold(s: &[f32; 4], p: &CartPoleParams) -> bool {
-    (s[0].abs() - p.x_threshold).abs() < 1e-6
-        || (s[2].abs() - p.theta_threshold_radians).abs() < 1e-6
+    (s[0].abs() - p.x_threshold).abs() < 1e-6 || (s[2].abs() - p.theta_threshold_radians).abs() < 1e-6
 }
 
 #[test]
@@ -79,17 +73,11 @@ fn cartpole_matches_gymnasium_step_for_step() {
             skipped += 1;
             continue;
         }
-        assert_eq!(
-            out.terminated, r.terminated,
-            "row {k}: terminated differs (next {got:?})"
-        );
+        assert_eq!(out.terminated, r.terminated, "row {k}: terminated differs (next {got:?})");
         terminated_rows += r.terminated as usize;
     }
     // The fixture must exercise both outcomes, and the threshold exemption must stay rare.
-    assert!(
-        terminated_rows > 100 && terminated_rows < 1900,
-        "{terminated_rows} terminated rows"
-    );
+    assert!(terminated_rows > 100 && terminated_rows < 1900, "{terminated_rows} terminated rows");
     assert!(skipped < 5, "{skipped} rows within 1e-6 of a threshold");
 }
 
@@ -101,11 +89,7 @@ fn batch_layer_steps_cartpole_like_gymnasium() {
     let mut env = CpuVecEnv::<CartPole>::new(
         "cartpole",
         CartPoleParams::default(),
-        BatchConfig {
-            num_envs: n,
-            seed: 0,
-            obs: ObsMode::State,
-        },
+        BatchConfig { num_envs: n, seed: 0, obs: ObsMode::State },
     )
     .unwrap();
     for (s, r) in env.states_mut().iter_mut().zip(&rows) {
@@ -115,18 +99,9 @@ fn batch_layer_steps_cartpole_like_gymnasium() {
     env.step_discrete(&actions).unwrap();
     for (i, r) in rows.iter().enumerate() {
         let done = env.terminated()[i] != 0;
-        let obs = if done {
-            env.final_obs(i)
-        } else {
-            &env.obs()[i * 4..i * 4 + 4]
-        };
+        let obs = if done { env.final_obs(i) } else { &env.obs()[i * 4..i * 4 + 4] };
         for j in 0..4 {
-            assert!(
-                close(obs[j], r.next[j]),
-                "instance {i} component {j}: {} vs {}",
-                obs[j],
-                r.next[j]
-            );
+            assert!(close(obs[j], r.next[j]), "instance {i} component {j}: {} vs {}", obs[j], r.next[j]);
         }
         if !near_threshold(&r.next, &CartPoleParams::default()) {
             assert_eq!(done, r.terminated, "instance {i}");

@@ -12,20 +12,11 @@ fn gpugym(args: &[&str], stdin: &str) -> (i32, String, String) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(stdin.as_bytes())
-        .unwrap();
+    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!err.contains("panicked"), "gpugym {args:?} panicked: {err}");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).to_string(),
-        err,
-    )
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).to_string(), err)
 }
 
 fn json(line: &str) -> serde_json::Value {
@@ -66,14 +57,7 @@ fn bench_json_reports_steps_per_second() {
     );
     assert_eq!(code, 0, "{err}");
     let r = json(out.trim());
-    for k in [
-        "env",
-        "obs",
-        "backend",
-        "num_envs",
-        "steps",
-        "steps_per_sec",
-    ] {
+    for k in ["env", "obs", "backend", "num_envs", "steps", "steps_per_sec"] {
         assert!(!r[k].is_null(), "missing {k} in {r}");
     }
     assert_eq!(r["env"], "cartpole");
@@ -90,32 +74,18 @@ fn step_oracle_answers_each_line() {
     assert_eq!(code, 0, "{err}");
     let lines: Vec<_> = out.lines().map(json).collect();
     assert_eq!(lines.len(), 2);
-    let want = [
-        1.4535439014434814,
-        -3.1509337425231934,
-        -0.04118147864937782,
-        2.7560698986053467,
-    ];
+    let want = [1.4535439014434814, -3.1509337425231934, -0.04118147864937782, 2.7560698986053467];
     for (j, k) in ["x", "x_dot", "theta", "theta_dot"].iter().enumerate() {
         let got = lines[0]["state"][k].as_f64().unwrap();
-        assert!(
-            (got - want[j]).abs() <= 1e-5 * want[j].abs() + 1e-7,
-            "{k}: {got} vs {}",
-            want[j]
-        );
+        assert!((got - want[j]).abs() <= 1e-5 * want[j].abs() + 1e-7, "{k}: {got} vs {}", want[j]);
     }
     assert_eq!(lines[0]["terminated"], false);
     assert_eq!(lines[0]["reward"], 1.0);
-    assert_eq!(
-        lines[1]["truncated"], true,
-        "t = 499 then one more step reaches the 500 limit"
-    );
+    assert_eq!(lines[1]["truncated"], true, "t = 499 then one more step reaches the 500 limit");
     assert_eq!(lines[1]["obs"].as_array().unwrap().len(), 4);
 
-    let (code, out, _) = gpugym(
-        &["step", "--env", "quadcopter"],
-        "{\"state\": {\"y\": 300, \"vy\": 0}, \"action\": 1}\n",
-    );
+    let (code, out, _) =
+        gpugym(&["step", "--env", "quadcopter"], "{\"state\": {\"y\": 300, \"vy\": 0}, \"action\": 1}\n");
     assert_eq!(code, 0);
     let l = json(out.trim());
     assert!((l["state"]["y"].as_f64().unwrap() - 300.202).abs() < 1e-4);
@@ -123,30 +93,13 @@ fn step_oracle_answers_each_line() {
 
 #[test]
 fn bad_input_exits_with_a_message_not_a_panic() {
-    let (code, _, err) = gpugym(
-        &["step", "--env", "cartpole"],
-        "{\"state\": {\"angle\": 1}, \"action\": 0}\n",
-    );
+    let (code, _, err) = gpugym(&["step", "--env", "cartpole"], "{\"state\": {\"angle\": 1}, \"action\": 0}\n");
     assert_eq!(code, 2);
     assert!(err.contains("line 1") && err.contains("angle"), "{err}");
-    let (code, _, err) = gpugym(
-        &["step", "--env", "cartpole"],
-        "{\"state\": {}, \"action\": \"NaN\"}\n",
-    );
+    let (code, _, err) = gpugym(&["step", "--env", "cartpole"], "{\"state\": {}, \"action\": \"NaN\"}\n");
     assert_eq!(code, 2);
     assert!(err.contains("NaN"), "{err}");
-    let (code, _, err) = gpugym(
-        &[
-            "bench",
-            "--env",
-            "cartpole",
-            "--set",
-            "params.tauu=0.1",
-            "--steps",
-            "1",
-        ],
-        "",
-    );
+    let (code, _, err) = gpugym(&["bench", "--env", "cartpole", "--set", "params.tauu=0.1", "--steps", "1"], "");
     assert_eq!(code, 2);
     assert!(err.contains("params.tauu"), "{err}");
     let (code, _, err) = gpugym(&["render", "--env", "nope", "--out", "/tmp/x.png"], "");
@@ -158,19 +111,7 @@ fn bad_input_exits_with_a_message_not_a_panic() {
 fn render_writes_a_png_strip() {
     let out = std::env::temp_dir().join(format!("gpugym-render-{}.png", std::process::id()));
     let (code, _, err) = gpugym(
-        &[
-            "render",
-            "--env",
-            "dino",
-            "--seed",
-            "3",
-            "--steps",
-            "4",
-            "--scale",
-            "2",
-            "--out",
-            out.to_str().unwrap(),
-        ],
+        &["render", "--env", "dino", "--seed", "3", "--steps", "4", "--scale", "2", "--out", out.to_str().unwrap()],
         "",
     );
     assert_eq!(code, 0, "{err}");

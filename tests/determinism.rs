@@ -13,18 +13,10 @@ const VARIANTS: &[(&str, &[&str], &[u8])] = &[
     ("pixel_lander", &[], &[0, 128, 255]),
     ("pixel_lander", &["shaped=false"], &[0, 128, 255]),
     ("lander", &[], &[0, 128, 255]),
-    (
-        "lander",
-        &["action_mode=continuous", "spawn=anywhere"],
-        &[0, 128, 255],
-    ),
+    ("lander", &["action_mode=continuous", "spawn=anywhere"], &[0, 128, 255]),
     ("lander", &["spawn=left", "preset=source"], &[0, 128, 255]),
     ("quadcopter", &[], &[0, 128, 255]),
-    (
-        "quadcopter",
-        &["num_actions=3", "preset=source"],
-        &[0, 128, 255],
-    ),
+    ("quadcopter", &["num_actions=3", "preset=source"], &[0, 128, 255]),
     ("quadcopter", &["mode=planar"], &[0, 128, 255]),
     ("dino", &[], &[0, 64, 128, 192, 255]),
     ("dino", &["rich_obs=true"], &[0, 64, 128, 192, 255]),
@@ -41,43 +33,22 @@ fn config(env: &str, sets: &[&str], obs: ObsMode) -> EnvConfig {
 }
 
 /// A trajectory digest: every output of every step, as bits.
-fn rollout(
-    cfg: &EnvConfig,
-    n: usize,
-    steps: usize,
-    seed: u32,
-    mut check: impl FnMut(&dyn VecEnv),
-) -> Vec<u32> {
+fn rollout(cfg: &EnvConfig, n: usize, steps: usize, seed: u32, mut check: impl FnMut(&dyn VecEnv)) -> Vec<u32> {
     let mut env = make_cpu(cfg, n, seed).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed as u64 + 1000);
     let mut a = vec![0.0; n * env.action_space().dim()];
     let mut digest = Vec::new();
-    let mut px = vec![
-        0u8;
-        if env.obs_mode() == ObsMode::Pixels {
-            n * 4 * 4096
-        } else {
-            0
-        }
-    ];
+    let mut px = vec![0u8; if env.obs_mode() == ObsMode::Pixels { n * 4 * 4096 } else { 0 }];
     for _ in 0..steps {
         env.action_space().sample(&mut rng, &mut a);
         env.step(&a).unwrap();
         check(env.as_ref());
         digest.extend(env.obs().iter().map(|x| x.to_bits()));
         digest.extend(env.rewards().iter().map(|x| x.to_bits()));
-        digest.extend(
-            env.terminated()
-                .iter()
-                .chain(env.truncated())
-                .map(|&x| x as u32),
-        );
+        digest.extend(env.terminated().iter().chain(env.truncated()).map(|&x| x as u32));
         if !px.is_empty() {
             env.pixels_into(&mut px).unwrap();
-            digest.extend(
-                px.chunks(4)
-                    .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])),
-            );
+            digest.extend(px.chunks(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])));
         }
     }
     digest
@@ -91,14 +62,8 @@ fn same_seed_same_trajectory_other_seed_other_trajectory() {
             let a = rollout(&cfg, 16, 300, 7, |_| {});
             let b = rollout(&cfg, 16, 300, 7, |_| {});
             let c = rollout(&cfg, 16, 300, 8, |_| {});
-            assert!(
-                a == b,
-                "{env} {sets:?} {obs:?}: same seed gave different trajectories"
-            );
-            assert!(
-                a != c,
-                "{env} {sets:?} {obs:?}: other seed gave the same trajectory"
-            );
+            assert!(a == b, "{env} {sets:?} {obs:?}: same seed gave different trajectories");
+            assert!(a != c, "{env} {sets:?} {obs:?}: other seed gave the same trajectory");
         }
     }
 }
@@ -125,11 +90,7 @@ fn observations_are_finite_and_in_bounds_over_100k_random_steps() {
             let d = e.obs_dim();
             for i in 0..e.num_envs() {
                 check_vec(&e.obs()[i * d..(i + 1) * d], "obs");
-                assert!(
-                    e.rewards()[i].is_finite(),
-                    "{env}: reward {}",
-                    e.rewards()[i]
-                );
+                assert!(e.rewards()[i].is_finite(), "{env}: reward {}", e.rewards()[i]);
                 if e.terminated()[i] != 0 || e.truncated()[i] != 0 {
                     check_vec(e.final_obs(i), "final obs");
                 }
@@ -153,10 +114,7 @@ fn pixels_hold_only_the_env_gray_levels_and_show_something() {
         });
         for (v, &s) in seen.iter().enumerate() {
             if s {
-                assert!(
-                    levels.contains(&(v as u8)),
-                    "{env} {sets:?}: gray level {v} is not one of {levels:?}"
-                );
+                assert!(levels.contains(&(v as u8)), "{env} {sets:?}: gray level {v} is not one of {levels:?}");
             }
         }
         // Every level but the background appears at least once.

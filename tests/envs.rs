@@ -22,20 +22,13 @@ fn moon_touch_scores_and_respawns_the_moon() {
     assert_eq!(s.steps_since_spawn, 0);
     assert!((s.moon_x - s.x).hypot(s.moon_y - s.y) >= p.min_spawn_dist);
     // 1000 + (2000 - 2 * 11) from the touch, shaping terms are a few units at most.
-    assert!(
-        (out.reward / p.reward_scale - 2978.0).abs() < 30.0,
-        "{}",
-        out.reward
-    );
+    assert!((out.reward / p.reward_scale - 2978.0).abs() < 30.0, "{}", out.reward);
     assert!(!out.terminated);
 }
 
 #[test]
 fn moon_bounces_off_walls_and_controls_map_as_specified() {
-    let p = MoonParams {
-        gravity: 0.0,
-        ..Default::default()
-    };
+    let p = MoonParams { gravity: 0.0, ..Default::default() };
     let mut s = Moon::reset(&mut rng(), &p);
     (s.x, s.y, s.vx, s.vy, s.moon_x, s.moon_y) = (11.0, 300.0, -3.0, 0.0, 700.0, 500.0);
     Moon::step(&mut s, &[0.0, 0.0, -1.0], &mut rng(), &p);
@@ -46,11 +39,7 @@ fn moon_bounces_off_walls_and_controls_map_as_specified() {
     Moon::step(&mut s, &[0.9, 0.3, -1.0], &mut rng(), &p);
     assert!((s.angle - (a0 - 1.5)).abs() < 1e-4);
     // Discrete 12 actions: 11 = rotate right (2) * 4 + strong thrust (3).
-    let pd = MoonParams {
-        action_mode: ActionMode::Discrete,
-        gravity: 0.0,
-        ..Default::default()
-    };
+    let pd = MoonParams { action_mode: ActionMode::Discrete, gravity: 0.0, ..Default::default() };
     let mut s = Moon::reset(&mut rng(), &pd);
     (s.vx, s.vy, s.angle) = (0.0, 0.0, 0.0);
     Moon::step(&mut s, &[11.0], &mut rng(), &pd);
@@ -60,10 +49,7 @@ fn moon_bounces_off_walls_and_controls_map_as_specified() {
 
 #[test]
 fn moon_terminates_after_300_stationary_steps() {
-    let p = MoonParams {
-        gravity: 0.0,
-        ..Default::default()
-    };
+    let p = MoonParams { gravity: 0.0, ..Default::default() };
     let mut s = Moon::reset(&mut rng(), &p);
     for t in 1..=301 {
         let out = Moon::step(&mut s, &[0.0, 0.0, -1.0], &mut rng(), &p);
@@ -74,11 +60,7 @@ fn moon_terminates_after_300_stationary_steps() {
     }
 }
 
-fn lander_over_platform(
-    p: &LanderParams,
-    vy: f32,
-    angle: f32,
-) -> gpugym::envs::lander::LanderState {
+fn lander_over_platform(p: &LanderParams, vy: f32, angle: f32) -> gpugym::envs::lander::LanderState {
     let mut s = Lander::reset(&mut rng(), p);
     s.x = s.platform_x + 50.0;
     s.y = p.platform_y - p.rocket_radius - 0.5;
@@ -92,20 +74,13 @@ fn lander_lands_gently_crashes_hard_and_source_preset_accepts_any_touch() {
     let mut s = lander_over_platform(&p, 0.5, 5.0);
     let out = Lander::step(&mut s, &[0.0], &mut rng(), &p);
     assert!(!out.terminated && out.reward > 900.0, "{out:?}");
-    assert_eq!(
-        (s.landings, s.y, s.vy),
-        (1, 100.0, 0.0),
-        "respawned at the random_x spawn height"
-    );
+    assert_eq!((s.landings, s.y, s.vy), (1, 100.0, 0.0), "respawned at the random_x spawn height");
 
     let mut s = lander_over_platform(&p, 4.0, 0.0);
     let out = Lander::step(&mut s, &[0.0], &mut rng(), &p);
     assert!(out.terminated && out.reward < -90.0, "too fast: {out:?}");
     let mut s = lander_over_platform(&p, 0.5, 40.0);
-    assert!(
-        Lander::step(&mut s, &[0.0], &mut rng(), &p).terminated,
-        "too tilted"
-    );
+    assert!(Lander::step(&mut s, &[0.0], &mut rng(), &p).terminated, "too tilted");
 
     let src = Lander::preset("source").unwrap();
     let mut s = lander_over_platform(&src, 4.0, 40.0);
@@ -124,21 +99,11 @@ fn lander_crashes_off_screen() {
 #[test]
 fn quadcopter_one_d_follows_the_thesis_equations() {
     let p = QuadcopterParams::default();
-    let mut s = QuadcopterState {
-        y: 300.0,
-        ..QuadcopterState::zeroed()
-    };
+    let mut s = QuadcopterState { y: 300.0, ..QuadcopterState::zeroed() };
     let out = Quadcopter::step(&mut s, &[1.0], &mut rng(), &p);
-    assert!(
-        (s.vy - 2.02).abs() < 1e-5 && (s.y - 300.202).abs() < 1e-4,
-        "{s:?}"
-    );
+    assert!((s.vy - 2.02).abs() < 1e-5 && (s.y - 300.202).abs() < 1e-4, "{s:?}");
     assert!((out.reward + 0.00202).abs() < 1e-5);
-    let mut s = QuadcopterState {
-        y: 101.0,
-        vy: -20.0,
-        ..QuadcopterState::zeroed()
-    };
+    let mut s = QuadcopterState { y: 101.0, vy: -20.0, ..QuadcopterState::zeroed() };
     assert!(Quadcopter::step(&mut s, &[0.0], &mut rng(), &p).terminated);
     // Source preset: the thesis's fixed start at 300.
     let src = Quadcopter::preset("source").unwrap();
@@ -147,25 +112,15 @@ fn quadcopter_one_d_follows_the_thesis_equations() {
 
 #[test]
 fn planar_quadcopter_hovers_with_equal_rotors_and_spins_with_unequal() {
-    let p = QuadcopterParams {
-        mode: QuadMode::Planar,
-        ..Default::default()
-    };
-    let mut s = QuadcopterState {
-        x: 300.0,
-        y: 300.0,
-        ..QuadcopterState::zeroed()
-    };
+    let p = QuadcopterParams { mode: QuadMode::Planar, ..Default::default() };
+    let mut s = QuadcopterState { x: 300.0, y: 300.0, ..QuadcopterState::zeroed() };
     let hover = p.gravity / 2.0;
     for _ in 0..100 {
         assert!(!Quadcopter::step(&mut s, &[hover, hover], &mut rng(), &p).terminated);
     }
     assert!((s.y - 300.0).abs() < 1e-3 && s.theta == 0.0, "{s:?}");
     Quadcopter::step(&mut s, &[hover - 1.0, hover + 1.0], &mut rng(), &p);
-    assert!(
-        s.omega > 0.0,
-        "a stronger right rotor turns counter-clockwise"
-    );
+    assert!(s.omega > 0.0, "a stronger right rotor turns counter-clockwise");
 }
 
 /// Dino policies: (name, policy(obs) -> action).
@@ -177,14 +132,7 @@ fn dino_survives(policy: impl Fn(&[f32]) -> u32, steps: u32) -> bool {
     for t in 1..=steps {
         Dino::observe(&s, &p, &mut o);
         let a = policy(&o);
-        if Dino::step(
-            &mut s,
-            &[a as f32],
-            &mut Rng::new(episode_key(5, 0, 0), t),
-            &p,
-        )
-        .terminated
-        {
+        if Dino::step(&mut s, &[a as f32], &mut Rng::new(episode_key(5, 0, 0), t), &p).terminated {
             return false;
         }
     }
@@ -205,12 +153,6 @@ fn dino_needs_both_jump_and_duck() {
     };
     assert!(dino_survives(smart, 5000), "jump low, duck high survives");
     assert!(!dino_survives(|_| 0, 5000), "standing still dies");
-    assert!(
-        !dino_survives(|_| 1, 5000),
-        "jumping everything dies (high obstacles are too tall)"
-    );
-    assert!(
-        !dino_survives(|_| 2, 5000),
-        "ducking everything dies (low obstacles are too tall)"
-    );
+    assert!(!dino_survives(|_| 1, 5000), "jumping everything dies (high obstacles are too tall)");
+    assert!(!dino_survives(|_| 2, 5000), "ducking everything dies (low obstacles are too tall)");
 }

@@ -16,29 +16,20 @@ fn msg<T>(r: Result<T, Error>) -> String {
 #[test]
 fn config_errors_name_the_key() {
     let m = msg(
-        EnvConfig::from_toml("env = \"cartpole\"\n[params]\ngravityy = 9.8\n")
-            .and_then(|c| c.params::<CartPole>()),
+        EnvConfig::from_toml("env = \"cartpole\"\n[params]\ngravityy = 9.8\n").and_then(|c| c.params::<CartPole>())
     );
-    assert!(
-        m.contains("params.gravityy") && m.contains("gravity"),
-        "{m}"
-    );
+    assert!(m.contains("params.gravityy") && m.contains("gravity"), "{m}");
 
-    let m = msg(
-        EnvConfig::from_toml("env = \"cartpole\"\n[params]\ngravity = \"strong\"\n")
-            .and_then(|c| c.params::<CartPole>()),
-    );
+    let m = msg(EnvConfig::from_toml("env = \"cartpole\"\n[params]\ngravity = \"strong\"\n")
+        .and_then(|c| c.params::<CartPole>()));
     assert!(m.contains("gravity") || m.contains("f32"), "{m}");
 
-    let m = msg(
-        EnvConfig::from_toml("env = \"cartpole\"\n[params]\nmasscart = -1.0\n")
-            .and_then(|c| c.params::<CartPole>()),
-    );
+    let m =
+        msg(EnvConfig::from_toml("env = \"cartpole\"\n[params]\nmasscart = -1.0\n")
+            .and_then(|c| c.params::<CartPole>()));
     assert!(m.contains("params.masscart") && m.contains("> 0"), "{m}");
 
-    let m = msg(EnvConfig::from_toml(
-        "env = \"cartpole\"\nobss = \"state\"\n",
-    ));
+    let m = msg(EnvConfig::from_toml("env = \"cartpole\"\nobss = \"state\"\n"));
     assert!(m.contains("obss"), "{m}");
 
     let m = msg(EnvConfig::from_toml("env = \"cartpol\"\n"));
@@ -70,11 +61,7 @@ fn every_shipped_config_loads_and_validates() {
         let path = entry.unwrap().path();
         let cfg = EnvConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         make_cpu(&cfg, 2, 0).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        assert_eq!(
-            path.file_stem().unwrap().to_str().unwrap(),
-            cfg.env,
-            "config file name = env name"
-        );
+        assert_eq!(path.file_stem().unwrap().to_str().unwrap(), cfg.env, "config file name = env name");
         // The documented values are the defaults: the file cannot drift from the code.
         gpugym::with_env!(cfg.env.as_str(), E => {
             let file = toml::Table::try_from(cfg.params::<E>().unwrap()).unwrap();
@@ -92,33 +79,20 @@ fn action_errors_name_the_instance_and_leave_the_batch_untouched() {
     let mut env = make_cpu(&EnvConfig::new("cartpole").unwrap(), 4, 0).unwrap();
     let before = env.obs().to_vec();
     let m = msg(env.step(&[0.0, 1.0, 0.0]));
-    assert!(
-        m.contains("actions") && m.contains("[4, 1]") && m.contains("got 3"),
-        "{m}"
-    );
+    assert!(m.contains("actions") && m.contains("[4, 1]") && m.contains("got 3"), "{m}");
     let m = msg(env.step(&[0.0, 1.0, 2.0, 0.0]));
     assert!(m.contains("instance 2") && m.contains("Discrete(2)"), "{m}");
     let m = msg(env.step(&[0.0, 0.5, 1.0, 0.0]));
     assert!(m.contains("instance 1"), "{m}");
     let m = msg(env.step(&[f32::NAN, 0.0, 1.0, 0.0]));
     assert!(m.contains("instance 0") && m.contains("NaN"), "{m}");
-    assert_eq!(
-        env.obs(),
-        before.as_slice(),
-        "a refused step changes nothing"
-    );
+    assert_eq!(env.obs(), before.as_slice(), "a refused step changes nothing");
 
     let mut env = make_cpu(&EnvConfig::new("moon").unwrap(), 2, 0).unwrap();
     let m = msg(env.step(&[0.0, 0.0, 0.0, 0.0, f32::NAN, 0.0]));
-    assert!(
-        m.contains("instance 1 component 1") && m.contains("NaN"),
-        "{m}"
-    );
+    assert!(m.contains("instance 1 component 1") && m.contains("NaN"), "{m}");
     let m = msg(env.step(&[0.0, 0.0, 1.5, 0.0, 0.0, 0.0]));
-    assert!(
-        m.contains("instance 0 component 2") && m.contains("[-1, 1]"),
-        "{m}"
-    );
+    assert!(m.contains("instance 0 component 2") && m.contains("[-1, 1]"), "{m}");
     let m = msg(env.step_discrete(&[1, 2]));
     assert!(m.contains("continuous"), "{m}");
 }
@@ -127,9 +101,7 @@ fn action_errors_name_the_instance_and_leave_the_batch_untouched() {
 fn oracle_errors_name_the_field() {
     use gpugym::oracle::parse;
     let p = Default::default();
-    let m = msg(
-        parse::<CartPole>(r#"{"state": {"x": 0.1, "angle": 0.0}, "action": 1}"#, &p).map(|_| ()),
-    );
+    let m = msg(parse::<CartPole>(r#"{"state": {"x": 0.1, "angle": 0.0}, "action": 1}"#, &p).map(|_| ()));
     assert!(m.contains("`angle`") && m.contains("theta_dot"), "{m}");
     let m = msg(parse::<CartPole>(r#"{"state": {"x": "left"}, "action": 1}"#, &p).map(|_| ()));
     assert!(m.contains("state.x"), "{m}");

@@ -23,7 +23,7 @@
 use super::{ActionSpace, Env, StepOut};
 use crate::error::{Error, Result};
 use crate::math;
-use crate::render::{View, raster};
+use crate::render::{Scene, View};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
@@ -95,10 +95,7 @@ impl Env for CartPole {
             ("x_threshold", p.x_threshold),
         ])?;
         if !(p.reset_bound.is_finite() && p.reset_bound >= 0.0) {
-            return Err(Error::invalid(
-                "reset_bound",
-                format!("{}; expected >= 0", p.reset_bound),
-            ));
+            return Err(Error::invalid("reset_bound", format!("{}; expected >= 0", p.reset_bound)));
         }
         if !p.force_mag.is_finite() {
             return Err(Error::invalid("force_mag", "expected a finite value"));
@@ -116,10 +113,7 @@ impl Env for CartPole {
 
     fn obs_bounds(p: &CartPoleParams) -> (Vec<f32>, Vec<f32>) {
         let (x, t) = (2.0 * p.x_threshold, 2.0 * p.theta_threshold_radians);
-        (
-            vec![-x, f32::NEG_INFINITY, -t, f32::NEG_INFINITY],
-            vec![x, f32::INFINITY, t, f32::INFINITY],
-        )
+        (vec![-x, f32::NEG_INFINITY, -t, f32::NEG_INFINITY], vec![x, f32::INFINITY, t, f32::INFINITY])
     }
 
     fn reset(rng: &mut Rng, p: &CartPoleParams) -> CartPoleState {
@@ -135,18 +129,13 @@ impl Env for CartPole {
     #[inline(always)]
     fn step(s: &mut CartPoleState, action: &[f32], _rng: &mut Rng, p: &CartPoleParams) -> StepOut {
         // Gymnasium's CartPoleEnv.step, Euler integration, line for line.
-        let force = if action[0] >= 0.5 {
-            p.force_mag
-        } else {
-            -p.force_mag
-        };
+        let force = if action[0] >= 0.5 { p.force_mag } else { -p.force_mag };
         // Divisions by the constant total mass become products with its reciprocal (within
         // an ulp of Gymnasium's; the fixture test holds us to 1e-5 relative).
         let inv_total_mass = 1.0 / (p.masspole + p.masscart);
         let polemass_length = p.masspole * p.length;
         let (sintheta, costheta) = math::sin_cos(s.theta);
-        let temp =
-            (force + polemass_length * s.theta_dot * s.theta_dot * sintheta) * inv_total_mass;
+        let temp = (force + polemass_length * s.theta_dot * s.theta_dot * sintheta) * inv_total_mass;
         let thetaacc = (p.gravity * sintheta - costheta * temp)
             / (p.length * (4.0 / 3.0 - p.masspole * costheta * costheta * inv_total_mass));
         let xacc = temp - polemass_length * thetaacc * costheta * inv_total_mass;
@@ -158,10 +147,7 @@ impl Env for CartPole {
             || s.x > p.x_threshold
             || s.theta < -p.theta_threshold_radians
             || s.theta > p.theta_threshold_radians;
-        StepOut {
-            reward: 1.0,
-            terminated,
-        }
+        StepOut { reward: 1.0, terminated }
     }
 
     #[inline(always)]
@@ -169,26 +155,16 @@ impl Env for CartPole {
         out[..4].copy_from_slice(&[s.x, s.x_dot, s.theta, s.theta_dot]);
     }
 
-    fn draw(s: &CartPoleState, p: &CartPoleParams, frame: &mut [u8]) {
+    fn draw(s: &CartPoleState, p: &CartPoleParams) -> Scene {
         // World window: x in [-2.4 * 1.25, 2.4 * 1.25], y up in [-1, 2].
         let half = p.x_threshold * 1.25;
-        let view = View::y_up(-half, half, -1.0, 2.0);
-        raster::clear(frame, 0);
-        raster::fill_rect(frame, &view, -half, -0.05, half, 0.0, 64);
-        raster::fill_rect(frame, &view, s.x - 0.25, 0.0, s.x + 0.25, 0.15, 255);
+        let mut sc = Scene::new(View::y_up(-half, half, -1.0, 2.0));
+        sc.rect(-half, -0.05, half, 0.0, 64);
+        sc.rect(s.x - 0.25, 0.0, s.x + 0.25, 0.15, 255);
         let (sin, cos) = math::sin_cos(s.theta);
         let pole = 2.0 * p.length;
         // Pole: a box from the cart top along the angle (theta = 0 is upright, + leans right).
-        raster::fill_box(
-            frame,
-            &view,
-            s.x + 0.5 * pole * sin,
-            0.15 + 0.5 * pole * cos,
-            0.04,
-            0.5 * pole,
-            cos,
-            -sin,
-            192,
-        );
+        sc.rotated_box(s.x + 0.5 * pole * sin, 0.15 + 0.5 * pole * cos, 0.04, 0.5 * pole, cos, -sin, 192);
+        sc
     }
 }

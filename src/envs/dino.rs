@@ -33,7 +33,7 @@
 
 use super::{ActionSpace, Env, StepOut};
 use crate::error::{Error, Result};
-use crate::render::{View, raster};
+use crate::render::{Scene, View};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
@@ -189,32 +189,16 @@ impl Env for Dino {
             ("gap_min_steps", p.gap_min_steps),
         ])?;
         if p.low_width_max < p.low_width_min || p.high_width_max < p.high_width_min {
-            return Err(Error::invalid(
-                "low_width_max / high_width_max",
-                "expected max >= min",
-            ));
+            return Err(Error::invalid("low_width_max / high_width_max", "expected max >= min"));
         }
         if !(0.0..=1.0).contains(&p.high_prob) {
-            return Err(Error::invalid(
-                "high_prob",
-                format!("{}; expected a probability in [0, 1]", p.high_prob),
-            ));
+            return Err(Error::invalid("high_prob", format!("{}; expected a probability in [0, 1]", p.high_prob)));
         }
-        if !(p.speed_increase >= 0.0
-            && p.gap_extra >= 0.0
-            && p.high_bottom >= 0.0
-            && p.player_x >= 0.0)
-        {
-            return Err(Error::invalid(
-                "speed_increase / gap_extra / high_bottom / player_x",
-                "expected values >= 0",
-            ));
+        if !(p.speed_increase >= 0.0 && p.gap_extra >= 0.0 && p.high_bottom >= 0.0 && p.player_x >= 0.0) {
+            return Err(Error::invalid("speed_increase / gap_extra / high_bottom / player_x", "expected values >= 0"));
         }
         if p.duck_height > p.player_height {
-            return Err(Error::invalid(
-                "duck_height",
-                "expected at most player_height",
-            ));
+            return Err(Error::invalid("duck_height", "expected at most player_height"));
         }
         super::check_steps(p.max_episode_steps)
     }
@@ -278,12 +262,7 @@ impl Env for Dino {
         }
         s.speed = (s.speed + p.speed_increase).min(p.max_speed);
 
-        let top = s.player_h
-            + if s.ducking != 0 {
-                p.duck_height
-            } else {
-                p.player_height
-            };
+        let top = s.player_h + if s.ducking != 0 { p.duck_height } else { p.player_height };
         let (x0, x1) = (p.player_x, p.player_x + p.player_width);
         let mut hit = false;
         for i in 0..SLOTS {
@@ -294,19 +273,13 @@ impl Env for Dino {
             };
             hit |= s.obs_x[i] < x1 && s.obs_x[i] + s.obs_w[i] > x0 && s.player_h < b1 && b0 < top;
         }
-        StepOut {
-            reward: if hit { -1.0 } else { 0.1 },
-            terminated: hit,
-        }
+        StepOut { reward: if hit { -1.0 } else { 0.1 }, terminated: hit }
     }
 
     fn observe(s: &DinoState, p: &DinoParams, out: &mut [f32]) {
         let front = p.player_x + p.player_width;
         let describe = |slot: Option<usize>| match slot {
-            Some(i) => (
-                (s.obs_x[i] - front) / p.width,
-                (s.obs_kind[i] == LOW) as u32 as f32,
-            ),
+            Some(i) => ((s.obs_x[i] - front) / p.width, (s.obs_kind[i] == LOW) as u32 as f32),
             None => (1.0, 1.0),
         };
         let [next, after] = ahead(s, p);
@@ -319,40 +292,20 @@ impl Env for Dino {
         }
     }
 
-    fn draw(s: &DinoState, p: &DinoParams, frame: &mut [u8]) {
-        let view = View::screen(p.width, p.height);
+    fn draw(s: &DinoState, p: &DinoParams) -> Scene {
+        let mut sc = Scene::new(View::screen(p.width, p.height));
         let g = p.ground_y;
-        raster::clear(frame, 0);
-        raster::fill_rect(frame, &view, 0.0, g, p.width, g + 3.0, 64);
+        sc.rect(0.0, g, p.width, g + 3.0, 64);
         for i in 0..SLOTS {
             let (b0, b1, level) = match s.obs_kind[i] {
                 LOW => (0.0, p.low_height, 128),
                 HIGH => (p.high_bottom, p.high_bottom + p.high_height, 192),
                 _ => continue,
             };
-            raster::fill_rect(
-                frame,
-                &view,
-                s.obs_x[i],
-                g - b1,
-                s.obs_x[i] + s.obs_w[i],
-                g - b0,
-                level,
-            );
+            sc.rect(s.obs_x[i], g - b1, s.obs_x[i] + s.obs_w[i], g - b0, level);
         }
-        let h = if s.ducking != 0 {
-            p.duck_height
-        } else {
-            p.player_height
-        };
-        raster::fill_rect(
-            frame,
-            &view,
-            p.player_x,
-            g - s.player_h - h,
-            p.player_x + p.player_width,
-            g - s.player_h,
-            255,
-        );
+        let h = if s.ducking != 0 { p.duck_height } else { p.player_height };
+        sc.rect(p.player_x, g - s.player_h - h, p.player_x + p.player_width, g - s.player_h, 255);
+        sc
     }
 }

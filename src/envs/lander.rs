@@ -31,7 +31,7 @@ use super::moon::{draw_rocket, nose};
 use super::{ActionMode, ActionSpace, Env, StepOut, wrap180};
 use crate::error::{Error, Result};
 use crate::math;
-use crate::render::{View, raster};
+use crate::render::{Scene, View};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
@@ -134,10 +134,7 @@ fn spawn_rocket(s: &mut LanderState, rng: &mut Rng, p: &LanderParams) {
     let (x, y) = match p.spawn {
         SpawnMode::Left => (100.0, 150.0),
         SpawnMode::RandomX => (rng.range(50.0, p.width - 50.0), 100.0),
-        SpawnMode::Anywhere => (
-            rng.range(50.0, p.width - 50.0),
-            rng.range(50.0, p.platform_y - 100.0),
-        ),
+        SpawnMode::Anywhere => (rng.range(50.0, p.width - 50.0), rng.range(50.0, p.platform_y - 100.0)),
     };
     (s.x, s.y, s.vx, s.vy, s.angle) = (x, y, 0.0, 0.0, 0.0);
     s.slow_steps = 0;
@@ -158,10 +155,7 @@ fn switches(action: &[f32], mode: ActionMode) -> (bool, bool, bool) {
 
 impl Lander {
     fn platform_centre(s: &LanderState, p: &LanderParams) -> (f32, f32) {
-        (
-            s.platform_x + 0.5 * p.platform_width,
-            p.platform_y + 0.5 * p.platform_height,
-        )
+        (s.platform_x + 0.5 * p.platform_width, p.platform_y + 0.5 * p.platform_height)
     }
 }
 
@@ -173,11 +167,9 @@ impl Env for Lander {
     fn preset(name: &str) -> Option<LanderParams> {
         match name {
             "default" => Some(LanderParams::default()),
-            "source" => Some(LanderParams {
-                max_landing_angle: 360.0,
-                max_landing_speed: 10.0,
-                ..LanderParams::default()
-            }),
+            "source" => {
+                Some(LanderParams { max_landing_angle: 360.0, max_landing_speed: 10.0, ..LanderParams::default() })
+            }
             _ => None,
         }
     }
@@ -207,18 +199,12 @@ impl Env for Lander {
             }
         }
         if p.width < 100.0 + p.platform_width {
-            return Err(Error::invalid(
-                "platform_width",
-                "expected at most width - 100",
-            ));
+            return Err(Error::invalid("platform_width", "expected at most width - 100"));
         }
         if !(p.platform_y > 150.0 && p.platform_y + p.platform_height <= p.height) {
             return Err(Error::invalid(
                 "platform_y",
-                format!(
-                    "{}; expected 150 < platform_y <= height - platform_height",
-                    p.platform_y
-                ),
+                format!("{}; expected 150 < platform_y <= height - platform_height", p.platform_y),
             ));
         }
         super::check_steps(p.max_episode_steps)
@@ -231,18 +217,12 @@ impl Env for Lander {
     fn action_space(p: &LanderParams) -> ActionSpace {
         match p.action_mode {
             ActionMode::Discrete => ActionSpace::Discrete(8),
-            ActionMode::Continuous => ActionSpace::Box {
-                low: vec![-1.0; 3],
-                high: vec![1.0; 3],
-            },
+            ActionMode::Continuous => ActionSpace::Box { low: vec![-1.0; 3], high: vec![1.0; 3] },
         }
     }
 
     fn obs_bounds(_: &LanderParams) -> (Vec<f32>, Vec<f32>) {
-        (
-            vec![-0.05, -0.05, -1.0, -1.0, -0.5, -1.05, -1.05],
-            vec![1.05, 1.05, 1.0, 1.0, 0.5, 1.05, 1.05],
-        )
+        (vec![-0.05, -0.05, -1.0, -1.0, -0.5, -1.05, -1.05], vec![1.05, 1.05, 1.0, 1.0, 0.5, 1.05, 1.05])
     }
 
     fn reset(rng: &mut Rng, p: &LanderParams) -> LanderState {
@@ -278,19 +258,10 @@ impl Env for Lander {
         // Circle-rectangle touch: nearest point of the platform to the rocket's centre.
         let qx = s.x.clamp(s.platform_x, s.platform_x + p.platform_width);
         let qy = s.y.clamp(p.platform_y, p.platform_y + p.platform_height);
-        let touch =
-            (s.x - qx) * (s.x - qx) + (s.y - qy) * (s.y - qy) <= p.rocket_radius * p.rocket_radius;
+        let touch = (s.x - qx) * (s.x - qx) + (s.y - qy) * (s.y - qy) <= p.rocket_radius * p.rocket_radius;
         let off_screen = s.x < 0.0 || s.x > p.width || s.y < 0.0 || s.y > p.height;
-        s.slow_steps = if speed < p.slow_speed {
-            s.slow_steps + 1
-        } else {
-            0
-        };
-        s.still_steps = if s.vx.abs() < p.still_vx {
-            s.still_steps + 1
-        } else {
-            0
-        };
+        s.slow_steps = if speed < p.slow_speed { s.slow_steps + 1 } else { 0 };
+        s.still_steps = if s.vx.abs() < p.still_vx { s.still_steps + 1 } else { 0 };
         let stalled = s.slow_steps > p.stall_steps_limit || s.still_steps > p.stall_steps_limit;
 
         let mut crash = off_screen || stalled;
@@ -306,10 +277,7 @@ impl Env for Lander {
         if crash {
             reward -= 100.0;
         }
-        StepOut {
-            reward: reward * p.reward_scale,
-            terminated: crash,
-        }
+        StepOut { reward: reward * p.reward_scale, terminated: crash }
     }
 
     fn observe(s: &LanderState, p: &LanderParams, out: &mut [f32]) {
@@ -323,19 +291,12 @@ impl Env for Lander {
         out[6] = (cy - s.y) / p.height;
     }
 
-    fn draw(s: &LanderState, p: &LanderParams, frame: &mut [u8]) {
-        let view = View::screen(p.width, p.height);
-        raster::clear(frame, 0);
-        raster::fill_rect(
-            frame,
-            &view,
-            s.platform_x,
-            p.platform_y,
-            s.platform_x + p.platform_width,
-            p.platform_y + p.platform_height,
-            128,
-        );
-        draw_rocket(frame, &view, s.x, s.y, s.angle, p.rocket_draw_length, 255);
+    fn draw(s: &LanderState, p: &LanderParams) -> Scene {
+        let mut sc = Scene::new(View::screen(p.width, p.height));
+        let (x0, y0) = (s.platform_x, p.platform_y);
+        sc.rect(x0, y0, x0 + p.platform_width, y0 + p.platform_height, 128);
+        draw_rocket(&mut sc, s.x, s.y, s.angle, p.rocket_draw_length, 255);
+        sc
     }
 
     fn metric_name() -> Option<&'static str> {

@@ -14,6 +14,7 @@ pub mod moon;
 pub mod quadcopter;
 
 use crate::error::{Error, Result};
+use crate::render::Scene;
 use crate::rng::Rng;
 use serde::{Serialize, de::DeserializeOwned};
 use std::fmt::Debug;
@@ -57,21 +58,12 @@ impl ActionSpace {
 
     /// Check one instance's action: length, finiteness, range.
     pub fn check(&self, index: usize, a: &[f32]) -> Result<()> {
-        let bad = |component: String, message: String| {
-            Err(Error::Action {
-                index,
-                component,
-                message,
-            })
-        };
+        let bad = |component: String, message: String| Err(Error::Action { index, component, message });
         match self {
             ActionSpace::Discrete(n) => {
                 let v = a[0];
                 if !(v.is_finite() && v >= 0.0 && v < *n as f32 && v as u32 as f32 == v) {
-                    return bad(
-                        String::new(),
-                        format!("{v} is not an integer in 0..{n} (Discrete({n}))"),
-                    );
+                    return bad(String::new(), format!("{v} is not an integer in 0..{n} (Discrete({n}))"));
                 }
             }
             ActionSpace::Box { low, high } => {
@@ -80,10 +72,7 @@ impl ActionSpace {
                         return bad(format!(" component {i}"), "NaN".into());
                     }
                     if v < low[i] || v > high[i] {
-                        return bad(
-                            format!(" component {i}"),
-                            format!("{v} is outside [{}, {}]", low[i], high[i]),
-                        );
+                        return bad(format!(" component {i}"), format!("{v} is outside [{}, {}]", low[i], high[i]));
                     }
                 }
             }
@@ -136,8 +125,9 @@ pub trait Env: Sized + Send + Sync + 'static {
     fn step(s: &mut Self::State, action: &[f32], rng: &mut Rng, p: &Self::Params) -> StepOut;
     /// Write the state observation (`obs_dim` floats).
     fn observe(s: &Self::State, p: &Self::Params, out: &mut [f32]);
-    /// Rasterise the 64x64 frame.
-    fn draw(s: &Self::State, p: &Self::Params, frame: &mut [u8]);
+    /// The scene of the 64x64 frame (rasterised by [`crate::render::rasterize`] on the CPU,
+    /// per pixel on the GPU).
+    fn draw(s: &Self::State, p: &Self::Params) -> Scene;
     /// Name of the env's own per-episode metric (`hits`, `landings`), if it has one.
     fn metric_name() -> Option<&'static str> {
         None
@@ -149,9 +139,7 @@ pub trait Env: Sized + Send + Sync + 'static {
 }
 
 /// Observation mode: a small f32 vector, or the 4-frame stack of 64x64 u8 frames.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum ObsMode {
     #[default]
@@ -189,11 +177,7 @@ pub const REGISTRY: &[EnvInfo] = &[
         summary: "hover at a target height (1-D, discrete) or point (planar, continuous)",
         default_obs: ObsMode::State,
     },
-    EnvInfo {
-        name: "dino",
-        summary: "the offline-browser dinosaur runner (jump / duck)",
-        default_obs: ObsMode::State,
-    },
+    EnvInfo { name: "dino", summary: "the offline-browser dinosaur runner (jump / duck)", default_obs: ObsMode::State },
     EnvInfo {
         name: "cartpole",
         summary: "Gymnasium CartPole-v1, transition for transition",
@@ -202,17 +186,10 @@ pub const REGISTRY: &[EnvInfo] = &[
 ];
 
 pub fn info(name: &str) -> Result<&'static EnvInfo> {
-    REGISTRY
-        .iter()
-        .find(|e| e.name == name)
-        .ok_or_else(|| Error::UnknownEnv {
-            name: name.to_string(),
-            expected: REGISTRY
-                .iter()
-                .map(|e| e.name)
-                .collect::<Vec<_>>()
-                .join(", "),
-        })
+    REGISTRY.iter().find(|e| e.name == name).ok_or_else(|| Error::UnknownEnv {
+        name: name.to_string(),
+        expected: REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", "),
+    })
 }
 
 /// Call `$body` with `$E` bound to the env type registered as `$name`.
@@ -240,9 +217,7 @@ macro_rules! with_env {
                 type $E = $crate::envs::cartpole::CartPole;
                 Ok($body)
             }
-            other => {
-                $crate::envs::info(other).map(|_| unreachable!("registered env without a type"))
-            }
+            other => $crate::envs::info(other).map(|_| unreachable!("registered env without a type")),
         }
     }};
 }
@@ -265,10 +240,7 @@ pub(crate) fn check_steps(n: u32) -> Result<()> {
 pub(crate) fn check_positive(fields: &[(&str, f32)]) -> Result<()> {
     for &(field, v) in fields {
         if !(v.is_finite() && v > 0.0) {
-            return Err(Error::invalid(
-                field,
-                format!("{v}; expected a finite value > 0"),
-            ));
+            return Err(Error::invalid(field, format!("{v}; expected a finite value > 0")));
         }
     }
     Ok(())
@@ -278,9 +250,7 @@ impl ActionSpace {
     /// Fill `out` (`[n, dim]`) with uniformly random valid actions (host-side `rand`).
     pub fn sample(&self, rng: &mut impl rand::RngExt, out: &mut [f32]) {
         match self {
-            ActionSpace::Discrete(n) => out
-                .iter_mut()
-                .for_each(|a| *a = rng.random_range(0..*n) as f32),
+            ActionSpace::Discrete(n) => out.iter_mut().for_each(|a| *a = rng.random_range(0..*n) as f32),
             ActionSpace::Box { low, high } => {
                 for a in out.chunks_exact_mut(low.len()) {
                     for (j, v) in a.iter_mut().enumerate() {

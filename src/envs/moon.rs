@@ -38,7 +38,7 @@
 use super::{ActionMode, ActionSpace, Env, StepOut, wrap180};
 use crate::error::{Error, Result};
 use crate::math;
-use crate::render::{View, raster};
+use crate::render::{Scene, View};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
@@ -168,11 +168,7 @@ fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
         }
         ActionMode::Continuous => {
             let level = |a: f32| LEVEL[n(a, &[0.1, 0.5])];
-            (
-                level(action[0]),
-                level(action[1]),
-                THRUST[n(action[2], &[0.0, 0.3, 0.7])],
-            )
+            (level(action[0]), level(action[1]), THRUST[n(action[2], &[0.0, 0.3, 0.7])])
         }
     }
 }
@@ -185,10 +181,7 @@ impl Env for Moon {
     fn preset(name: &str) -> Option<MoonParams> {
         match name {
             "default" => Some(MoonParams::default()),
-            "source" => Some(MoonParams {
-                reward_scale: 1.0,
-                ..MoonParams::default()
-            }),
+            "source" => Some(MoonParams { reward_scale: 1.0, ..MoonParams::default() }),
             _ => None,
         }
     }
@@ -217,10 +210,7 @@ impl Env for Moon {
         if !(p.spawn_margin >= 0.0 && 2.0 * p.spawn_margin < p.width.min(p.height)) {
             return Err(Error::invalid(
                 "spawn_margin",
-                format!(
-                    "{}; expected 0 <= margin < min(width, height) / 2",
-                    p.spawn_margin
-                ),
+                format!("{}; expected 0 <= margin < min(width, height) / 2", p.spawn_margin),
             ));
         }
         super::check_steps(p.max_episode_steps)
@@ -232,19 +222,13 @@ impl Env for Moon {
 
     fn action_space(p: &MoonParams) -> ActionSpace {
         match p.action_mode {
-            ActionMode::Continuous => ActionSpace::Box {
-                low: vec![-1.0; 3],
-                high: vec![1.0; 3],
-            },
+            ActionMode::Continuous => ActionSpace::Box { low: vec![-1.0; 3], high: vec![1.0; 3] },
             ActionMode::Discrete => ActionSpace::Discrete(12),
         }
     }
 
     fn obs_bounds(_: &MoonParams) -> (Vec<f32>, Vec<f32>) {
-        (
-            vec![-1.0, -1.0, -1.0, -1.0, -1.0, -1.0, 0.0, 0.0],
-            vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5],
-        )
+        (vec![-1.0, -1.0, -1.0, -1.0, -1.0, -1.0, 0.0, 0.0], vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.5])
     }
 
     fn reset(rng: &mut Rng, p: &MoonParams) -> MoonState {
@@ -312,10 +296,7 @@ impl Env for Moon {
         if terminated && p.shaped {
             reward -= 100.0;
         }
-        StepOut {
-            reward: reward * p.reward_scale,
-            terminated,
-        }
+        StepOut { reward: reward * p.reward_scale, terminated }
     }
 
     #[inline(always)]
@@ -333,11 +314,11 @@ impl Env for Moon {
         out[7] = s.y.min(p.height - s.y) * ih;
     }
 
-    fn draw(s: &MoonState, p: &MoonParams, frame: &mut [u8]) {
-        let view = View::screen(p.width, p.height);
-        raster::clear(frame, 0);
-        raster::fill_disc(frame, &view, s.moon_x, s.moon_y, p.moon_radius, 128);
-        draw_rocket(frame, &view, s.x, s.y, s.angle, p.rocket_draw_length, 255);
+    fn draw(s: &MoonState, p: &MoonParams) -> Scene {
+        let mut sc = Scene::new(View::screen(p.width, p.height));
+        sc.disc(s.moon_x, s.moon_y, p.moon_radius, 128);
+        draw_rocket(&mut sc, s.x, s.y, s.angle, p.rocket_draw_length, 255);
+        sc
     }
 
     fn metric_name() -> Option<&'static str> {
@@ -350,12 +331,12 @@ impl Env for Moon {
 }
 
 /// The rocket as a triangle of length `len` pointing along its nose (shared with `lander`).
-pub fn draw_rocket(frame: &mut [u8], view: &View, x: f32, y: f32, angle: f32, len: f32, level: u8) {
+pub fn draw_rocket(sc: &mut Scene, x: f32, y: f32, angle: f32, len: f32, level: u8) {
     let (nx, ny) = nose(angle);
     let (px, py) = (-ny, nx);
     let (front, back, half) = (0.6 * len, 0.4 * len, len / 3.0);
     let tip = [x + nx * front, y + ny * front];
     let l = [x - nx * back + px * half, y - ny * back + py * half];
     let r = [x - nx * back - px * half, y - ny * back - py * half];
-    raster::fill_triangle(frame, view, tip, l, r, level);
+    sc.triangle(tip, l, r, level);
 }

@@ -30,7 +30,7 @@
 use super::{ActionSpace, Env, StepOut};
 use crate::error::{Error, Result};
 use crate::math;
-use crate::render::{View, raster};
+use crate::render::{Scene, View};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
@@ -131,10 +131,7 @@ impl Env for Quadcopter {
     fn preset(name: &str) -> Option<QuadcopterParams> {
         match name {
             "default" => Some(QuadcopterParams::default()),
-            "source" => Some(QuadcopterParams {
-                start_spread: 0.0,
-                ..QuadcopterParams::default()
-            }),
+            "source" => Some(QuadcopterParams { start_spread: 0.0, ..QuadcopterParams::default() }),
             _ => None,
         }
     }
@@ -159,22 +156,13 @@ impl Env for Quadcopter {
             }
         }
         if !(p.num_actions == 2 || p.num_actions == 3) {
-            return Err(Error::invalid(
-                "num_actions",
-                format!("{}; expected 2 or 3", p.num_actions),
-            ));
+            return Err(Error::invalid("num_actions", format!("{}; expected 2 or 3", p.num_actions)));
         }
         if !(p.y_min < p.target_y && p.target_y < p.y_max) {
-            return Err(Error::invalid(
-                "target_y",
-                format!("{}; expected y_min < target_y < y_max", p.target_y),
-            ));
+            return Err(Error::invalid("target_y", format!("{}; expected y_min < target_y < y_max", p.target_y)));
         }
         if !(p.x_min < p.target_x && p.target_x < p.x_max) {
-            return Err(Error::invalid(
-                "target_x",
-                format!("{}; expected x_min < target_x < x_max", p.target_x),
-            ));
+            return Err(Error::invalid("target_x", format!("{}; expected x_min < target_x < x_max", p.target_x)));
         }
         let room = (p.target_y - p.y_min).min(p.y_max - p.target_y);
         if !(p.start_spread >= 0.0 && p.start_spread < room) {
@@ -196,20 +184,14 @@ impl Env for Quadcopter {
     fn action_space(p: &QuadcopterParams) -> ActionSpace {
         match p.mode {
             QuadMode::OneD => ActionSpace::Discrete(p.num_actions),
-            QuadMode::Planar => ActionSpace::Box {
-                low: vec![0.0; 2],
-                high: vec![p.max_rotor_thrust; 2],
-            },
+            QuadMode::Planar => ActionSpace::Box { low: vec![0.0; 2], high: vec![p.max_rotor_thrust; 2] },
         }
     }
 
     fn obs_bounds(p: &QuadcopterParams) -> (Vec<f32>, Vec<f32>) {
         match p.mode {
             QuadMode::OneD => (vec![-1.0, -3.0], vec![1.1, 3.0]),
-            QuadMode::Planar => (
-                vec![-1.2, -1.2, -1.0, -3.0, -3.0, -1.0],
-                vec![1.2, 1.2, 1.0, 3.0, 3.0, 1.0],
-            ),
+            QuadMode::Planar => (vec![-1.2, -1.2, -1.0, -3.0, -3.0, -1.0], vec![1.2, 1.2, 1.0, 3.0, 3.0, 1.0]),
         }
     }
 
@@ -223,12 +205,7 @@ impl Env for Quadcopter {
         s
     }
 
-    fn step(
-        s: &mut QuadcopterState,
-        action: &[f32],
-        _rng: &mut Rng,
-        p: &QuadcopterParams,
-    ) -> StepOut {
+    fn step(s: &mut QuadcopterState, action: &[f32], _rng: &mut Rng, p: &QuadcopterParams) -> StepOut {
         match p.mode {
             QuadMode::OneD => {
                 let a = match action[0] as u32 {
@@ -239,10 +216,7 @@ impl Env for Quadcopter {
                 s.vy += (a - p.gravity) * p.dt;
                 s.y += s.vy * p.dt;
                 let reward = -(s.y - p.target_y).abs() / 100.0;
-                StepOut {
-                    reward,
-                    terminated: s.y > p.y_max || s.y < p.y_min,
-                }
+                StepOut { reward, terminated: s.y > p.y_max || s.y < p.y_min }
             }
             QuadMode::Planar => {
                 let (t1, t2) = (action[0], action[1]);
@@ -254,13 +228,9 @@ impl Env for Quadcopter {
                 s.y += s.vy * p.dt;
                 s.theta += s.omega * p.dt;
                 let dist = math::length(s.x - p.target_x, s.y - p.target_y);
-                let reward =
-                    -dist / 100.0 - p.tilt_cost * s.theta.abs() - p.spin_cost * s.omega.abs();
+                let reward = -dist / 100.0 - p.tilt_cost * s.theta.abs() - p.spin_cost * s.omega.abs();
                 let out = s.x < p.x_min || s.x > p.x_max || s.y < p.y_min || s.y > p.y_max;
-                StepOut {
-                    reward,
-                    terminated: out || s.theta.abs() > p.max_tilt,
-                }
+                StepOut { reward, terminated: out || s.theta.abs() > p.max_tilt }
             }
         }
     }
@@ -282,28 +252,21 @@ impl Env for Quadcopter {
         }
     }
 
-    fn draw(s: &QuadcopterState, p: &QuadcopterParams, frame: &mut [u8]) {
-        let view = View::y_up(0.0, 600.0, 50.0, 650.0);
-        raster::clear(frame, 0);
+    fn draw(s: &QuadcopterState, p: &QuadcopterParams) -> Scene {
+        let mut sc = Scene::new(View::y_up(0.0, 600.0, 50.0, 650.0));
         match p.mode {
             // One pixel row (600 / 64 world units) centred on the target height.
-            QuadMode::OneD => raster::fill_rect(
-                frame,
-                &view,
-                0.0,
-                p.target_y - 4.6875,
-                600.0,
-                p.target_y + 4.6875,
-                128,
-            ),
-            QuadMode::Planar => raster::fill_disc(frame, &view, p.target_x, p.target_y, 10.0, 128),
+            QuadMode::OneD => sc.rect(0.0, p.target_y - 4.6875, 600.0, p.target_y + 4.6875, 128),
+            QuadMode::Planar => sc.disc(p.target_x, p.target_y, 10.0, 128),
         }
         let (sin, cos) = math::sin_cos(s.theta);
         let at = |u: f32, v: f32| (s.x + u * cos - v * sin, s.y + u * sin + v * cos);
-        raster::fill_box(frame, &view, s.x, s.y, 40.0, 6.0, cos, sin, 255);
+        // The bar, then a rotor block above each end.
+        sc.rotated_box(s.x, s.y, 40.0, 6.0, cos, sin, 255);
         for side in [-34.0, 34.0] {
             let (cx, cy) = at(side, 12.0);
-            raster::fill_box(frame, &view, cx, cy, 10.0, 6.0, cos, sin, 255);
+            sc.rotated_box(cx, cy, 10.0, 6.0, cos, sin, 255);
         }
+        sc
     }
 }

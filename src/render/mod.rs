@@ -4,5 +4,5 @@
 pub mod raster;
 pub mod stack;
 
-pub use raster::{FRAME_PIXELS, FRAME_SIDE, View};
+pub use raster::{FRAME_PIXELS, FRAME_SIDE, MAX_SHAPES, Scene, Shape, View, rasterize};
 pub use stack::{RING_SLOTS, STACK, StackView};

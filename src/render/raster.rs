@@ -1,16 +1,21 @@
-//! The CPU reference rasteriser: filled rectangles, discs and triangles into one 64x64 u8
-//! frame. `shaders/render/raster.wgsl` is its mirror, function for function.
+//! The rasteriser: an env's `draw` lists up to [`MAX_SHAPES`] filled shapes (rectangles,
+//! discs, triangles) in a [`Scene`]; [`rasterize`] turns the scene into one 64x64 u8 frame.
+//! `shaders/render/raster.wgsl` mirrors it function for function.
 //!
-//! Shapes are given in *world* coordinates and mapped to pixels by a [`View`] (an
-//! axis-aligned scale and offset, so a world disc may become an ellipse when the world is
-//! not square). A pixel is covered when its centre `(px + 0.5, py + 0.5)` lies inside the
-//! shape: rectangles are half-open `[min, max)`, discs and triangles closed. Each shape
-//! touches only the pixels of its bounding box.
+//! Shapes are given in *world* coordinates and mapped to pixels by the scene's [`View`] (an
+//! axis-aligned scale and offset, so a world disc becomes an ellipse when the world is not
+//! square). A pixel shows the level of the *last* shape that covers its centre
+//! `(px + 0.5, py + 0.5)`, or 0. Coverage is a predicate per shape ([`Shape::covers`]):
+//! rectangles are half-open `[min, max)`, discs and triangles closed. The CPU visits each
+//! shape's bounding box (a superset of the pixels the predicate accepts); the GPU evaluates
+//! the predicates per pixel, in the same order, so both produce the same frame.
 
 /// Side of a frame in pixels.
 pub const FRAME_SIDE: usize = 64;
 /// Pixels (bytes) in one frame.
 pub const FRAME_PIXELS: usize = FRAME_SIDE * FRAME_SIDE;
+/// Most shapes one scene holds (the busiest env, `quadcopter`, uses 4; `dino` 6).
+pub const MAX_SHAPES: usize = 8;
 
 const SIDE: f32 = FRAME_SIDE as f32;
 
@@ -26,24 +31,14 @@ pub struct View {
 impl View {
     /// A screen-style world `[0, w) x [0, h)` with y pointing down.
     pub fn screen(w: f32, h: f32) -> Self {
-        Self {
-            sx: SIDE / w,
-            sy: SIDE / h,
-            ox: 0.0,
-            oy: 0.0,
-        }
+        Self { sx: SIDE / w, sy: SIDE / h, ox: 0.0, oy: 0.0 }
     }
 
     /// A world window `[x0, x1) x [y0, y1)` with y pointing up (row 0 shows `y1`).
     pub fn y_up(x0: f32, x1: f32, y0: f32, y1: f32) -> Self {
         let sx = SIDE / (x1 - x0);
         let sy = SIDE / (y1 - y0);
-        Self {
-            sx,
-            sy: -sy,
-            ox: -x0 * sx,
-            oy: y1 * sy,
-        }
+        Self { sx, sy: -sy, ox: -x0 * sx, oy: y1 * sy }
     }
 
     #[inline(always)]
@@ -52,52 +47,15 @@ impl View {
     }
 }
 
-/// First pixel whose centre is >= `a`, clamped to the frame.
-#[inline(always)]
-fn first_px(a: f32) -> i32 {
-    (crate::math::ceil(a - 0.5) as i32).clamp(0, FRAME_SIDE as i32)
-}
-
-/// Fill the whole frame with `level`.
-#[inline]
-pub fn clear(frame: &mut [u8], level: u8) {
-    frame[..FRAME_PIXELS].fill(level);
-}
-
-/// Fill the world rectangle `[x0, x1) x [y0, y1)` (corners in any order).
-#[inline]
-pub fn fill_rect(frame: &mut [u8], view: &View, x0: f32, y0: f32, x1: f32, y1: f32, level: u8) {
-    let (ax, ay) = view.map(x0, y0);
-    let (bx, by) = view.map(x1, y1);
-    let (px0, px1) = (first_px(ax.min(bx)), first_px(ax.max(bx)));
-    let (py0, py1) = (first_px(ay.min(by)), first_px(ay.max(by)));
-    for py in py0..py1 {
-        let row = py as usize * FRAME_SIDE;
-        frame[row + px0 as usize..row + px1 as usize].fill(level);
-    }
-}
-
-/// Fill the world disc of centre `(cx, cy)` and radius `r` (an ellipse in pixels when the
-/// view's scales differ).
-#[inline]
-pub fn fill_disc(frame: &mut [u8], view: &View, cx: f32, cy: f32, r: f32, level: u8) {
-    let (pcx, pcy) = view.map(cx, cy);
-    let rx = r * view.sx.abs();
-    let ry = r * view.sy.abs();
-    let (rx2, ry2) = (rx * rx, ry * ry);
-    let lim = rx2 * ry2;
-    let (px0, px1) = (first_px(pcx - rx), first_px(pcx + rx + 1.0));
-    let (py0, py1) = (first_px(pcy - ry), first_px(pcy + ry + 1.0));
-    for py in py0..py1 {
-        let dy = py as f32 + 0.5 - pcy;
-        let row = py as usize * FRAME_SIDE;
-        for px in px0..px1 {
-            let dx = px as f32 + 0.5 - pcx;
-            if dx * dx * ry2 + dy * dy * rx2 <= lim {
-                frame[row + px as usize] = level;
-            }
-        }
-    }
+/// One filled shape in pixel coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    /// `[x0, x1) x [y0, y1)`, `x0 <= x1`, `y0 <= y1`.
+    Rect { x0: f32, y0: f32, x1: f32, y1: f32 },
+    /// Ellipse of centre `(cx, cy)` and radii `(rx, ry)`.
+    Disc { cx: f32, cy: f32, rx: f32, ry: f32 },
+    /// Counter-clockwise (in pixel space) triangle `a, b, c`.
+    Tri { ax: f32, ay: f32, bx: f32, by: f32, cx: f32, cy: f32 },
 }
 
 /// Edge function: twice the signed area of (a, b, p).
@@ -106,86 +64,147 @@ fn edge(ax: f32, ay: f32, bx: f32, by: f32, px: f32, py: f32) -> f32 {
     (bx - ax) * (py - ay) - (by - ay) * (px - ax)
 }
 
-/// Fill the world triangle `a, b, c` (either winding).
-#[inline]
-pub fn fill_triangle(
-    frame: &mut [u8],
-    view: &View,
-    a: [f32; 2],
-    b: [f32; 2],
-    c: [f32; 2],
-    level: u8,
-) {
-    let (ax, ay) = view.map(a[0], a[1]);
-    let (mut bx, mut by) = view.map(b[0], b[1]);
-    let (mut cx, mut cy) = view.map(c[0], c[1]);
-    if edge(ax, ay, bx, by, cx, cy) < 0.0 {
-        std::mem::swap(&mut bx, &mut cx);
-        std::mem::swap(&mut by, &mut cy);
-    }
-    let (px0, px1) = (
-        first_px(ax.min(bx).min(cx)),
-        first_px(ax.max(bx).max(cx) + 1.0),
-    );
-    let (py0, py1) = (
-        first_px(ay.min(by).min(cy)),
-        first_px(ay.max(by).max(cy) + 1.0),
-    );
-    for py in py0..py1 {
-        let y = py as f32 + 0.5;
-        let row = py as usize * FRAME_SIDE;
-        for px in px0..px1 {
-            let x = px as f32 + 0.5;
-            if edge(ax, ay, bx, by, x, y) >= 0.0
-                && edge(bx, by, cx, cy, x, y) >= 0.0
-                && edge(cx, cy, ax, ay, x, y) >= 0.0
-            {
-                frame[row + px as usize] = level;
+impl Shape {
+    /// Does the shape cover the point `(x, y)` (a pixel centre)?
+    #[inline(always)]
+    pub fn covers(&self, x: f32, y: f32) -> bool {
+        match *self {
+            Shape::Rect { x0, y0, x1, y1 } => x >= x0 && x < x1 && y >= y0 && y < y1,
+            Shape::Disc { cx, cy, rx, ry } => {
+                let (dx, dy) = (x - cx, y - cy);
+                let (rx2, ry2) = (rx * rx, ry * ry);
+                dx * dx * ry2 + dy * dy * rx2 <= rx2 * ry2
+            }
+            Shape::Tri { ax, ay, bx, by, cx, cy } => {
+                edge(ax, ay, bx, by, x, y) >= 0.0
+                    && edge(bx, by, cx, cy, x, y) >= 0.0
+                    && edge(cx, cy, ax, ay, x, y) >= 0.0
             }
         }
     }
+
+    /// Pixel rectangle `[px0, px1) x [py0, py1)` that holds every covered pixel.
+    #[inline(always)]
+    fn bbox(&self) -> (usize, usize, usize, usize) {
+        let (x0, y0, x1, y1) = match *self {
+            // Exact: pixel px is covered iff x0 <= px + 0.5 < x1.
+            Shape::Rect { x0, y0, x1, y1 } => return (first_px(x0), first_px(y0), first_px(x1), first_px(y1)),
+            Shape::Disc { cx, cy, rx, ry } => (cx - rx - 1.0, cy - ry - 1.0, cx + rx + 1.0, cy + ry + 1.0),
+            Shape::Tri { ax, ay, bx, by, cx, cy } => {
+                (ax.min(bx).min(cx) - 1.0, ay.min(by).min(cy) - 1.0, ax.max(bx).max(cx) + 1.0, ay.max(by).max(cy) + 1.0)
+            }
+        };
+        (first_px(x0), first_px(y0), first_px(x1), first_px(y1))
+    }
 }
 
-/// Fill the world quadrilateral `a, b, c, d` (convex, in order) as two triangles.
-#[inline]
-pub fn fill_quad(
-    frame: &mut [u8],
-    view: &View,
-    a: [f32; 2],
-    b: [f32; 2],
-    c: [f32; 2],
-    d: [f32; 2],
-    level: u8,
-) {
-    fill_triangle(frame, view, a, b, c, level);
-    fill_triangle(frame, view, a, c, d, level);
+/// First pixel whose centre is >= `a`, clamped to the frame.
+#[inline(always)]
+fn first_px(a: f32) -> usize {
+    (crate::math::ceil(a - 0.5).clamp(0.0, SIDE)) as usize
 }
 
-/// Fill a rectangle of half-extents `(hw, hh)` centred at `(cx, cy)` and rotated by
-/// `(cos, sin)` in world coordinates.
+/// What one frame shows: shapes with their gray levels, drawn in order over background 0.
+#[derive(Clone, Copy, Debug)]
+pub struct Scene {
+    pub view: View,
+    shapes: [(Shape, u8); MAX_SHAPES],
+    len: usize,
+}
+
+impl Scene {
+    pub fn new(view: View) -> Self {
+        Self { view, shapes: [(Shape::Rect { x0: 0.0, y0: 0.0, x1: 0.0, y1: 0.0 }, 0); MAX_SHAPES], len: 0 }
+    }
+
+    pub fn shapes(&self) -> &[(Shape, u8)] {
+        &self.shapes[..self.len]
+    }
+
+    /// Add a shape; more than [`MAX_SHAPES`] is a programming error in an env's `draw`.
+    #[inline(always)]
+    fn push(&mut self, shape: Shape, level: u8) {
+        assert!(self.len < MAX_SHAPES, "a scene holds at most {MAX_SHAPES} shapes");
+        self.shapes[self.len] = (shape, level);
+        self.len += 1;
+    }
+
+    /// The world rectangle between corners `(x0, y0)` and `(x1, y1)` (any order).
+    #[inline]
+    pub fn rect(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, level: u8) {
+        let (ax, ay) = self.view.map(x0, y0);
+        let (bx, by) = self.view.map(x1, y1);
+        self.push(Shape::Rect { x0: ax.min(bx), y0: ay.min(by), x1: ax.max(bx), y1: ay.max(by) }, level);
+    }
+
+    /// The world disc of centre `(cx, cy)` and radius `r`.
+    #[inline]
+    pub fn disc(&mut self, cx: f32, cy: f32, r: f32, level: u8) {
+        let (pcx, pcy) = self.view.map(cx, cy);
+        self.push(Shape::Disc { cx: pcx, cy: pcy, rx: r * self.view.sx.abs(), ry: r * self.view.sy.abs() }, level);
+    }
+
+    /// The world triangle `a, b, c` (either winding).
+    #[inline]
+    pub fn triangle(&mut self, a: [f32; 2], b: [f32; 2], c: [f32; 2], level: u8) {
+        let (ax, ay) = self.view.map(a[0], a[1]);
+        let (mut bx, mut by) = self.view.map(b[0], b[1]);
+        let (mut cx, mut cy) = self.view.map(c[0], c[1]);
+        if edge(ax, ay, bx, by, cx, cy) < 0.0 {
+            std::mem::swap(&mut bx, &mut cx);
+            std::mem::swap(&mut by, &mut cy);
+        }
+        self.push(Shape::Tri { ax, ay, bx, by, cx, cy }, level);
+    }
+
+    /// A rectangle of half-extents `(hw, hh)` centred at `(cx, cy)`, rotated by `(cos, sin)`
+    /// in world coordinates: two triangles.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn rotated_box(&mut self, cx: f32, cy: f32, hw: f32, hh: f32, cos: f32, sin: f32, level: u8) {
+        let p = |u: f32, v: f32| [cx + u * cos - v * sin, cy + u * sin + v * cos];
+        let (a, b, c, d) = (p(-hw, -hh), p(hw, -hh), p(hw, hh), p(-hw, hh));
+        self.triangle(a, b, c, level);
+        self.triangle(a, c, d, level);
+    }
+
+    /// The level the scene shows at pixel `(px, py)` (what the GPU computes per pixel).
+    #[inline]
+    pub fn shade(&self, px: usize, py: usize) -> u8 {
+        let (x, y) = (px as f32 + 0.5, py as f32 + 0.5);
+        self.shapes().iter().fold(0, |v, (s, l)| if s.covers(x, y) { *l } else { v })
+    }
+}
+
+/// Draw `scene` into `frame` (`FRAME_PIXELS` bytes): background 0, then each shape over
+/// its bounding box, testing each pixel centre with [`Shape::covers`].
 #[inline]
-#[allow(clippy::too_many_arguments)]
-pub fn fill_box(
-    frame: &mut [u8],
-    view: &View,
-    cx: f32,
-    cy: f32,
-    hw: f32,
-    hh: f32,
-    cos: f32,
-    sin: f32,
-    level: u8,
-) {
-    let p = |u: f32, v: f32| [cx + u * cos - v * sin, cy + u * sin + v * cos];
-    fill_quad(
-        frame,
-        view,
-        p(-hw, -hh),
-        p(hw, -hh),
-        p(hw, hh),
-        p(-hw, hh),
-        level,
-    );
+pub fn rasterize(scene: &Scene, frame: &mut [u8]) {
+    frame[..FRAME_PIXELS].fill(0);
+    for &(shape, level) in scene.shapes() {
+        let (px0, py0, px1, py1) = shape.bbox();
+        // One loop per kind, so that the kind is not re-tested per pixel.
+        let mut fill = |covers: &dyn Fn(f32, f32) -> bool| {
+            for py in py0..py1 {
+                let y = py as f32 + 0.5;
+                let row = &mut frame[py * FRAME_SIDE..(py + 1) * FRAME_SIDE];
+                for (px, p) in row[..px1].iter_mut().enumerate().skip(px0) {
+                    if covers(px as f32 + 0.5, y) {
+                        *p = level;
+                    }
+                }
+            }
+        };
+        match shape {
+            Shape::Rect { .. } => {
+                for py in py0..py1 {
+                    frame[py * FRAME_SIDE + px0..py * FRAME_SIDE + px1].fill(level);
+                }
+            }
+            Shape::Disc { .. } => fill(&|x, y| shape.covers(x, y)),
+            Shape::Tri { .. } => fill(&|x, y| shape.covers(x, y)),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -196,11 +215,17 @@ mod tests {
         frame.iter().filter(|&&p| p == level).count()
     }
 
+    fn frame(scene: &Scene) -> Vec<u8> {
+        let mut f = vec![0u8; FRAME_PIXELS];
+        rasterize(scene, &mut f);
+        f
+    }
+
     #[test]
     fn rect_covers_exactly_the_pixel_centres_inside() {
-        let mut f = vec![0u8; FRAME_PIXELS];
-        let v = View::screen(64.0, 64.0);
-        fill_rect(&mut f, &v, 10.0, 20.0, 14.0, 23.0, 7);
+        let mut s = Scene::new(View::screen(64.0, 64.0));
+        s.rect(10.0, 20.0, 14.0, 23.0, 7);
+        let f = frame(&s);
         assert_eq!(count(&f, 7), 12);
         assert_eq!(f[20 * 64 + 10], 7);
         assert_eq!(f[22 * 64 + 13], 7);
@@ -210,34 +235,49 @@ mod tests {
 
     #[test]
     fn shapes_outside_the_frame_are_clipped() {
-        let mut f = vec![0u8; FRAME_PIXELS];
-        let v = View::screen(64.0, 64.0);
-        fill_rect(&mut f, &v, -100.0, -100.0, 200.0, 2.0, 1);
+        let mut s = Scene::new(View::screen(64.0, 64.0));
+        s.rect(-100.0, -100.0, 200.0, 2.0, 1);
+        s.disc(-50.0, 30.0, 10.0, 2);
+        s.triangle([100.0, 0.0], [120.0, 0.0], [110.0, 10.0], 3);
+        let f = frame(&s);
         assert_eq!(count(&f, 1), 128);
-        fill_disc(&mut f, &v, -50.0, 30.0, 10.0, 2);
-        fill_triangle(&mut f, &v, [100.0, 0.0], [120.0, 0.0], [110.0, 10.0], 3);
         assert_eq!(count(&f, 2) + count(&f, 3), 0);
     }
 
     #[test]
     fn disc_area_is_close_to_pi_r_squared() {
-        let mut f = vec![0u8; FRAME_PIXELS];
-        let v = View::screen(64.0, 64.0);
-        fill_disc(&mut f, &v, 32.0, 32.0, 10.0, 9);
-        let n = count(&f, 9) as f32;
+        let mut s = Scene::new(View::screen(64.0, 64.0));
+        s.disc(32.0, 32.0, 10.0, 9);
+        let n = count(&frame(&s), 9) as f32;
         assert!((n - std::f32::consts::PI * 100.0).abs() < 12.0, "{n}");
     }
 
     #[test]
     fn triangle_winding_does_not_matter_and_half_square_is_half() {
         let v = View::screen(64.0, 64.0);
-        let mut f1 = vec![0u8; FRAME_PIXELS];
-        let mut f2 = vec![0u8; FRAME_PIXELS];
-        fill_triangle(&mut f1, &v, [0.0, 0.0], [16.0, 0.0], [0.0, 16.0], 5);
-        fill_triangle(&mut f2, &v, [0.0, 0.0], [0.0, 16.0], [16.0, 0.0], 5);
-        assert_eq!(f1, f2);
+        let (mut s1, mut s2) = (Scene::new(v), Scene::new(v));
+        s1.triangle([0.0, 0.0], [16.0, 0.0], [0.0, 16.0], 5);
+        s2.triangle([0.0, 0.0], [0.0, 16.0], [16.0, 0.0], 5);
+        let f1 = frame(&s1);
+        assert_eq!(f1, frame(&s2));
         let n = count(&f1, 5);
         assert!((120..=136).contains(&n), "{n}");
+    }
+
+    #[test]
+    fn later_shapes_paint_over_earlier_ones_and_shade_agrees() {
+        let mut s = Scene::new(View::screen(800.0, 600.0));
+        s.rect(0.0, 0.0, 400.0, 300.0, 64);
+        s.disc(390.0, 290.0, 60.0, 128);
+        s.rotated_box(420.0, 310.0, 80.0, 20.0, 0.8, 0.6, 255);
+        s.triangle([100.0, 500.0], [300.0, 590.0], [50.0, 580.0], 192);
+        let f = frame(&s);
+        for py in 0..64 {
+            for px in 0..64 {
+                assert_eq!(f[py * 64 + px], s.shade(px, py), "pixel ({px}, {py})");
+            }
+        }
+        assert!(count(&f, 64) > 0 && count(&f, 128) > 0 && count(&f, 255) > 0 && count(&f, 192) > 0);
     }
 
     #[test]

@@ -51,11 +51,7 @@ impl StackView {
     /// Advance by one frame; the new frame goes into slot `head()` of the result.
     #[inline(always)]
     pub fn push(self) -> Self {
-        Self::pack(
-            (self.head() + 1) % RING_SLOTS as u32,
-            (self.len() + 1).min(STACK as u32),
-            self.final_len(),
-        )
+        Self::pack((self.head() + 1) % RING_SLOTS as u32, (self.len() + 1).min(STACK as u32), self.final_len())
     }
 
     /// Start a new episode after the terminal frame was pushed: remembers the finished
@@ -68,11 +64,7 @@ impl StackView {
     /// The view of the stack that the last finished episode ended with.
     #[inline(always)]
     pub fn final_stack(self) -> Self {
-        Self::pack(
-            (self.head() + RING_SLOTS as u32 - 1) % RING_SLOTS as u32,
-            self.final_len().max(1),
-            0,
-        )
+        Self::pack((self.head() + RING_SLOTS as u32 - 1) % RING_SLOTS as u32, self.final_len().max(1), 0)
     }
 
     /// Ring slot of observation frame `j` (0 = oldest, 3 = newest).
@@ -87,8 +79,7 @@ impl StackView {
     pub fn gather(self, ring: &[u8], out: &mut [u8]) {
         for j in 0..STACK {
             let s = self.slot(j) * FRAME_PIXELS;
-            out[j * FRAME_PIXELS..(j + 1) * FRAME_PIXELS]
-                .copy_from_slice(&ring[s..s + FRAME_PIXELS]);
+            out[j * FRAME_PIXELS..(j + 1) * FRAME_PIXELS].copy_from_slice(&ring[s..s + FRAME_PIXELS]);
         }
     }
 }
@@ -130,9 +121,6 @@ mod tests {
         let terminal = StackView::START.push();
         let fin = terminal.restart().final_stack();
         assert_eq!(fin.len(), 2);
-        assert_eq!(
-            (0..4).map(|j| fin.slot(j)).collect::<Vec<_>>(),
-            vec![0, 0, 0, 1]
-        );
+        assert_eq!((0..4).map(|j| fin.slot(j)).collect::<Vec<_>>(), vec![0, 0, 0, 1]);
     }
 }

@@ -62,9 +62,7 @@ impl<'a, S> Lanes<'a, S> {
         let (t0, t1) = self.terminated.split_at_mut(n);
         let (u0, u1) = self.truncated.split_at_mut(n);
         let (fs0, fs1) = self.final_states.split_at_mut(n);
-        let (fo0, fo1) = self
-            .final_obs
-            .split_at_mut((n * od).min(self.final_obs.len()));
+        let (fo0, fo1) = self.final_obs.split_at_mut((n * od).min(self.final_obs.len()));
         let (fm0, fm1) = self.final_meta.split_at_mut(n);
         let (a0, a1) = self.actions.split_at((n * ad).min(self.actions.len()));
         (
@@ -108,19 +106,10 @@ impl<E: Env> CpuVecEnv<E> {
         let n = batch.num_envs;
         let obs_dim = E::obs_dim(&params);
         let pixels = batch.obs == ObsMode::Pixels;
-        let ring_len = if pixels {
-            n.checked_mul(RING_BYTES)
-        } else {
-            Some(0)
-        };
+        let ring_len = if pixels { n.checked_mul(RING_BYTES) } else { Some(0) };
         let ring_len = ring_len
             .filter(|&b| b <= isize::MAX as usize)
-            .ok_or_else(|| {
-                Error::invalid(
-                    "num_envs",
-                    format!("{n} pixel instances do not fit in memory"),
-                )
-            })?;
+            .ok_or_else(|| Error::invalid("num_envs", format!("{n} pixel instances do not fit in memory")))?;
         let state_obs = if pixels { 0 } else { n * obs_dim };
         let mut env = Self {
             name: name.to_string(),
@@ -171,33 +160,14 @@ impl<E: Env> CpuVecEnv<E> {
 
     /// Instances per task below which splitting further does not pay.
     fn grain(&self) -> usize {
-        if self.batch.obs == ObsMode::Pixels {
-            512
-        } else {
-            8192
-        }
+        if self.batch.obs == ObsMode::Pixels { 512 } else { 8192 }
     }
 
     fn run_parallel(&mut self, actions: &[f32], reset: bool) {
         let (od, ad, grain) = (self.obs_dim, self.space.dim(), self.grain());
-        let rb = if self.batch.obs == ObsMode::Pixels {
-            RING_BYTES
-        } else {
-            0
-        };
-        let od = if self.batch.obs == ObsMode::Pixels {
-            0
-        } else {
-            od
-        };
-        let ctx = Ctx::<E> {
-            params: &self.params,
-            seed: self.batch.seed,
-            max_steps: self.max_steps,
-            od,
-            ad,
-            rb,
-        };
+        let rb = if self.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
+        let od = if self.batch.obs == ObsMode::Pixels { 0 } else { od };
+        let ctx = Ctx::<E> { params: &self.params, seed: self.batch.seed, max_steps: self.max_steps, od, ad, rb };
         let lanes = Lanes {
             first: 0,
             states: &mut self.states,
@@ -232,11 +202,7 @@ impl<E: Env> CpuVecEnv<E> {
         if actions.len() != n * ad {
             return Err(Error::Shape {
                 what: "actions".into(),
-                expected: format!(
-                    "[{n}, {ad}] = {} floats for {}",
-                    n * ad,
-                    self.space.describe()
-                ),
+                expected: format!("[{n}, {ad}] = {} floats for {}", n * ad, self.space.describe()),
                 got: format!("{} floats", actions.len()),
             });
         }
@@ -253,9 +219,7 @@ impl<E: Env> CpuVecEnv<E> {
             }
             ActionSpace::Box { low, high } => {
                 let ok = actions.chunks_exact(ad).fold(true, |ok, a| {
-                    a.iter()
-                        .zip(low.iter().zip(high))
-                        .fold(ok, |ok, (&v, (&l, &h))| ok & (v >= l) & (v <= h))
+                    a.iter().zip(low.iter().zip(high)).fold(ok, |ok, (&v, (&l, &h))| ok & (v >= l) & (v <= h))
                 });
                 if !ok {
                     for (i, a) in actions.chunks_exact(ad).enumerate() {
@@ -282,7 +246,7 @@ impl<E: Env> Ctx<'_, E> {
     #[inline(always)]
     fn draw(&self, s: &E::State, ring: &mut [u8], view: StackView) {
         let slot = view.head() as usize * FRAME_PIXELS;
-        E::draw(s, self.params, &mut ring[slot..slot + FRAME_PIXELS]);
+        crate::render::rasterize(&E::draw(s, self.params), &mut ring[slot..slot + FRAME_PIXELS]);
     }
 
     fn reset_lanes(&self, l: Lanes<'_, E::State>) {
@@ -290,21 +254,12 @@ impl<E: Env> Ctx<'_, E> {
             let i = (l.first + k) as u32;
             let s = &mut l.states[k];
             *s = E::reset(&mut Rng::new(episode_key(self.seed, i, 0), 0), self.params);
-            l.meta[k] = Meta {
-                episode: 0,
-                t: 0,
-                ep_return: 0.0,
-                stack: StackView::START.0,
-            };
+            l.meta[k] = Meta { episode: 0, t: 0, ep_return: 0.0, stack: StackView::START.0 };
             l.rewards[k] = 0.0;
             l.terminated[k] = 0;
             l.truncated[k] = 0;
             if self.rb > 0 {
-                self.draw(
-                    s,
-                    &mut l.ring[k * self.rb..(k + 1) * self.rb],
-                    StackView::START,
-                );
+                self.draw(s, &mut l.ring[k * self.rb..(k + 1) * self.rb], StackView::START);
             } else {
                 E::observe(s, self.params, &mut l.obs[k * self.od..(k + 1) * self.od]);
             }
@@ -312,11 +267,7 @@ impl<E: Env> Ctx<'_, E> {
     }
 
     fn step_lanes(&self, l: Lanes<'_, E::State>) {
-        if self.rb > 0 {
-            self.step_lanes_mode::<true>(l)
-        } else {
-            self.step_lanes_mode::<false>(l)
-        }
+        if self.rb > 0 { self.step_lanes_mode::<true>(l) } else { self.step_lanes_mode::<false>(l) }
     }
 
     /// The step loop, compiled once per observation mode so the hot path has no mode test.
@@ -364,10 +315,7 @@ impl<E: Env> Ctx<'_, E> {
             m.episode += 1;
             m.t = 0;
             m.ep_return = 0.0;
-            *s = E::reset(
-                &mut Rng::new(episode_key(self.seed, i, m.episode), 0),
-                self.params,
-            );
+            *s = E::reset(&mut Rng::new(episode_key(self.seed, i, m.episode), 0), self.params);
             if PIXELS {
                 let view = StackView(m.stack).restart();
                 self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
@@ -428,10 +376,7 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
         let n = self.batch.num_envs;
         let stack_bytes = STACK * FRAME_PIXELS;
         if self.batch.obs != ObsMode::Pixels {
-            return Err(Error::invalid(
-                "obs",
-                "pixels were asked for, but this batch runs in state mode",
-            ));
+            return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
         }
         if out.len() != n * stack_bytes {
             return Err(Error::Shape {
@@ -460,20 +405,13 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn final_obs(&self, i: usize) -> &[f32] {
-        let od = if self.final_obs.is_empty() {
-            0
-        } else {
-            self.obs_dim
-        };
+        let od = if self.final_obs.is_empty() { 0 } else { self.obs_dim };
         &self.final_obs[i * od..(i + 1) * od]
     }
 
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
         if self.batch.obs != ObsMode::Pixels {
-            return Err(Error::invalid(
-                "obs",
-                "final pixels were asked for, but this batch runs in state mode",
-            ));
+            return Err(Error::invalid("obs", "final pixels were asked for, but this batch runs in state mode"));
         }
         if out.len() != STACK * FRAME_PIXELS || i >= self.batch.num_envs {
             return Err(Error::Shape {
@@ -482,9 +420,7 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
                 got: format!("{} bytes for instance {i}", out.len()),
             });
         }
-        StackView(self.meta[i].stack)
-            .final_stack()
-            .gather(&self.ring[i * RING_BYTES..(i + 1) * RING_BYTES], out);
+        StackView(self.meta[i].stack).final_stack().gather(&self.ring[i * RING_BYTES..(i + 1) * RING_BYTES], out);
         Ok(())
     }
 

@@ -110,11 +110,7 @@ pub trait VecEnv: Send {
 
 /// Build the CPU reference batch for a config.
 pub fn make_cpu(cfg: &EnvConfig, num_envs: usize, seed: u32) -> Result<Box<dyn VecEnv>> {
-    let batch = BatchConfig {
-        num_envs,
-        seed,
-        obs: cfg.obs_mode(),
-    };
+    let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode() };
     crate::with_env!(cfg.env.as_str(), E => {
         let params = cfg.params::<E>()?;
         Box::new(crate::sim::CpuVecEnv::<E>::new(&cfg.env, params, batch)?) as Box<dyn VecEnv>
