@@ -19,6 +19,10 @@ pub struct BenchResult {
     pub device: String,
     pub num_envs: usize,
     pub steps: usize,
+    /// Outputs copied back to the host after every step.
+    pub readback: bool,
+    /// "host": random actions uploaded every step; "device": drawn on the device, `steps_per_submit` steps per submission.
+    pub actions: &'static str,
     pub seconds: f64,
     /// Instance-steps per second: num_envs * steps / seconds.
     pub steps_per_sec: f64,
@@ -43,18 +47,50 @@ pub fn random_action_sets(env: &dyn VecEnv, seed: u64) -> Vec<Vec<f32>> {
         .collect()
 }
 
+/// How a benchmark drives the batch.
+#[derive(Clone, Copy, Debug)]
+pub struct BenchMode {
+    /// Copy the outputs back after every step (always true on the CPU).
+    pub readback: bool,
+    /// Draw actions on the device, this many steps per submission (GPU only; 0 = host actions).
+    pub device_steps_per_submit: usize,
+}
+
 /// Step `env` `warmup + steps` times with random actions and time the last `steps`.
-pub fn run(env: &mut dyn VecEnv, backend: &str, steps: usize, warmup: usize, seed: u64) -> Result<BenchResult> {
+pub fn run(
+    env: &mut dyn VecEnv,
+    backend: &str,
+    steps: usize,
+    warmup: usize,
+    seed: u64,
+    mode: BenchMode,
+) -> Result<BenchResult> {
     let sets = random_action_sets(env, seed);
-    for k in 0..warmup {
-        env.step(&sets[k % ACTION_SETS])?;
-    }
+    env.set_readback(mode.readback);
+    let k = mode.device_steps_per_submit;
+    let device = !mode.readback && k > 0 && env.step_device_random(0)?;
+    let go = |n: usize, env: &mut dyn VecEnv| -> Result<()> {
+        if device {
+            let mut left = n;
+            while left > 0 {
+                let chunk = left.min(k);
+                env.step_device_random(chunk)?;
+                left -= chunk;
+            }
+        } else {
+            for i in 0..n {
+                env.step(&sets[i % ACTION_SETS])?;
+            }
+        }
+        Ok(())
+    };
+    go(warmup, env)?;
+    env.sync()?;
     let start = Instant::now();
-    for k in 0..steps {
-        env.step(&sets[k % ACTION_SETS])?;
-    }
+    go(steps, env)?;
     env.sync()?;
     let seconds = start.elapsed().as_secs_f64().max(1e-9);
+    env.set_readback(true);
     let steps_per_sec = (env.num_envs() * steps) as f64 / seconds;
     let pixels = env.obs_mode() == ObsMode::Pixels;
     let bytes = if pixels { FRAME_PIXELS } else { 0 };
@@ -66,6 +102,8 @@ pub fn run(env: &mut dyn VecEnv, backend: &str, steps: usize, warmup: usize, see
         device: env.describe(),
         num_envs: env.num_envs(),
         steps,
+        readback: backend == "cpu" || mode.readback,
+        actions: if device { "device" } else { "host" },
         seconds,
         steps_per_sec,
         bytes_written_per_step: bytes,

@@ -12,6 +12,7 @@ pub mod math;
 pub mod oracle;
 pub mod render;
 pub mod rng;
+pub mod shaders;
 pub mod sim;
 
 pub use config::EnvConfig;

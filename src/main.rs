@@ -105,6 +105,13 @@ struct BenchArgs {
     seed: u32,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
+    /// GPU: upload host actions and read every output back after each step (as a host-side
+    /// training loop would). Without it, actions are drawn on the device and nothing is read back.
+    #[arg(long)]
+    readback: bool,
+    /// GPU without --readback: steps encoded per submission.
+    #[arg(long, default_value_t = 100)]
+    steps_per_submit: usize,
     /// One JSON object per env instead of a table row.
     #[arg(long)]
     json: bool,
@@ -114,14 +121,14 @@ fn names() -> String {
     REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", ")
 }
 
-/// Build the batch on the requested backend; says which one runs on stderr.
+/// Build the batch on the requested backend and say on stderr what runs it.
 fn make(cfg: &EnvConfig, n: usize, seed: u32, backend: Backend) -> Result<(Box<dyn VecEnv>, &'static str)> {
-    match backend {
-        Backend::Cpu | Backend::Auto => Ok((gpugym::sim::make_cpu(cfg, n, seed)?, "cpu")),
-        Backend::Gpu => {
-            bail!("backend `gpu` is not available in this build yet; use --backend cpu")
-        }
+    let (env, what) = gpugym::sim::make(cfg, n, seed, backend, None)?;
+    let kind = if what.starts_with("gpu") { "gpu" } else { "cpu" };
+    if backend == Backend::Auto {
+        eprintln!("backend: {what}");
     }
+    Ok((env, kind))
 }
 
 fn main() {
@@ -174,7 +181,8 @@ fn bench(a: BenchArgs) -> Result<()> {
             cfg.obs = Some(obs);
         }
         let (mut env, backend) = make(&cfg, a.num_envs, a.seed, a.backend)?;
-        let r = gpugym::bench::run(env.as_mut(), backend, a.steps, a.warmup, a.seed as u64)?;
+        let mode = gpugym::bench::BenchMode { readback: a.readback, device_steps_per_submit: a.steps_per_submit };
+        let r = gpugym::bench::run(env.as_mut(), backend, a.steps, a.warmup, a.seed as u64, mode)?;
         if a.json {
             println!("{}", serde_json::to_string(&r)?);
         } else {
@@ -188,10 +196,15 @@ fn bench(a: BenchArgs) -> Result<()> {
                     )
                 })
                 .unwrap_or_default();
+            let how = if r.backend == "gpu" {
+                format!(" actions={} readback={}", r.actions, r.readback)
+            } else {
+                String::new()
+            };
+            let obs = format!("{:?}", r.obs).to_lowercase();
             println!(
-                "{:<13} {:<6} {:<4} N={:<8} {:>10.2} M steps/s{frac}",
+                "{:<13} {obs:<6} {:<4} N={:<8} {:>10.2} M steps/s{how}{frac}",
                 r.env,
-                format!("{:?}", r.obs).to_lowercase(),
                 r.backend,
                 r.num_envs,
                 r.steps_per_sec / 1e6
@@ -202,15 +215,27 @@ fn bench(a: BenchArgs) -> Result<()> {
 }
 
 fn step(cfg: EnvConfig, backend: Backend) -> Result<()> {
-    if backend == Backend::Gpu {
-        bail!("backend `gpu` is not available in this build yet; use --backend cpu");
+    let ctx = match backend {
+        Backend::Cpu => None,
+        Backend::Gpu => Some(gpugym::sim::gpu::GpuContext::new()?),
+        Backend::Auto => gpugym::sim::gpu::GpuContext::new().ok(),
+    };
+    if backend == Backend::Auto {
+        eprintln!(
+            "backend: {}",
+            ctx.as_ref().map(|c| format!("gpu: {}", c.describe())).unwrap_or_else(|| "cpu".into())
+        );
     }
-    gpugym::with_env!(cfg.env.as_str(), E => step_lines::<E>(&cfg))??;
+    gpugym::with_env!(cfg.env.as_str(), E => step_lines::<E>(&cfg, ctx))??;
     Ok(())
 }
 
-fn step_lines<E: Env>(cfg: &EnvConfig) -> Result<()> {
+fn step_lines<E: Env>(cfg: &EnvConfig, gpu: Option<std::sync::Arc<gpugym::sim::gpu::GpuContext>>) -> Result<()> {
     let p = cfg.params::<E>()?;
+    let mut oracle = match gpu {
+        Some(ctx) => Some(gpugym::oracle::GpuOracle::<E>::new(ctx, &cfg.env, p.clone())?),
+        None => None,
+    };
     let stdin = std::io::stdin();
     let mut out = std::io::stdout().lock();
     for (k, line) in stdin.lock().lines().enumerate() {
@@ -219,7 +244,11 @@ fn step_lines<E: Env>(cfg: &EnvConfig) -> Result<()> {
             continue;
         }
         let req = gpugym::oracle::parse::<E>(&line, &p).with_context(|| format!("input line {}", k + 1))?;
-        writeln!(out, "{}", gpugym::oracle::answer::<E>(&req, &p))?;
+        let answer = match oracle.as_mut() {
+            Some(g) => g.answer(&req)?,
+            None => gpugym::oracle::answer::<E>(&req, &p),
+        };
+        writeln!(out, "{answer}")?;
     }
     Ok(())
 }

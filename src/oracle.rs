@@ -124,3 +124,42 @@ pub fn answer<E: Env>(req: &Request<E::State>, p: &E::Params) -> Value {
 pub fn respond<E: Env>(s: &E::State, obs: &[f32], reward: f32, terminated: bool, truncated: bool) -> Value {
     json!({ "state": s, "obs": obs, "reward": reward, "terminated": terminated, "truncated": truncated })
 }
+
+/// The same oracle answered by the GPU backend: a one-instance batch whose state, step count
+/// and RNG key are set from each request.
+pub struct GpuOracle<E: Env> {
+    env: crate::sim::gpu::GpuVecEnv<E>,
+}
+
+impl<E: Env> GpuOracle<E> {
+    pub fn new(ctx: std::sync::Arc<crate::sim::gpu::GpuContext>, name: &str, p: E::Params) -> Result<Self> {
+        let batch = crate::sim::BatchConfig { num_envs: 1, seed: 0, obs: crate::envs::ObsMode::State };
+        Ok(Self { env: crate::sim::gpu::GpuVecEnv::new(ctx, name, p, batch)? })
+    }
+
+    pub fn answer(&mut self, req: &Request<E::State>) -> Result<Value> {
+        use crate::sim::VecEnv;
+        self.env.set_rng_key(req.seed, req.env_index);
+        let meta = crate::sim::Meta {
+            episode: req.episode,
+            t: req.t,
+            ep_return: 0.0,
+            stack: crate::render::StackView::START.0,
+        };
+        self.env.upload_states(&[req.state], &[meta])?;
+        self.env.step(&req.action)?;
+        let done = self.env.terminated()[0] != 0 || self.env.truncated()[0] != 0;
+        let (state, obs) = if done {
+            (self.env.final_states()[0], self.env.final_obs(0).to_vec())
+        } else {
+            (self.env.download_states()?.0[0], self.env.obs().to_vec())
+        };
+        Ok(respond::<E>(
+            &state,
+            &obs,
+            self.env.rewards()[0],
+            self.env.terminated()[0] != 0,
+            self.env.truncated()[0] != 0,
+        ))
+    }
+}

@@ -122,3 +122,28 @@ fn render_writes_a_png_strip() {
     assert_eq!((w, h), (5 * 130 - 2, 128));
     std::fs::remove_file(out).ok();
 }
+
+#[test]
+fn gpu_step_oracle_agrees_with_the_cpu_oracle() {
+    // Needs an adapter (lavapipe in CI, where GPUGYM_REQUIRE_GPU=1 makes its absence fatal).
+    if gpugym::sim::gpu::GpuContext::new().is_err() {
+        assert!(std::env::var("GPUGYM_REQUIRE_GPU").map_or(true, |v| v != "1"), "GPUGYM_REQUIRE_GPU=1 but no adapter");
+        eprintln!("SKIPPED: no GPU adapter");
+        return;
+    }
+    let input = "{\"state\": {\"x\": 100.0, \"y\": 200.0, \"vx\": 1.0, \"angle\": 30.0, \"moon_x\": 400.0, \"moon_y\": 300.0}, \"action\": [0.9, 0.0, 0.8], \"t\": 7, \"seed\": 3, \"env_index\": 12}\n\
+                 {\"state\": {\"x\": 390.0, \"y\": 300.0, \"moon_x\": 400.0, \"moon_y\": 300.0}, \"action\": [0.0, 0.0, 0.0], \"seed\": 3, \"episode\": 2}\n";
+    let (c1, cpu, e1) = gpugym(&["step", "--env", "moon", "--backend", "cpu"], input);
+    let (c2, gpu, e2) = gpugym(&["step", "--env", "moon", "--backend", "gpu"], input);
+    assert_eq!((c1, c2), (0, 0), "{e1} {e2}");
+    for (c, g) in cpu.lines().map(json).zip(gpu.lines().map(json)) {
+        assert_eq!(c["terminated"], g["terminated"]);
+        assert_eq!(c["state"]["hits"], g["state"]["hits"]);
+        for (k, v) in c["state"].as_object().unwrap() {
+            let (a, b) = (v.as_f64().unwrap(), g["state"][k].as_f64().unwrap());
+            assert!((a - b).abs() <= 1e-5 * a.abs() + 1e-6, "{k}: cpu {a} gpu {b}");
+        }
+    }
+    // The second line touches the moon: it respawns from the RNG, identically on both sides.
+    assert_eq!(json(cpu.lines().nth(1).unwrap())["state"]["hits"], 1);
+}

@@ -81,6 +81,7 @@ pub struct CartPole;
 
 impl Env for CartPole {
     const NAME: &'static str = "cartpole";
+    const WGSL: &'static [&'static str] = &[crate::shaders::CARTPOLE];
     type Params = CartPoleParams;
     type State = CartPoleState;
 

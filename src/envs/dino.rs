@@ -167,6 +167,7 @@ fn ahead(s: &DinoState, p: &DinoParams) -> [Option<usize>; 2] {
 
 impl Env for Dino {
     const NAME: &'static str = "dino";
+    const WGSL: &'static [&'static str] = &[crate::shaders::DINO];
     type Params = DinoParams;
     type State = DinoState;
 

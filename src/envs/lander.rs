@@ -161,6 +161,7 @@ impl Lander {
 
 impl Env for Lander {
     const NAME: &'static str = "lander";
+    const WGSL: &'static [&'static str] = &[crate::shaders::ROCKET, crate::shaders::LANDER];
     type Params = LanderParams;
     type State = LanderState;
 

@@ -101,6 +101,9 @@ pub struct StepOut {
 pub trait Env: Sized + Send + Sync + 'static {
     /// Registry name, also the name of the config and the WGSL file.
     const NAME: &'static str;
+    /// The env's WGSL sources (`shaders/envs/<name>.wgsl`, after any shared file it uses),
+    /// defining `Params`, `State`, `reset`, `step`, `observe` and `draw`.
+    const WGSL: &'static [&'static str];
     /// Constants; `Default` is the ENVS.md specification.
     type Params: Clone + Default + Debug + Serialize + DeserializeOwned + Send + Sync;
     /// Changing fields; `#[repr(C)]`, 4-byte fields only, mirrored in WGSL.

@@ -175,6 +175,7 @@ fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
 
 impl Env for Moon {
     const NAME: &'static str = "moon";
+    const WGSL: &'static [&'static str] = &[crate::shaders::ROCKET, crate::shaders::MOON];
     type Params = MoonParams;
     type State = MoonState;
 

@@ -125,6 +125,7 @@ pub struct Quadcopter;
 
 impl Env for Quadcopter {
     const NAME: &'static str = "quadcopter";
+    const WGSL: &'static [&'static str] = &[crate::shaders::QUADCOPTER];
     type Params = QuadcopterParams;
     type State = QuadcopterState;
 

@@ -1,7 +1,7 @@
 //! The CPU reference backend: the batch pipeline of [`crate::sim`] on plain Rust, split over
 //! all cores with `rayon::join` (contiguous chunks, so each core streams its own memory).
 
-use super::vec_env::{BatchConfig, EpisodeStat, Meta, VecEnv};
+use super::vec_env::{BatchConfig, EpisodeStat, Meta, VecEnv, check_actions};
 use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
@@ -195,41 +195,6 @@ impl<E: Env> CpuVecEnv<E> {
         }
         go(&ctx, lanes, grain, reset);
     }
-
-    fn check_actions(&self, actions: &[f32]) -> Result<()> {
-        let ad = self.space.dim();
-        let n = self.batch.num_envs;
-        if actions.len() != n * ad {
-            return Err(Error::Shape {
-                what: "actions".into(),
-                expected: format!("[{n}, {ad}] = {} floats for {}", n * ad, self.space.describe()),
-                got: format!("{} floats", actions.len()),
-            });
-        }
-        match &self.space {
-            // Fast path: one comparison chain per instance, the detailed message on failure.
-            ActionSpace::Discrete(k) => {
-                let k = *k as f32;
-                let valid = |a: f32| a >= 0.0 && a < k && a as u32 as f32 == a;
-                // A branch-free pass (vectorises); the failing index only on failure.
-                if !actions.iter().fold(true, |ok, &a| ok & valid(a)) {
-                    let i = actions.iter().position(|&a| !valid(a)).unwrap_or(0);
-                    return self.space.check(i, &actions[i..i + 1]);
-                }
-            }
-            ActionSpace::Box { low, high } => {
-                let ok = actions.chunks_exact(ad).fold(true, |ok, a| {
-                    a.iter().zip(low.iter().zip(high)).fold(ok, |ok, (&v, (&l, &h))| ok & (v >= l) & (v <= h))
-                });
-                if !ok {
-                    for (i, a) in actions.chunks_exact(ad).enumerate() {
-                        self.space.check(i, a)?;
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
 }
 
 /// Everything a lane needs besides its slices.
@@ -363,7 +328,7 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn step(&mut self, actions: &[f32]) -> Result<()> {
-        self.check_actions(actions)?;
+        check_actions(&self.space, self.batch.num_envs, actions)?;
         self.run_parallel(actions, false);
         Ok(())
     }

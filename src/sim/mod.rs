@@ -17,8 +17,9 @@
 //! terminated / truncated `[N]` u8.
 
 pub mod cpu;
+pub mod gpu;
 #[allow(clippy::module_inception)]
 mod vec_env;
 
 pub use cpu::CpuVecEnv;
-pub use vec_env::{Backend, BatchConfig, EpisodeStat, Meta, VecEnv, make_cpu};
+pub use vec_env::{Backend, BatchConfig, EpisodeStat, Meta, VecEnv, check_actions, make, make_cpu};

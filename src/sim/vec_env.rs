@@ -1,8 +1,10 @@
 use crate::config::EnvConfig;
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
+use crate::sim::gpu::GpuContext;
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Where the batch is stepped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
@@ -102,6 +104,13 @@ pub trait VecEnv: Send {
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()>;
     /// Episodes that finished in the last step.
     fn episodes(&self) -> Vec<EpisodeStat>;
+    /// Step `steps` times with uniformly random actions drawn on the device, in one
+    /// submission, without readback. Returns false where the backend has no device actions.
+    fn step_device_random(&mut self, _steps: usize) -> Result<bool> {
+        Ok(false)
+    }
+    /// Whether `step` copies its outputs back to the host (GPU; the CPU always has them).
+    fn set_readback(&mut self, _on: bool) {}
     /// Wait until all submitted work has finished (a no-op on the CPU).
     fn sync(&mut self) -> Result<()> {
         Ok(())
@@ -115,4 +124,62 @@ pub fn make_cpu(cfg: &EnvConfig, num_envs: usize, seed: u32) -> Result<Box<dyn V
         let params = cfg.params::<E>()?;
         Box::new(crate::sim::CpuVecEnv::<E>::new(&cfg.env, params, batch)?) as Box<dyn VecEnv>
     })
+}
+
+/// Check a whole batch of actions against `space` before anything is stepped: shape, NaN,
+/// range (the detailed message comes from [`ActionSpace::check`]). Shared by both backends.
+pub fn check_actions(space: &ActionSpace, n: usize, actions: &[f32]) -> Result<()> {
+    let ad = space.dim();
+    if actions.len() != n * ad {
+        return Err(Error::Shape {
+            what: "actions".into(),
+            expected: format!("[{n}, {ad}] = {} floats for {}", n * ad, space.describe()),
+            got: format!("{} floats", actions.len()),
+        });
+    }
+    // A branch-free pass (it vectorises); the failing instance is looked for only on failure.
+    let ok = match space {
+        ActionSpace::Discrete(k) => {
+            let k = *k as f32;
+            actions.iter().fold(true, |ok, &a| ok & (a >= 0.0) & (a < k) & (a as u32 as f32 == a))
+        }
+        ActionSpace::Box { low, high } => actions.chunks_exact(ad).fold(true, |ok, a| {
+            a.iter().zip(low.iter().zip(high)).fold(ok, |ok, (&v, (&l, &h))| ok & (v >= l) & (v <= h))
+        }),
+    };
+    if !ok {
+        for (i, a) in actions.chunks_exact(ad).enumerate() {
+            space.check(i, a)?;
+        }
+    }
+    Ok(())
+}
+
+/// Build a batch on `backend`. `Auto` takes the GPU when an adapter exists, else the CPU;
+/// `ctx` reuses an open GPU context. Returns the batch and a line saying what runs it.
+pub fn make(
+    cfg: &EnvConfig,
+    num_envs: usize,
+    seed: u32,
+    backend: Backend,
+    ctx: Option<Arc<GpuContext>>,
+) -> Result<(Box<dyn VecEnv>, String)> {
+    let gpu = match (backend, ctx) {
+        (Backend::Cpu, _) => None,
+        (_, Some(ctx)) => Some(ctx),
+        (Backend::Gpu, None) => Some(GpuContext::new()?),
+        (Backend::Auto, None) => GpuContext::new().ok(),
+    };
+    let Some(ctx) = gpu else {
+        let env = make_cpu(cfg, num_envs, seed)?;
+        let what = env.describe();
+        return Ok((env, what));
+    };
+    let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode() };
+    let env = crate::with_env!(cfg.env.as_str(), E => {
+        let params = cfg.params::<E>()?;
+        Box::new(crate::sim::gpu::GpuVecEnv::<E>::new(ctx, &cfg.env, params, batch)?) as Box<dyn VecEnv>
+    })?;
+    let what = env.describe();
+    Ok((env, what))
 }

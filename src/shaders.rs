@@ -1,0 +1,22 @@
+//! The WGSL sources, composed into one module per env: shared code once, then the env's
+//! files, then the batch layer. See `shaders/` for the files themselves.
+
+pub const RNG: &str = include_str!("../shaders/common/rng.wgsl");
+pub const MATH: &str = include_str!("../shaders/common/math.wgsl");
+pub const ROCKET: &str = include_str!("../shaders/common/rocket.wgsl");
+pub const RASTER: &str = include_str!("../shaders/render/raster.wgsl");
+pub const BATCH: &str = include_str!("../shaders/sim/batch.wgsl");
+
+pub const CARTPOLE: &str = include_str!("../shaders/envs/cartpole.wgsl");
+pub const MOON: &str = include_str!("../shaders/envs/moon.wgsl");
+pub const LANDER: &str = include_str!("../shaders/envs/lander.wgsl");
+pub const QUADCOPTER: &str = include_str!("../shaders/envs/quadcopter.wgsl");
+pub const DINO: &str = include_str!("../shaders/envs/dino.wgsl");
+
+/// The whole module of an env whose own sources are `env` (in order).
+pub fn compose(env: &[&str]) -> String {
+    let mut parts = vec![RNG, MATH, RASTER];
+    parts.extend_from_slice(env);
+    parts.push(BATCH);
+    parts.join("\n")
+}

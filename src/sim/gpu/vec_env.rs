@@ -1,0 +1,534 @@
+//! `GpuVecEnv<E>`: N instances of env `E` in GPU buffers. Pipelines, bind group and buffers
+//! are created once; a step uploads the actions, dispatches `step_main` (and `render_main`
+//! in pixel mode) and, when readback is on, copies the outputs back into host mirrors so
+//! that the [`VecEnv`] getters behave exactly as on the CPU.
+
+use super::context::{GpuContext, align4};
+use crate::envs::{ActionSpace, Env, ObsMode};
+use crate::error::{Error, Result};
+use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
+use crate::sim::vec_env::{BatchConfig, EpisodeStat, Meta, VecEnv, check_actions};
+use bytemuck::{Pod, Zeroable};
+use std::sync::Arc;
+
+/// Mirror of `shaders/sim/batch.wgsl` `Batch` (a uniform: 48 bytes, a multiple of 16).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, serde::Serialize)]
+pub struct BatchUniform {
+    pub num_envs: u32,
+    pub seed: u32,
+    pub max_steps: u32,
+    pub obs_dim: u32,
+    pub act_dim: u32,
+    /// n of Discrete(n), 0 for a Box.
+    pub act_discrete: u32,
+    pub act_low: f32,
+    pub act_high: f32,
+    pub pixels: u32,
+    pub rand_seed: u32,
+    /// Added to the instance index in RNG keys (a batch can be a slice of a larger one).
+    pub index_base: u32,
+    pub _pad1: u32,
+}
+const _: () = assert!(std::mem::size_of::<BatchUniform>() == 48);
+
+const WORKGROUP: u32 = 64;
+/// Words of one instance's frame ring.
+const RING_WORDS: u64 = (RING_SLOTS * FRAME_PIXELS / 4) as u64;
+
+struct Buffers {
+    params: wgpu::Buffer,
+    batch: wgpu::Buffer,
+    states: wgpu::Buffer,
+    meta: wgpu::Buffer,
+    actions: wgpu::Buffer,
+    obs: wgpu::Buffer,
+    rewards: wgpu::Buffer,
+    flags: wgpu::Buffer,
+    final_states: wgpu::Buffer,
+    final_obs: wgpu::Buffer,
+    final_meta: wgpu::Buffer,
+    ring: wgpu::Buffer,
+}
+
+struct Pipelines {
+    reset: wgpu::ComputePipeline,
+    step: wgpu::ComputePipeline,
+    render: wgpu::ComputePipeline,
+    random_actions: wgpu::ComputePipeline,
+}
+
+/// N instances of env `E` on the GPU.
+pub struct GpuVecEnv<E: Env> {
+    ctx: Arc<GpuContext>,
+    name: String,
+    params: E::Params,
+    batch: BatchConfig,
+    uniform: BatchUniform,
+    space: ActionSpace,
+    obs_dim: usize,
+    buf: Buffers,
+    pipes: Pipelines,
+    bind: wgpu::BindGroup,
+    readback: bool,
+    // Host mirrors of the last step's outputs (filled when readback is on).
+    obs: Vec<f32>,
+    rewards: Vec<f32>,
+    flags: Vec<u32>,
+    terminated: Vec<u8>,
+    truncated: Vec<u8>,
+    final_obs: Vec<f32>,
+    final_meta: Vec<Meta>,
+    final_states: Vec<E::State>,
+}
+
+/// Split `groups` workgroups over x and y so that neither exceeds `max`.
+fn dispatch_dims(groups: u32, max: u32) -> (u32, u32) {
+    let x = groups.clamp(1, max);
+    (x, groups.div_ceil(x).max(1))
+}
+
+impl<E: Env> GpuVecEnv<E> {
+    pub fn new(ctx: Arc<GpuContext>, name: &str, params: E::Params, batch: BatchConfig) -> Result<Self> {
+        let n = batch.num_envs;
+        if n == 0 {
+            return Err(Error::invalid("num_envs", "0; expected >= 1"));
+        }
+        let space = E::action_space(&params);
+        let obs_dim = E::obs_dim(&params);
+        let pixels = batch.obs == ObsMode::Pixels;
+        let dev = &ctx.device;
+        let limits = dev.limits();
+        let (act_low, act_high, act_discrete) = match &space {
+            ActionSpace::Discrete(k) => (0.0, *k as f32, *k),
+            ActionSpace::Box { low, high } => (low[0], high[0], 0),
+        };
+        let uniform = BatchUniform {
+            num_envs: u32::try_from(n)
+                .map_err(|_| Error::invalid("num_envs", format!("{n}; the GPU backend takes at most {}", u32::MAX)))?,
+            seed: batch.seed,
+            max_steps: E::max_episode_steps(&params),
+            obs_dim: obs_dim as u32,
+            act_dim: space.dim() as u32,
+            act_discrete,
+            act_low,
+            act_high,
+            pixels: pixels as u32,
+            rand_seed: batch.seed ^ 0x9E37_79B9,
+            index_base: 0,
+            _pad1: 0,
+        };
+
+        // Every buffer must fit the device's binding limit: say which and by how much.
+        let state_bytes = std::mem::size_of::<E::State>() as u64;
+        let od = if pixels { 0 } else { obs_dim as u64 };
+        let sizes = [
+            ("states", n as u64 * state_bytes),
+            ("obs", n as u64 * od * 4),
+            ("frame ring", if pixels { n as u64 * RING_WORDS * 4 } else { 0 }),
+            ("actions", n as u64 * space.dim() as u64 * 4),
+        ];
+        let max_bind = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        for (what, bytes) in sizes {
+            if bytes > max_bind {
+                let per = (bytes / n as u64).max(1);
+                return Err(Error::invalid(
+                    "num_envs",
+                    format!(
+                        "{n} instances need a {bytes}-byte {what} buffer, over this device's limit of {max_bind} bytes ({}); use at most {} instances per batch",
+                        ctx.info.name,
+                        max_bind / per
+                    ),
+                ));
+            }
+        }
+        let groups = (n as u32).div_ceil(WORKGROUP);
+        let max_dim = limits.max_compute_workgroups_per_dimension;
+        if (groups as u64) > (max_dim as u64) * (max_dim as u64)
+            || (pixels && (n as u64) > (max_dim as u64) * (max_dim as u64))
+        {
+            return Err(Error::invalid(
+                "num_envs",
+                format!("{n} instances exceed the dispatch limit of {max_dim} x {max_dim} workgroups"),
+            ));
+        }
+
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let make = |label: &str, bytes: u64| {
+            dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: align4(bytes.max(4)),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let words: Vec<u32> = super::words::to_words(&params)
+            .map_err(|e| Error::Gpu(format!("params of {name}: {e}")))?
+            .iter()
+            .map(|w| w.bits)
+            .collect();
+        let params_buf = make("params", 4 * words.len() as u64);
+        ctx.queue.write_buffer(&params_buf, 0, bytemuck::cast_slice(&words));
+        let batch_buf = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("batch"),
+            size: std::mem::size_of::<BatchUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.queue.write_buffer(&batch_buf, 0, bytemuck::bytes_of(&uniform));
+        let meta_bytes = std::mem::size_of::<Meta>() as u64;
+        let buf = Buffers {
+            params: params_buf,
+            batch: batch_buf,
+            states: make("states", n as u64 * state_bytes),
+            meta: make("meta", n as u64 * meta_bytes),
+            actions: make("actions", n as u64 * space.dim() as u64 * 4),
+            obs: make("obs", n as u64 * od * 4),
+            rewards: make("rewards", n as u64 * 4),
+            flags: make("flags", n as u64 * 4),
+            final_states: make("final_states", n as u64 * state_bytes),
+            final_obs: make("final_obs", n as u64 * od * 4),
+            final_meta: make("final_meta", n as u64 * meta_bytes),
+            ring: make("ring", if pixels { n as u64 * RING_WORDS * 4 } else { 4 }),
+        };
+
+        let source = crate::shaders::compose(E::WGSL);
+        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(E::NAME),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let rw = wgpu::BufferBindingType::Storage { read_only: false };
+        let mut entries = vec![
+            entry(0, wgpu::BufferBindingType::Storage { read_only: true }),
+            entry(1, wgpu::BufferBindingType::Uniform),
+        ];
+        entries.extend((2..12).map(|b| entry(b, rw)));
+        let layout =
+            dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("batch"), entries: &entries });
+        let all = [
+            &buf.params,
+            &buf.batch,
+            &buf.states,
+            &buf.meta,
+            &buf.actions,
+            &buf.obs,
+            &buf.rewards,
+            &buf.flags,
+            &buf.final_states,
+            &buf.final_obs,
+            &buf.final_meta,
+            &buf.ring,
+        ];
+        let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("batch"),
+            layout: &layout,
+            entries: &all
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+                .collect::<Vec<_>>(),
+        });
+        let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("batch"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipe = |entry: &str| {
+            dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pl),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let pipes = Pipelines {
+            reset: pipe("reset_main"),
+            step: pipe("step_main"),
+            render: pipe("render_main"),
+            random_actions: pipe("random_actions_main"),
+        };
+        ctx.wait().map_err(|e| Error::Gpu(format!("building the {name} pipelines: {e}")))?;
+
+        let mut env = Self {
+            ctx,
+            name: name.to_string(),
+            params,
+            batch,
+            uniform,
+            space,
+            obs_dim,
+            buf,
+            pipes,
+            bind,
+            readback: true,
+            obs: vec![0.0; n * od as usize],
+            rewards: vec![0.0; n],
+            flags: vec![0; n],
+            terminated: vec![0; n],
+            truncated: vec![0; n],
+            final_obs: vec![0.0; n * od as usize],
+            final_meta: vec![Meta::default(); n],
+            final_states: vec![E::State::zeroed(); n],
+        };
+        env.reset()?;
+        Ok(env)
+    }
+
+    pub fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+    pub fn params(&self) -> &E::Params {
+        &self.params
+    }
+
+    /// Read the outputs back after every `step` (default on). Off, the getters keep their
+    /// last values and the batch stays on the device.
+    pub fn set_readback(&mut self, on: bool) {
+        self.readback = on;
+    }
+
+    /// Key the RNG as `(seed, index_base + i, episode)` from now on.
+    pub fn set_rng_key(&mut self, seed: u32, index_base: u32) {
+        self.uniform.seed = seed;
+        self.uniform.index_base = index_base;
+        self.ctx.queue.write_buffer(&self.buf.batch, 0, bytemuck::bytes_of(&self.uniform));
+    }
+
+    /// The outputs of the last step as read back: (final states, final obs).
+    pub fn final_states(&self) -> &[E::State] {
+        &self.final_states
+    }
+
+    fn n(&self) -> usize {
+        self.batch.num_envs
+    }
+
+    fn pass(&self, enc: &mut wgpu::CommandEncoder, pipe: &wgpu::ComputePipeline, per_instance_groups: bool) {
+        let max = self.ctx.device.limits().max_compute_workgroups_per_dimension;
+        let groups = if per_instance_groups { self.n() as u32 } else { (self.n() as u32).div_ceil(WORKGROUP) };
+        let (x, y) = dispatch_dims(groups, max);
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
+        pass.set_pipeline(pipe);
+        pass.set_bind_group(0, &self.bind, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+
+    /// Encode one step (and its frames in pixel mode); with `random`, actions are drawn on
+    /// the device first.
+    fn encode_step(&self, enc: &mut wgpu::CommandEncoder, random: bool) {
+        if random {
+            self.pass(enc, &self.pipes.random_actions, false);
+        }
+        self.pass(enc, &self.pipes.step, false);
+        if self.batch.obs == ObsMode::Pixels {
+            self.pass(enc, &self.pipes.render, true);
+        }
+    }
+
+    /// `k` steps with uniformly random actions drawn on the device, in one submission (the
+    /// benchmark mode; no readback).
+    pub fn step_random(&mut self, k: usize) -> Result<()> {
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        for _ in 0..k {
+            self.encode_step(&mut enc, true);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.check()
+    }
+
+    /// Read the instances' states and bookkeeping.
+    pub fn download_states(&self) -> Result<(Vec<E::State>, Vec<Meta>)> {
+        let n = self.n();
+        let mut states = vec![E::State::zeroed(); n];
+        let mut meta = vec![Meta::default(); n];
+        self.ctx.read_many(&mut [
+            (&self.buf.states, 0, bytemuck::cast_slice_mut(&mut states)),
+            (&self.buf.meta, 0, bytemuck::cast_slice_mut(&mut meta)),
+        ])?;
+        Ok((states, meta))
+    }
+
+    /// Overwrite the instances' states and bookkeeping (parity tests start both backends
+    /// from the same arbitrary states this way).
+    pub fn upload_states(&mut self, states: &[E::State], meta: &[Meta]) -> Result<()> {
+        let n = self.n();
+        if states.len() != n || meta.len() != n {
+            return Err(Error::Shape {
+                what: "states / meta".into(),
+                expected: format!("{n} each"),
+                got: format!("{} / {}", states.len(), meta.len()),
+            });
+        }
+        self.ctx.queue.write_buffer(&self.buf.states, 0, bytemuck::cast_slice(states));
+        self.ctx.queue.write_buffer(&self.buf.meta, 0, bytemuck::cast_slice(meta));
+        self.ctx.wait()
+    }
+
+    /// Read the whole frame ring `[N, 5, 64, 64]` and each instance's ring position.
+    pub fn download_ring(&self) -> Result<(Vec<u8>, Vec<Meta>)> {
+        if self.batch.obs != ObsMode::Pixels {
+            return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
+        }
+        let n = self.n();
+        let mut ring = vec![0u8; n * RING_SLOTS * FRAME_PIXELS];
+        let mut meta = vec![Meta::default(); n];
+        self.ctx.read_many(&mut [
+            (&self.buf.ring, 0, &mut ring[..]),
+            (&self.buf.meta, 0, bytemuck::cast_slice_mut(&mut meta)),
+        ])?;
+        Ok((ring, meta))
+    }
+
+    fn read_outputs(&mut self) -> Result<()> {
+        let Self { ctx, buf, obs, rewards, flags, final_obs, final_meta, final_states, .. } = self;
+        ctx.read_many(&mut [
+            (&buf.obs, 0, bytemuck::cast_slice_mut(&mut obs[..])),
+            (&buf.rewards, 0, bytemuck::cast_slice_mut(&mut rewards[..])),
+            (&buf.flags, 0, bytemuck::cast_slice_mut(&mut flags[..])),
+            (&buf.final_obs, 0, bytemuck::cast_slice_mut(&mut final_obs[..])),
+            (&buf.final_meta, 0, bytemuck::cast_slice_mut(&mut final_meta[..])),
+            (&buf.final_states, 0, bytemuck::cast_slice_mut(&mut final_states[..])),
+        ])?;
+        for (i, f) in self.flags.iter().enumerate() {
+            self.terminated[i] = (f & 1) as u8;
+            self.truncated[i] = ((f >> 1) & 1) as u8;
+        }
+        Ok(())
+    }
+}
+
+impl<E: Env> VecEnv for GpuVecEnv<E> {
+    fn env_name(&self) -> &str {
+        &self.name
+    }
+    fn num_envs(&self) -> usize {
+        self.batch.num_envs
+    }
+    fn obs_mode(&self) -> ObsMode {
+        self.batch.obs
+    }
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        E::obs_bounds(&self.params)
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.space
+    }
+    fn max_episode_steps(&self) -> u32 {
+        self.uniform.max_steps
+    }
+    fn metric_name(&self) -> Option<&'static str> {
+        E::metric_name()
+    }
+    fn describe(&self) -> String {
+        format!("gpu: {}", self.ctx.describe())
+    }
+
+    fn reset(&mut self) -> Result<()> {
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        self.pass(&mut enc, &self.pipes.reset, false);
+        if self.batch.obs == ObsMode::Pixels {
+            self.pass(&mut enc, &self.pipes.render, true);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.wait()?;
+        self.read_outputs()
+    }
+
+    fn step(&mut self, actions: &[f32]) -> Result<()> {
+        check_actions(&self.space, self.batch.num_envs, actions)?;
+        self.ctx.queue.write_buffer(&self.buf.actions, 0, bytemuck::cast_slice(actions));
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        self.encode_step(&mut enc, false);
+        self.ctx.queue.submit([enc.finish()]);
+        if self.readback { self.read_outputs() } else { self.ctx.check() }
+    }
+
+    fn step_device_random(&mut self, steps: usize) -> Result<bool> {
+        self.step_random(steps)?;
+        Ok(true)
+    }
+
+    fn set_readback(&mut self, on: bool) {
+        self.readback = on;
+    }
+
+    fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+
+    fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
+        let n = self.n();
+        let stack = STACK * FRAME_PIXELS;
+        if out.len() != n * stack {
+            return Err(Error::Shape {
+                what: "pixel buffer".into(),
+                expected: format!("[{n}, 4, 64, 64] = {} bytes", n * stack),
+                got: format!("{} bytes", out.len()),
+            });
+        }
+        let (ring, meta) = self.download_ring()?;
+        let rb = RING_SLOTS * FRAME_PIXELS;
+        for i in 0..n {
+            StackView(meta[i].stack).gather(&ring[i * rb..(i + 1) * rb], &mut out[i * stack..(i + 1) * stack]);
+        }
+        Ok(())
+    }
+
+    fn rewards(&self) -> &[f32] {
+        &self.rewards
+    }
+    fn terminated(&self) -> &[u8] {
+        &self.terminated
+    }
+    fn truncated(&self) -> &[u8] {
+        &self.truncated
+    }
+
+    fn final_obs(&self, i: usize) -> &[f32] {
+        let od = if self.final_obs.is_empty() { 0 } else { self.obs_dim };
+        &self.final_obs[i * od..(i + 1) * od]
+    }
+
+    fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
+        if out.len() != STACK * FRAME_PIXELS || i >= self.n() {
+            return Err(Error::Shape {
+                what: "final pixel buffer".into(),
+                expected: format!("16384 bytes for an instance < {}", self.n()),
+                got: format!("{} bytes for instance {i}", out.len()),
+            });
+        }
+        let (ring, meta) = self.download_ring()?;
+        let rb = RING_SLOTS * FRAME_PIXELS;
+        StackView(meta[i].stack).final_stack().gather(&ring[i * rb..(i + 1) * rb], out);
+        Ok(())
+    }
+
+    fn episodes(&self) -> Vec<EpisodeStat> {
+        (0..self.n())
+            .filter(|&i| self.flags[i] & 3 != 0)
+            .map(|i| EpisodeStat {
+                env_index: i,
+                ret: self.final_meta[i].ep_return,
+                length: self.final_meta[i].t,
+                metric: E::metric(&self.final_states[i]),
+                terminated: self.terminated[i] != 0,
+                truncated: self.truncated[i] != 0,
+            })
+            .collect()
+    }
+
+    fn sync(&mut self) -> Result<()> {
+        self.ctx.wait()
+    }
+}

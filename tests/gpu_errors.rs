@@ -1,0 +1,65 @@
+//! GPU faults give clear errors, never a hang or a panic.
+
+use gpugym::ObsMode;
+use gpugym::envs::cartpole::{CartPole, CartPoleParams};
+use gpugym::envs::moon::{Moon, MoonParams};
+use gpugym::sim::gpu::{GpuContext, GpuVecEnv};
+use gpugym::sim::{BatchConfig, VecEnv};
+use std::process::Command;
+
+fn context() -> Option<std::sync::Arc<GpuContext>> {
+    match GpuContext::new() {
+        Ok(c) => Some(c),
+        Err(e) => {
+            assert!(std::env::var("GPUGYM_REQUIRE_GPU").map_or(true, |v| v != "1"), "GPUGYM_REQUIRE_GPU=1 but {e}");
+            eprintln!("SKIPPED: no GPU adapter: {e}");
+            None
+        }
+    }
+}
+
+#[test]
+fn a_batch_over_the_device_limits_says_what_the_limit_is() {
+    let Some(ctx) = context() else { return };
+    let batch = BatchConfig { num_envs: 50_000_000, seed: 0, obs: ObsMode::Pixels };
+    let e =
+        GpuVecEnv::<Moon>::new(ctx, "moon", MoonParams::default(), batch).err().expect("a 1 TB frame ring cannot fit");
+    let m = e.to_string();
+    assert!(m.contains("num_envs") && m.contains("limit of") && m.contains("use at most"), "{m}");
+}
+
+#[test]
+fn bad_actions_are_refused_before_upload() {
+    let Some(ctx) = context() else { return };
+    let batch = BatchConfig { num_envs: 8, seed: 0, obs: ObsMode::State };
+    let mut env = GpuVecEnv::<CartPole>::new(ctx, "cartpole", CartPoleParams::default(), batch).unwrap();
+    let before = env.obs().to_vec();
+    let mut a = vec![0.0f32; 8];
+    a[5] = f32::NAN;
+    let m = env.step(&a).unwrap_err().to_string();
+    assert!(m.contains("instance 5") && m.contains("NaN"), "{m}");
+    let m = env.step(&[0.0; 3]).unwrap_err().to_string();
+    assert!(m.contains("[8, 1]"), "{m}");
+    env.step(&[1.0; 8]).unwrap();
+    assert_ne!(env.obs(), before.as_slice(), "a good step after refused ones still runs");
+}
+
+#[test]
+fn no_adapter_is_an_error_and_auto_falls_back_to_the_cpu() {
+    // WGPU_BACKEND names a backend this build does not have, so no adapter can exist.
+    let run = |backend: &str| {
+        Command::new(env!("CARGO_BIN_EXE_gpugym"))
+            .args(["bench", "--env", "cartpole", "--num-envs", "16", "--steps", "2", "--backend", backend])
+            .env("WGPU_BACKEND", "metal")
+            .output()
+            .unwrap()
+    };
+    let out = run("gpu");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("no GPU adapter") && err.contains("--backend cpu") && !err.contains("panicked"), "{err}");
+    let out = run("auto");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("backend: cpu"), "auto says which backend it chose: {err}");
+}

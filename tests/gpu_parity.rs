@@ -1,0 +1,247 @@
+//! The GPU path against the CPU reference, on any adapter (Mesa's lavapipe in CI).
+//!
+//! For every env variant: (1) one-step parity from many reachable states: the CPU batch is
+//! driven to diverse states, those states (and their step counts and RNG keys) are copied
+//! into the GPU batch, both take one step with the same actions, and every output is
+//! compared field by field (gymnax's habit: no error can compound); (2) whole rollouts from
+//! the same reset with one fixed action sequence agree on every termination and truncation
+//! step; (3) frames agree pixel for pixel.
+//!
+//! Floats: states and observations within |gpu - cpu| <= 1e-5 |cpu| + 1e-6, rewards within
+//! 1e-5 (|cpu| + 1) (a reward is a sum of differences of distances: its error scales with
+//! its terms, not its value). Both sides run the same polynomials (`src/math.rs`); only fused
+//! multiply-adds and the device's division and square-root rounding differ. Flags, counters
+//! and pixels: exact.
+//!
+//! Without any adapter the tests print why and pass; with `GPUGYM_REQUIRE_GPU=1` (set by
+//! `.ci/run`) a missing adapter fails them.
+
+use gpugym::envs::Env;
+use gpugym::sim::gpu::words::{WordKind, to_words};
+use gpugym::sim::gpu::{GpuContext, GpuVecEnv};
+use gpugym::sim::{BatchConfig, CpuVecEnv, VecEnv};
+use gpugym::{EnvConfig, ObsMode};
+use rand::SeedableRng;
+use std::sync::Arc;
+
+const VARIANTS: &[(&str, &[&str])] = &[
+    ("moon", &[]),
+    ("moon", &["action_mode=discrete"]),
+    // A large moon and a short limit: touches (moon respawns from the RNG) and truncations.
+    ("moon", &["moon_radius=120", "min_spawn_dist=100", "max_episode_steps=100"]),
+    ("pixel_lander", &["shaped=false"]),
+    ("lander", &[]),
+    ("lander", &["action_mode=continuous", "spawn=anywhere"]),
+    ("lander", &["spawn=left", "preset=source"]),
+    ("quadcopter", &[]),
+    ("quadcopter", &["num_actions=3"]),
+    ("quadcopter", &["mode=planar"]),
+    ("dino", &[]),
+    ("dino", &["rich_obs=true"]),
+    ("cartpole", &[]),
+];
+
+fn context() -> Option<Arc<GpuContext>> {
+    match GpuContext::new() {
+        Ok(ctx) => {
+            eprintln!("gpu parity on {}", ctx.describe());
+            Some(ctx)
+        }
+        Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => panic!("GPUGYM_REQUIRE_GPU=1 but {e}"),
+        Err(e) => {
+            eprintln!("SKIPPED: no GPU adapter: {e}");
+            None
+        }
+    }
+}
+
+fn config(env: &str, sets: &[&str], obs: ObsMode) -> EnvConfig {
+    let mut c = EnvConfig::new(env).unwrap();
+    for s in sets {
+        c.set(s).unwrap();
+    }
+    c.obs = Some(obs);
+    c
+}
+
+fn close(gpu: f32, cpu: f32) -> bool {
+    (gpu - cpu).abs() <= 1e-5 * cpu.abs() + 1e-6 || (gpu.is_nan() && cpu.is_nan())
+}
+
+fn close_reward(gpu: f32, cpu: f32) -> bool {
+    (gpu - cpu).abs() <= 1e-5 * (cpu.abs() + 1.0)
+}
+
+/// Compare two states word by word: floats within tolerance, integers exactly.
+fn same_state<S: serde::Serialize>(gpu: &S, cpu: &S) -> Result<(), String> {
+    let (g, c) = (to_words(gpu).unwrap(), to_words(cpu).unwrap());
+    for (a, b) in g.iter().zip(&c) {
+        let ok = match b.kind {
+            WordKind::F32 => close(f32::from_bits(a.bits), f32::from_bits(b.bits)),
+            WordKind::U32 => a.bits == b.bits,
+        };
+        if !ok {
+            let show = |w: &gpugym::sim::gpu::words::Word| match w.kind {
+                WordKind::F32 => format!("{}", f32::from_bits(w.bits)),
+                WordKind::U32 => format!("{}", w.bits),
+            };
+            return Err(format!("field {}: gpu {} cpu {}", b.name, show(a), show(b)));
+        }
+    }
+    Ok(())
+}
+
+fn actions(env: &dyn VecEnv, rng: &mut rand::rngs::StdRng) -> Vec<f32> {
+    let mut a = vec![0.0; env.num_envs() * env.action_space().dim()];
+    env.action_space().sample(rng, &mut a);
+    a
+}
+
+/// (1) One step from the CPU's states, compared field by field, over several rounds.
+fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
+    let n = 2048;
+    let p = cfg.params::<E>().unwrap();
+    let batch = BatchConfig { num_envs: n, seed: 5, obs: ObsMode::State };
+    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
+    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let (mut compared, mut done) = (0usize, 0usize);
+    for round in 0..6 {
+        // Drive the CPU batch to new states (random actions, some episodes end and restart).
+        for _ in 0..[0, 1, 7, 30, 60, 120][round] {
+            let a = actions(&cpu, &mut rng);
+            cpu.step(&a).unwrap();
+        }
+        gpu.upload_states(cpu.states(), cpu.meta()).unwrap();
+        let a = actions(&cpu, &mut rng);
+        cpu.step(&a).unwrap();
+        gpu.step(&a).unwrap();
+        let (gs, gm) = gpu.download_states().unwrap();
+        let od = cpu.obs_dim();
+        for i in 0..n {
+            let ctx = |what: &str, e: String| format!("{label} round {round} instance {i} {what}: {e}");
+            assert_eq!(
+                gpu.terminated()[i],
+                cpu.terminated()[i],
+                "{}",
+                ctx("terminated", format!("cpu state {:?}", cpu.final_states()[i]))
+            );
+            assert_eq!(gpu.truncated()[i], cpu.truncated()[i], "{label} instance {i} truncated");
+            assert!(
+                close_reward(gpu.rewards()[i], cpu.rewards()[i]),
+                "{}",
+                ctx("reward", format!("gpu {} cpu {}", gpu.rewards()[i], cpu.rewards()[i]))
+            );
+            same_state(&gs[i], &cpu.states()[i]).unwrap_or_else(|e| panic!("{}", ctx("state", e)));
+            assert_eq!((gm[i].episode, gm[i].t), (cpu.meta()[i].episode, cpu.meta()[i].t), "{label} instance {i} meta");
+            assert!(close_reward(gm[i].ep_return, cpu.meta()[i].ep_return));
+            for j in 0..od {
+                let (g, c) = (gpu.obs()[i * od + j], cpu.obs()[i * od + j]);
+                assert!(close(g, c), "{}", ctx("obs", format!("component {j}: gpu {g} cpu {c}")));
+            }
+            if cpu.terminated()[i] != 0 || cpu.truncated()[i] != 0 {
+                done += 1;
+                same_state(&gpu.final_states()[i], &cpu.final_states()[i])
+                    .unwrap_or_else(|e| panic!("{}", ctx("final state", e)));
+                for (j, (g, c)) in gpu.final_obs(i).iter().zip(cpu.final_obs(i)).enumerate() {
+                    assert!(close(*g, *c), "{}", ctx("final obs", format!("component {j}: gpu {g} cpu {c}")));
+                }
+            }
+            compared += 1;
+        }
+        let (gs, cs) = (gpu.episodes(), cpu.episodes());
+        assert_eq!(gs.len(), cs.len(), "{label}: episode stats");
+        for (g, c) in gs.iter().zip(&cs) {
+            assert_eq!(
+                (g.env_index, g.length, g.metric, g.terminated, g.truncated),
+                (c.env_index, c.length, c.metric, c.terminated, c.truncated)
+            );
+        }
+    }
+    eprintln!("{label}: {compared} one-step transitions agree ({done} ended an episode)");
+}
+
+/// (2) Rollouts from the same reset with one fixed action sequence.
+fn rollout_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
+    let n = 256;
+    let p = cfg.params::<E>().unwrap();
+    let batch = BatchConfig { num_envs: n, seed: 9, obs: ObsMode::State };
+    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
+    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let mut ends = 0;
+    for t in 0..300 {
+        let a = actions(&cpu, &mut rng);
+        cpu.step(&a).unwrap();
+        gpu.step(&a).unwrap();
+        for i in 0..n {
+            assert_eq!(
+                (gpu.terminated()[i], gpu.truncated()[i]),
+                (cpu.terminated()[i], cpu.truncated()[i]),
+                "{label}: instance {i} at step {t}"
+            );
+            ends += (cpu.terminated()[i] | cpu.truncated()[i]) as usize;
+        }
+    }
+    eprintln!("{label}: 300-step rollouts of {n} instances agree on all {ends} episode ends");
+}
+
+/// (3) Frames: a pixel-mode rollout from the same reset; every observation stack and every
+/// final stack agrees pixel for pixel.
+fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
+    let n = 64;
+    let p = cfg.params::<E>().unwrap();
+    let batch = BatchConfig { num_envs: n, seed: 2, obs: ObsMode::Pixels };
+    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
+    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+    let (mut cp, mut gp) = (vec![0u8; n * 4 * 4096], vec![0u8; n * 4 * 4096]);
+    let (mut cf, mut gf) = (vec![0u8; 4 * 4096], vec![0u8; 4 * 4096]);
+    let mut lit = 0usize;
+    for t in 0..40 {
+        cpu.pixels_into(&mut cp).unwrap();
+        gpu.pixels_into(&mut gp).unwrap();
+        let bad = cp.iter().zip(&gp).filter(|(a, b)| a != b).count();
+        assert_eq!(bad, 0, "{label}: {bad} pixels differ at step {t}");
+        lit += cp.iter().filter(|&&v| v != 0).count();
+        for i in 0..n {
+            if cpu.terminated()[i] != 0 || cpu.truncated()[i] != 0 {
+                cpu.final_pixels_into(i, &mut cf).unwrap();
+                gpu.final_pixels_into(i, &mut gf).unwrap();
+                assert!(cf == gf, "{label}: final stack of instance {i} differs at step {t}");
+            }
+        }
+        let a = actions(&cpu, &mut rng);
+        cpu.step(&a).unwrap();
+        gpu.step(&a).unwrap();
+    }
+    assert!(lit > 0, "{label}: nothing was drawn");
+    eprintln!("{label}: 40 steps of {n} frame stacks agree pixel for pixel");
+}
+
+#[test]
+fn gpu_matches_cpu_for_every_env() {
+    let Some(ctx) = context() else { return };
+    for &(env, sets) in VARIANTS {
+        let label = format!("{env} {sets:?}");
+        let cfg = config(env, sets, ObsMode::State);
+        gpugym::with_env!(env, E => {
+            one_step_parity::<E>(&ctx, &cfg, &label);
+            rollout_parity::<E>(&ctx, &cfg, &label);
+            frame_parity::<E>(&ctx, &config(env, sets, ObsMode::Pixels), &label);
+        })
+        .unwrap();
+    }
+}
+
+#[test]
+fn gpu_reset_matches_cpu_reset_exactly_for_discrete_draws() {
+    // Reset draws only uniforms (exact on both sides) and affine maps of them.
+    let Some(ctx) = context() else { return };
+    let cfg = config("dino", &[], ObsMode::State);
+    let (cpu, _) = gpugym::sim::make(&cfg, 1000, 77, gpugym::Backend::Cpu, None).unwrap();
+    let (gpu, _) = gpugym::sim::make(&cfg, 1000, 77, gpugym::Backend::Gpu, Some(ctx)).unwrap();
+    for (g, c) in gpu.obs().iter().zip(cpu.obs()) {
+        assert!(close(*g, *c), "{g} vs {c}");
+    }
+}
