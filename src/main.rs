@@ -3,12 +3,14 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use gpugym::envs::{ObsMode, REGISTRY};
-use gpugym::render::{FRAME_PIXELS, FRAME_SIDE, StackView};
+use gpugym::render::{FRAME_PIXELS, FRAME_SIDE};
+use gpugym::sim::gpu::GpuContext;
 use gpugym::sim::{Backend, VecEnv};
 use gpugym::{Env, EnvConfig};
 use rand::SeedableRng;
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(name = "gpugym", version, about = "Thousands of small RL environments at once, on the GPU or the CPU")]
@@ -47,7 +49,7 @@ enum Cmd {
         scale: usize,
         #[arg(long)]
         out: PathBuf,
-        #[arg(long, value_enum, default_value = "cpu")]
+        #[arg(long, value_enum, default_value = "auto")]
         backend: Backend,
     },
 }
@@ -91,12 +93,14 @@ struct BenchArgs {
     /// Registry name, or `all`.
     #[arg(long, default_value = "all")]
     env: String,
+    /// Observation mode; both when left out.
     #[arg(long, value_enum)]
     obs: Option<ObsMode>,
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_enum, default_value = "auto")]
     backend: Backend,
-    #[arg(long, default_value_t = 4096)]
-    num_envs: usize,
+    /// Instances (default: 4096 on the CPU; 65536 state / 16384 pixel instances on a GPU).
+    #[arg(long)]
+    num_envs: Option<usize>,
     #[arg(long, default_value_t = 1000)]
     steps: usize,
     #[arg(long, default_value_t = 20)]
@@ -121,14 +125,34 @@ fn names() -> String {
     REGISTRY.iter().map(|e| e.name).collect::<Vec<_>>().join(", ")
 }
 
-/// Build the batch on the requested backend and say on stderr what runs it.
-fn make(cfg: &EnvConfig, n: usize, seed: u32, backend: Backend) -> Result<(Box<dyn VecEnv>, &'static str)> {
-    let (env, what) = gpugym::sim::make(cfg, n, seed, backend, None)?;
-    let kind = if what.starts_with("gpu") { "gpu" } else { "cpu" };
-    if backend == Backend::Auto {
-        eprintln!("backend: {what}");
+/// The GPU context a backend choice asks for (`auto`: a hardware GPU if there is one), with
+/// a line on stderr saying what runs.
+fn gpu_for(backend: Backend) -> Result<Option<Arc<GpuContext>>> {
+    let ctx = match backend {
+        Backend::Cpu => None,
+        Backend::Gpu => Some(GpuContext::new()?),
+        Backend::Auto => GpuContext::new().ok().filter(|c| !c.is_software()),
+    };
+    match &ctx {
+        Some(c) => eprintln!("backend: gpu: {}", c.describe()),
+        None if backend == Backend::Auto => {
+            eprintln!("backend: cpu ({} threads; no hardware GPU adapter)", rayon::current_num_threads())
+        }
+        None => {}
     }
-    Ok((env, kind))
+    Ok(ctx)
+}
+
+/// Build the batch on the GPU context if there is one, else on the CPU.
+fn make(
+    cfg: &EnvConfig,
+    n: usize,
+    seed: u32,
+    ctx: &Option<Arc<GpuContext>>,
+) -> Result<(Box<dyn VecEnv>, &'static str)> {
+    let backend = if ctx.is_some() { Backend::Gpu } else { Backend::Cpu };
+    let (env, _) = gpugym::sim::make(cfg, n, seed, backend, ctx.clone())?;
+    Ok((env, if ctx.is_some() { "gpu" } else { "cpu" }))
 }
 
 fn main() {
@@ -172,15 +196,20 @@ fn envs(json: bool) -> Result<()> {
 
 fn bench(a: BenchArgs) -> Result<()> {
     let list: Vec<&str> = if a.env == "all" { REGISTRY.iter().map(|e| e.name).collect() } else { vec![a.env.as_str()] };
-    for name in list {
+    let modes = a.obs.map_or(vec![ObsMode::State, ObsMode::Pixels], |o| vec![o]);
+    let ctx = gpu_for(a.backend)?;
+    for (obs, name) in modes.iter().flat_map(|&o| list.iter().map(move |&n| (o, n))) {
         let mut cfg = EnvConfig::new(name)?;
         for s in &a.sets {
             cfg.set(s)?;
         }
-        if let Some(obs) = a.obs {
-            cfg.obs = Some(obs);
-        }
-        let (mut env, backend) = make(&cfg, a.num_envs, a.seed, a.backend)?;
+        cfg.obs = Some(obs);
+        let n = a.num_envs.unwrap_or(match (&ctx, obs) {
+            (None, _) => 4096,
+            (Some(_), ObsMode::State) => 65536,
+            (Some(_), ObsMode::Pixels) => 16384,
+        });
+        let (mut env, backend) = make(&cfg, n, a.seed, &ctx)?;
         let mode = gpugym::bench::BenchMode { readback: a.readback, device_steps_per_submit: a.steps_per_submit };
         let r = gpugym::bench::run(env.as_mut(), backend, a.steps, a.warmup, a.seed as u64, mode)?;
         if a.json {
@@ -218,7 +247,7 @@ fn step(cfg: EnvConfig, backend: Backend) -> Result<()> {
     let ctx = match backend {
         Backend::Cpu => None,
         Backend::Gpu => Some(gpugym::sim::gpu::GpuContext::new()?),
-        Backend::Auto => gpugym::sim::gpu::GpuContext::new().ok(),
+        Backend::Auto => gpugym::sim::gpu::GpuContext::new().ok().filter(|c| !c.is_software()),
     };
     if backend == Backend::Auto {
         eprintln!(
@@ -230,7 +259,7 @@ fn step(cfg: EnvConfig, backend: Backend) -> Result<()> {
     Ok(())
 }
 
-fn step_lines<E: Env>(cfg: &EnvConfig, gpu: Option<std::sync::Arc<gpugym::sim::gpu::GpuContext>>) -> Result<()> {
+fn step_lines<E: Env>(cfg: &EnvConfig, gpu: Option<Arc<GpuContext>>) -> Result<()> {
     let p = cfg.params::<E>()?;
     let mut oracle = match gpu {
         Some(ctx) => Some(gpugym::oracle::GpuOracle::<E>::new(ctx, &cfg.env, p.clone())?),
@@ -268,7 +297,7 @@ fn render(
         bail!("--steps {steps}: expected at most 4096 frames in one strip");
     }
     cfg.obs = Some(ObsMode::Pixels);
-    let (mut env, _) = make(&cfg, 1, seed, backend)?;
+    let (mut env, _) = make(&cfg, 1, seed, &gpu_for(backend)?)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed as u64);
     let mut frames = vec![newest_frame(env.as_ref())?];
     let mut a = vec![0.0; env.action_space().dim()];
@@ -307,6 +336,5 @@ fn write_strip(frames: &[Vec<u8>], scale: usize, out: &std::path::Path) -> Resul
     enc.set_color(png::ColorType::Grayscale);
     enc.set_depth(png::BitDepth::Eight);
     enc.write_header()?.write_image_data(&img)?;
-    let _ = StackView::START;
     Ok(())
 }

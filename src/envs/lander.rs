@@ -186,7 +186,7 @@ impl Env for Lander {
             ("platform_height", p.platform_height),
             ("rocket_draw_length", p.rocket_draw_length),
         ])?;
-        for (f, v) in [
+        super::check_finite(&[
             ("gravity", p.gravity),
             ("thrust", p.thrust),
             ("reward_scale", p.reward_scale),
@@ -194,11 +194,7 @@ impl Env for Lander {
             ("max_landing_speed", p.max_landing_speed),
             ("slow_speed", p.slow_speed),
             ("still_vx", p.still_vx),
-        ] {
-            if !v.is_finite() {
-                return Err(Error::invalid(f, format!("{v}; expected a finite value")));
-            }
-        }
+        ])?;
         if p.width < 100.0 + p.platform_width {
             return Err(Error::invalid("platform_width", "expected at most width - 100"));
         }

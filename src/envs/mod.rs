@@ -264,3 +264,13 @@ impl ActionSpace {
         }
     }
 }
+
+/// A finite parameter.
+pub(crate) fn check_finite(fields: &[(&str, f32)]) -> Result<()> {
+    for &(field, v) in fields {
+        if !v.is_finite() {
+            return Err(Error::invalid(field, format!("{v}; expected a finite value")));
+        }
+    }
+    Ok(())
+}

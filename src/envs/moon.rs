@@ -197,17 +197,13 @@ impl Env for Moon {
             ("moon_radius", p.moon_radius),
             ("rocket_draw_length", p.rocket_draw_length),
         ])?;
-        for (f, v) in [
+        super::check_finite(&[
             ("gravity", p.gravity),
             ("thrust", p.thrust),
             ("reward_scale", p.reward_scale),
             ("slow_speed", p.slow_speed),
             ("min_spawn_dist", p.min_spawn_dist),
-        ] {
-            if !v.is_finite() {
-                return Err(Error::invalid(f, format!("{v}; expected a finite value")));
-            }
-        }
+        ])?;
         if !(p.spawn_margin >= 0.0 && 2.0 * p.spawn_margin < p.width.min(p.height)) {
             return Err(Error::invalid(
                 "spawn_margin",

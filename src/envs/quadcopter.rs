@@ -145,17 +145,13 @@ impl Env for Quadcopter {
             ("inertia", p.inertia),
             ("max_tilt", p.max_tilt),
         ])?;
-        for (f, v) in [
+        super::check_finite(&[
             ("gravity", p.gravity),
             ("thrust", p.thrust),
             ("reverse_thrust", p.reverse_thrust),
             ("tilt_cost", p.tilt_cost),
             ("spin_cost", p.spin_cost),
-        ] {
-            if !v.is_finite() {
-                return Err(Error::invalid(f, format!("{v}; expected a finite value")));
-            }
-        }
+        ])?;
         if !(p.num_actions == 2 || p.num_actions == 3) {
             return Err(Error::invalid("num_actions", format!("{}; expected 2 or 3", p.num_actions)));
         }

@@ -1,8 +1,8 @@
 //! The CPU reference backend: the batch pipeline of [`crate::sim`] on plain Rust, split over
 //! all cores with `rayon::join` (contiguous chunks, so each core streams its own memory).
 
-use super::vec_env::{BatchConfig, EpisodeStat, Meta, VecEnv, check_actions};
-use crate::envs::{ActionSpace, Env, ObsMode};
+use super::vec_env::{BatchConfig, BatchSpec, EpisodeStat, Meta, VecEnv, check_actions};
+use crate::envs::{Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
 use crate::rng::{Rng, episode_key};
@@ -13,12 +13,8 @@ const RING_BYTES: usize = RING_SLOTS * FRAME_PIXELS;
 
 /// N instances of env `E` on the CPU.
 pub struct CpuVecEnv<E: Env> {
-    name: String,
+    spec: BatchSpec,
     params: E::Params,
-    batch: BatchConfig,
-    space: ActionSpace,
-    obs_dim: usize,
-    max_steps: u32,
     states: Vec<E::State>,
     meta: Vec<Meta>,
     obs: Vec<f32>,
@@ -100,11 +96,9 @@ impl<'a, S> Lanes<'a, S> {
 
 impl<E: Env> CpuVecEnv<E> {
     pub fn new(name: &str, params: E::Params, batch: BatchConfig) -> Result<Self> {
-        if batch.num_envs == 0 {
-            return Err(Error::invalid("num_envs", "0; expected >= 1"));
-        }
+        let spec = BatchSpec::of::<E>(name, &params, batch)?;
         let n = batch.num_envs;
-        let obs_dim = E::obs_dim(&params);
+        let obs_dim = spec.obs_dim;
         let pixels = batch.obs == ObsMode::Pixels;
         let ring_len = if pixels { n.checked_mul(RING_BYTES) } else { Some(0) };
         let ring_len = ring_len
@@ -112,12 +106,8 @@ impl<E: Env> CpuVecEnv<E> {
             .ok_or_else(|| Error::invalid("num_envs", format!("{n} pixel instances do not fit in memory")))?;
         let state_obs = if pixels { 0 } else { n * obs_dim };
         let mut env = Self {
-            name: name.to_string(),
-            space: E::action_space(&params),
-            max_steps: E::max_episode_steps(&params),
-            obs_dim,
+            spec,
             params,
-            batch,
             states: vec![E::State::zeroed(); n],
             meta: vec![Meta::default(); n],
             obs: vec![0.0; state_obs],
@@ -160,14 +150,15 @@ impl<E: Env> CpuVecEnv<E> {
 
     /// Instances per task below which splitting further does not pay.
     fn grain(&self) -> usize {
-        if self.batch.obs == ObsMode::Pixels { 512 } else { 8192 }
+        if self.spec.batch.obs == ObsMode::Pixels { 512 } else { 8192 }
     }
 
     fn run_parallel(&mut self, actions: &[f32], reset: bool) {
-        let (od, ad, grain) = (self.obs_dim, self.space.dim(), self.grain());
-        let rb = if self.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
-        let od = if self.batch.obs == ObsMode::Pixels { 0 } else { od };
-        let ctx = Ctx::<E> { params: &self.params, seed: self.batch.seed, max_steps: self.max_steps, od, ad, rb };
+        let (od, ad, grain) = (self.spec.obs_dim, self.spec.space.dim(), self.grain());
+        let rb = if self.spec.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
+        let od = if self.spec.batch.obs == ObsMode::Pixels { 0 } else { od };
+        let ctx =
+            Ctx::<E> { params: &self.params, seed: self.spec.batch.seed, max_steps: self.spec.max_steps, od, ad, rb };
         let lanes = Lanes {
             first: 0,
             states: &mut self.states,
@@ -294,29 +285,8 @@ impl<E: Env> Ctx<'_, E> {
 }
 
 impl<E: Env> VecEnv for CpuVecEnv<E> {
-    fn env_name(&self) -> &str {
-        &self.name
-    }
-    fn num_envs(&self) -> usize {
-        self.batch.num_envs
-    }
-    fn obs_mode(&self) -> ObsMode {
-        self.batch.obs
-    }
-    fn obs_dim(&self) -> usize {
-        self.obs_dim
-    }
-    fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
-        E::obs_bounds(&self.params)
-    }
-    fn action_space(&self) -> &ActionSpace {
-        &self.space
-    }
-    fn max_episode_steps(&self) -> u32 {
-        self.max_steps
-    }
-    fn metric_name(&self) -> Option<&'static str> {
-        E::metric_name()
+    fn spec(&self) -> &BatchSpec {
+        &self.spec
     }
     fn describe(&self) -> String {
         format!("cpu ({} threads)", rayon::current_num_threads())
@@ -328,7 +298,7 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn step(&mut self, actions: &[f32]) -> Result<()> {
-        check_actions(&self.space, self.batch.num_envs, actions)?;
+        check_actions(&self.spec.space, self.spec.batch.num_envs, actions)?;
         self.run_parallel(actions, false);
         Ok(())
     }
@@ -338,9 +308,9 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
-        let n = self.batch.num_envs;
+        let n = self.spec.batch.num_envs;
         let stack_bytes = STACK * FRAME_PIXELS;
-        if self.batch.obs != ObsMode::Pixels {
+        if self.spec.batch.obs != ObsMode::Pixels {
             return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
         }
         if out.len() != n * stack_bytes {
@@ -370,18 +340,18 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn final_obs(&self, i: usize) -> &[f32] {
-        let od = if self.final_obs.is_empty() { 0 } else { self.obs_dim };
+        let od = if self.final_obs.is_empty() { 0 } else { self.spec.obs_dim };
         &self.final_obs[i * od..(i + 1) * od]
     }
 
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
-        if self.batch.obs != ObsMode::Pixels {
+        if self.spec.batch.obs != ObsMode::Pixels {
             return Err(Error::invalid("obs", "final pixels were asked for, but this batch runs in state mode"));
         }
-        if out.len() != STACK * FRAME_PIXELS || i >= self.batch.num_envs {
+        if out.len() != STACK * FRAME_PIXELS || i >= self.spec.batch.num_envs {
             return Err(Error::Shape {
                 what: "final pixel buffer".into(),
-                expected: format!("16384 bytes for an instance < {}", self.batch.num_envs),
+                expected: format!("16384 bytes for an instance < {}", self.spec.batch.num_envs),
                 got: format!("{} bytes for instance {i}", out.len()),
             });
         }
@@ -390,7 +360,7 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn episodes(&self) -> Vec<EpisodeStat> {
-        (0..self.batch.num_envs)
+        (0..self.spec.batch.num_envs)
             .filter(|&i| self.terminated[i] != 0 || self.truncated[i] != 0)
             .map(|i| EpisodeStat {
                 env_index: i,

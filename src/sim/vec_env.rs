@@ -1,5 +1,5 @@
 use crate::config::EnvConfig;
-use crate::envs::{ActionSpace, ObsMode};
+use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::sim::gpu::GpuContext;
 use bytemuck::{Pod, Zeroable};
@@ -10,7 +10,8 @@ use std::sync::Arc;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
-    /// The GPU if an adapter exists, else the CPU.
+    /// A hardware GPU if one exists, else the CPU (software adapters such as lavapipe are
+    /// passed over: they are slower than the CPU reference).
     #[default]
     Auto,
     Cpu,
@@ -54,20 +55,68 @@ pub struct EpisodeStat {
     pub truncated: bool,
 }
 
+/// What a batch is, whatever runs it.
+#[derive(Clone, Debug)]
+pub struct BatchSpec {
+    pub env_name: String,
+    pub batch: BatchConfig,
+    pub space: ActionSpace,
+    /// Floats per instance in state mode.
+    pub obs_dim: usize,
+    pub obs_bounds: (Vec<f32>, Vec<f32>),
+    pub max_steps: u32,
+    /// Name of the env's per-episode metric, if any.
+    pub metric_name: Option<&'static str>,
+}
+
+impl BatchSpec {
+    pub fn of<E: Env>(name: &str, p: &E::Params, batch: BatchConfig) -> Result<Self> {
+        if batch.num_envs == 0 {
+            return Err(Error::invalid("num_envs", "0; expected >= 1"));
+        }
+        Ok(Self {
+            env_name: name.to_string(),
+            batch,
+            space: E::action_space(p),
+            obs_dim: E::obs_dim(p),
+            obs_bounds: E::obs_bounds(p),
+            max_steps: E::max_episode_steps(p),
+            metric_name: E::metric_name(),
+        })
+    }
+}
+
 /// A batch of N instances of one env. Implemented by the CPU reference and the GPU backend.
 ///
 /// After `reset` or `step`, the getters return the outputs of that call.
 pub trait VecEnv: Send {
-    fn env_name(&self) -> &str;
-    fn num_envs(&self) -> usize;
-    fn obs_mode(&self) -> ObsMode;
+    fn spec(&self) -> &BatchSpec;
+    fn env_name(&self) -> &str {
+        &self.spec().env_name
+    }
+    fn num_envs(&self) -> usize {
+        self.spec().batch.num_envs
+    }
+    fn obs_mode(&self) -> ObsMode {
+        self.spec().batch.obs
+    }
     /// Floats per instance in state mode.
-    fn obs_dim(&self) -> usize;
-    fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>);
-    fn action_space(&self) -> &ActionSpace;
-    fn max_episode_steps(&self) -> u32;
+    fn obs_dim(&self) -> usize {
+        self.spec().obs_dim
+    }
+    fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        self.spec().obs_bounds.clone()
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.spec().space
+    }
+    fn max_episode_steps(&self) -> u32 {
+        self.spec().max_steps
+    }
     /// Name of the env's per-episode metric, if any.
-    fn metric_name(&self) -> Option<&'static str>;
+    fn metric_name(&self) -> Option<&'static str> {
+        self.spec().metric_name
+    }
     /// Which backend actually runs, and on what (`cpu (2 threads)`, the adapter name).
     fn describe(&self) -> String;
 
@@ -155,7 +204,7 @@ pub fn check_actions(space: &ActionSpace, n: usize, actions: &[f32]) -> Result<(
     Ok(())
 }
 
-/// Build a batch on `backend`. `Auto` takes the GPU when an adapter exists, else the CPU;
+/// Build a batch on `backend`. `Auto` takes a hardware GPU when one exists, else the CPU;
 /// `ctx` reuses an open GPU context. Returns the batch and a line saying what runs it.
 pub fn make(
     cfg: &EnvConfig,
@@ -164,15 +213,28 @@ pub fn make(
     backend: Backend,
     ctx: Option<Arc<GpuContext>>,
 ) -> Result<(Box<dyn VecEnv>, String)> {
+    // Auto passes over software adapters (lavapipe): they are slower than the CPU reference.
+    let mut note = String::new();
     let gpu = match (backend, ctx) {
         (Backend::Cpu, _) => None,
         (_, Some(ctx)) => Some(ctx),
         (Backend::Gpu, None) => Some(GpuContext::new()?),
-        (Backend::Auto, None) => GpuContext::new().ok(),
+        (Backend::Auto, None) => match GpuContext::new() {
+            Ok(ctx) if ctx.is_software() => {
+                note =
+                    format!(" (the only adapter, {}, is a software rasteriser; --backend gpu uses it)", ctx.describe());
+                None
+            }
+            Ok(ctx) => Some(ctx),
+            Err(_) => {
+                note = " (no GPU adapter found)".into();
+                None
+            }
+        },
     };
     let Some(ctx) = gpu else {
         let env = make_cpu(cfg, num_envs, seed)?;
-        let what = env.describe();
+        let what = format!("{}{note}", env.describe());
         return Ok((env, what));
     };
     let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode() };

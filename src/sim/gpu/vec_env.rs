@@ -7,7 +7,7 @@ use super::context::{GpuContext, align4};
 use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
-use crate::sim::vec_env::{BatchConfig, EpisodeStat, Meta, VecEnv, check_actions};
+use crate::sim::vec_env::{BatchConfig, BatchSpec, EpisodeStat, Meta, VecEnv, check_actions};
 use bytemuck::{Pod, Zeroable};
 use std::sync::Arc;
 
@@ -61,12 +61,9 @@ struct Pipelines {
 /// N instances of env `E` on the GPU.
 pub struct GpuVecEnv<E: Env> {
     ctx: Arc<GpuContext>,
-    name: String,
+    spec: BatchSpec,
     params: E::Params,
-    batch: BatchConfig,
     uniform: BatchUniform,
-    space: ActionSpace,
-    obs_dim: usize,
     buf: Buffers,
     pipes: Pipelines,
     bind: wgpu::BindGroup,
@@ -259,12 +256,9 @@ impl<E: Env> GpuVecEnv<E> {
 
         let mut env = Self {
             ctx,
-            name: name.to_string(),
+            spec: BatchSpec::of::<E>(name, &params, batch)?,
             params,
-            batch,
             uniform,
-            space,
-            obs_dim,
             buf,
             pipes,
             bind,
@@ -308,7 +302,7 @@ impl<E: Env> GpuVecEnv<E> {
     }
 
     fn n(&self) -> usize {
-        self.batch.num_envs
+        self.spec.batch.num_envs
     }
 
     fn pass(&self, enc: &mut wgpu::CommandEncoder, pipe: &wgpu::ComputePipeline, per_instance_groups: bool) {
@@ -328,7 +322,7 @@ impl<E: Env> GpuVecEnv<E> {
             self.pass(enc, &self.pipes.random_actions, false);
         }
         self.pass(enc, &self.pipes.step, false);
-        if self.batch.obs == ObsMode::Pixels {
+        if self.spec.batch.obs == ObsMode::Pixels {
             self.pass(enc, &self.pipes.render, true);
         }
     }
@@ -374,7 +368,7 @@ impl<E: Env> GpuVecEnv<E> {
 
     /// Read the whole frame ring `[N, 5, 64, 64]` and each instance's ring position.
     pub fn download_ring(&self) -> Result<(Vec<u8>, Vec<Meta>)> {
-        if self.batch.obs != ObsMode::Pixels {
+        if self.spec.batch.obs != ObsMode::Pixels {
             return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
         }
         let n = self.n();
@@ -406,29 +400,8 @@ impl<E: Env> GpuVecEnv<E> {
 }
 
 impl<E: Env> VecEnv for GpuVecEnv<E> {
-    fn env_name(&self) -> &str {
-        &self.name
-    }
-    fn num_envs(&self) -> usize {
-        self.batch.num_envs
-    }
-    fn obs_mode(&self) -> ObsMode {
-        self.batch.obs
-    }
-    fn obs_dim(&self) -> usize {
-        self.obs_dim
-    }
-    fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
-        E::obs_bounds(&self.params)
-    }
-    fn action_space(&self) -> &ActionSpace {
-        &self.space
-    }
-    fn max_episode_steps(&self) -> u32 {
-        self.uniform.max_steps
-    }
-    fn metric_name(&self) -> Option<&'static str> {
-        E::metric_name()
+    fn spec(&self) -> &BatchSpec {
+        &self.spec
     }
     fn describe(&self) -> String {
         format!("gpu: {}", self.ctx.describe())
@@ -437,7 +410,7 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
     fn reset(&mut self) -> Result<()> {
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         self.pass(&mut enc, &self.pipes.reset, false);
-        if self.batch.obs == ObsMode::Pixels {
+        if self.spec.batch.obs == ObsMode::Pixels {
             self.pass(&mut enc, &self.pipes.render, true);
         }
         self.ctx.queue.submit([enc.finish()]);
@@ -446,7 +419,7 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
     }
 
     fn step(&mut self, actions: &[f32]) -> Result<()> {
-        check_actions(&self.space, self.batch.num_envs, actions)?;
+        check_actions(&self.spec.space, self.spec.batch.num_envs, actions)?;
         self.ctx.queue.write_buffer(&self.buf.actions, 0, bytemuck::cast_slice(actions));
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         self.encode_step(&mut enc, false);
@@ -496,7 +469,7 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
     }
 
     fn final_obs(&self, i: usize) -> &[f32] {
-        let od = if self.final_obs.is_empty() { 0 } else { self.obs_dim };
+        let od = if self.final_obs.is_empty() { 0 } else { self.spec.obs_dim };
         &self.final_obs[i * od..(i + 1) * od]
     }
 
