@@ -8,6 +8,7 @@ pub mod bench;
 pub mod config;
 pub mod envs;
 pub mod error;
+pub mod learn;
 pub mod math;
 pub mod oracle;
 pub mod render;

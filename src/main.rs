@@ -35,6 +35,39 @@ enum Cmd {
         #[arg(long, value_enum, default_value = "cpu")]
         backend: Backend,
     },
+    /// Train an agent with PPO (configs/ppo_<env>.toml); writes a run directory.
+    Train {
+        /// A run config (see configs/ppo_cartpole.toml).
+        #[arg(long, required_unless_present = "resume")]
+        config: Option<PathBuf>,
+        /// Where the simulator runs (the learner runs on burn's CPU backend, flex).
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        /// Run directory (default: runs/<env>-<unix time>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a config value: `ppo.learning_rate=1e-3`, `env.params.gravity=9.81`, `run.seed=2`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Continue the run in this directory from its last checkpoint.
+        #[arg(long, conflicts_with_all = ["config", "out"])]
+        resume: Option<PathBuf>,
+        /// No progress bar (one line per update on stderr instead).
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Evaluate a run's deterministic policy.
+    Eval {
+        #[arg(long)]
+        run: PathBuf,
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: Backend,
+        /// One JSON object: episodes, mean_return, std_return, mean_length, the env's metric.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a strip of the 64x64 frames an agent sees under random actions.
     Render {
         #[command(flatten)]
@@ -167,6 +200,8 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Envs { json } => envs(json),
         Cmd::Bench(a) => bench(a),
         Cmd::Step { env, backend } => step(env.resolve()?, backend),
+        Cmd::Train { config, backend, out, sets, resume, quiet } => train(config, backend, out, sets, resume, quiet),
+        Cmd::Eval { run, episodes, backend, json } => eval(&run, episodes, backend, json),
         Cmd::Render { env, seed, steps, scale, out, backend } => {
             render(env.resolve()?, seed, steps, scale, &out, backend)
         }
@@ -336,5 +371,102 @@ fn write_strip(frames: &[Vec<u8>], scale: usize, out: &std::path::Path) -> Resul
     enc.set_color(png::ColorType::Grayscale);
     enc.set_depth(png::BitDepth::Eight);
     enc.write_header()?.write_image_data(&img)?;
+    Ok(())
+}
+
+/// The learner's device: burn's CPU backend (flex) with autodiff, chosen here and only here.
+fn learner_device() -> burn::prelude::Device {
+    burn::prelude::Device::flex().autodiff()
+}
+
+fn sim_backend(backend: Backend) -> Result<gpugym::learn::SimBackend> {
+    let ctx = gpu_for(backend)?;
+    Ok(gpugym::learn::SimBackend { backend: if ctx.is_some() { Backend::Gpu } else { Backend::Cpu }, ctx })
+}
+
+fn train(
+    config: Option<PathBuf>,
+    backend: Backend,
+    out: Option<PathBuf>,
+    sets: Vec<String>,
+    resume: Option<PathBuf>,
+    quiet: bool,
+) -> Result<()> {
+    use gpugym::learn::run::{RunDir, TrainConfig};
+    let (mut run, cfg, resuming) = match (&resume, &config) {
+        (Some(dir), _) => {
+            let (run, cfg) = RunDir::open(dir)?;
+            (run, cfg, true)
+        }
+        (None, Some(path)) => {
+            let cfg = TrainConfig::load(path, &sets)?;
+            (RunDir::create(out, &cfg)?, cfg, false)
+        }
+        (None, None) => bail!("give --config FILE or --resume DIR"),
+    };
+    let sim = sim_backend(backend)?;
+    eprintln!(
+        "learner: burn flex (CPU, {} threads); run directory: {}",
+        rayon::current_num_threads(),
+        run.path.display()
+    );
+    let mut ppo = gpugym::learn::learner(&cfg, &run, &learner_device(), &sim, resuming)?;
+    let total = cfg.ppo.num_updates() as u64 * cfg.ppo.batch_size() as u64;
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_position(ppo.global_step);
+    let mut recent = f64::NAN;
+    gpugym::learn::train(&mut ppo, &cfg, &mut run, |m| {
+        if let Some(r) = m.get("charts/episodic_return").filter(|r| r.is_finite()) {
+            recent = r;
+        }
+        let sps = m.get("charts/SPS").unwrap_or(0.0);
+        bar.set_position(m.global_step);
+        bar.set_message(format!("{sps:.0} steps/s  return {recent:.2}"));
+        if quiet {
+            eprintln!("update {} step {} return {recent:.2} SPS {sps:.0}", m.update, m.global_step);
+        }
+    })?;
+    bar.finish();
+    let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, cfg.run.eval_episodes)?;
+    std::fs::write(run.path.join("eval.json"), serde_json::to_string_pretty(&report)?)?;
+    println!("run directory: {}", run.path.display());
+    println!("  metrics:    {}", run.path.join("metrics.csv").display());
+    println!("  checkpoint: {}", run.checkpoint_path().display());
+    println!(
+        "  evaluation: {} episodes, mean return {:.2} +- {:.2}, mean length {:.1}{}",
+        report.episodes,
+        report.mean_return,
+        report.std_return,
+        report.mean_length,
+        report.metric.map(|k| format!(", mean {k} {:.2}", report.mean_metric.unwrap_or(0.0))).unwrap_or_default()
+    );
+    Ok(())
+}
+
+fn eval(run_dir: &std::path::Path, episodes: usize, backend: Backend, json: bool) -> Result<()> {
+    let (run, cfg) = gpugym::learn::run::RunDir::open(run_dir)?;
+    let sim = sim_backend(backend)?;
+    let ppo = gpugym::learn::learner(&cfg, &run, &learner_device(), &sim, true)?;
+    let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, episodes)?;
+    if json {
+        let mut v = serde_json::to_value(&report)?;
+        if let (Some(k), Some(x)) = (report.metric, report.mean_metric) {
+            v[format!("mean_{k}")] = serde_json::json!(x);
+        }
+        if let Some(o) = v.as_object_mut() {
+            o.remove("returns");
+        }
+        println!("{v}");
+    } else {
+        println!(
+            "{} episodes: mean return {:.2} +- {:.2}, mean length {:.1}",
+            report.episodes, report.mean_return, report.std_return, report.mean_length
+        );
+    }
     Ok(())
 }

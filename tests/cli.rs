@@ -147,3 +147,49 @@ fn gpu_step_oracle_agrees_with_the_cpu_oracle() {
     // The second line touches the moon: it respawns from the RNG, identically on both sides.
     assert_eq!(json(cpu.lines().nth(1).unwrap())["state"]["hits"], 1);
 }
+
+#[test]
+fn train_writes_a_run_directory_and_eval_reads_it() {
+    let dir = std::env::temp_dir().join(format!("gpugym-cli-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = gpugym(
+        &[
+            "train",
+            "--config",
+            "configs/ppo_cartpole.toml",
+            "--backend",
+            "cpu",
+            "--out",
+            d,
+            "--quiet",
+            "--set",
+            "ppo.total_timesteps=2048",
+            "--set",
+            "run.eval_episodes=5",
+        ],
+        "",
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("run directory") && out.contains("evaluation: 5 episodes"), "{out}");
+    for f in ["config.toml", "metrics.csv", "checkpoint.bin", "eval.json"] {
+        assert!(dir.join(f).exists(), "{f} missing");
+    }
+    // The resolved config holds the override.
+    assert!(std::fs::read_to_string(dir.join("config.toml")).unwrap().contains("total_timesteps = 2048"));
+    let (code, out, err) = gpugym(&["eval", "--run", d, "--episodes", "7", "--json", "--backend", "cpu"], "");
+    assert_eq!(code, 0, "{err}");
+    let r = json(out.trim());
+    for k in ["episodes", "mean_return", "std_return", "mean_length"] {
+        assert!(!r[k].is_null(), "missing {k} in {r}");
+    }
+    assert_eq!(r["episodes"], 7);
+    // Resume continues to the (already reached) budget without error; a bad key is named.
+    let (code, _, err) = gpugym(&["train", "--resume", d, "--quiet", "--backend", "cpu"], "");
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) =
+        gpugym(&["train", "--config", "configs/ppo_cartpole.toml", "--set", "ppo.lr=1", "--out", d], "");
+    assert_eq!(code, 2);
+    assert!(err.contains("lr"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

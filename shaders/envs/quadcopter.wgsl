@@ -21,6 +21,7 @@ struct Params {
     tilt_cost: f32,
     spin_cost: f32,
     max_tilt: f32,
+    crash_penalty: f32,
     max_episode_steps: u32,
 }
 
@@ -55,8 +56,9 @@ fn step(s: ptr<function, State>, action: vec4<f32>, rng: ptr<function, Rng>) -> 
         }
         (*s).vy = (*s).vy + (a - p.gravity) * p.dt;
         (*s).y = (*s).y + (*s).vy * p.dt;
-        let reward = -abs((*s).y - p.target_y) / 100.0;
-        return StepOut(reward, (*s).y > p.y_max || (*s).y < p.y_min);
+        let terminated = (*s).y > p.y_max || (*s).y < p.y_min;
+        let reward = -abs((*s).y - p.target_y) / 100.0 + select(0.0, p.crash_penalty, terminated);
+        return StepOut(reward, terminated);
     }
     let t1 = action.x;
     let t2 = action.y;
@@ -68,9 +70,11 @@ fn step(s: ptr<function, State>, action: vec4<f32>, rng: ptr<function, Rng>) -> 
     (*s).y = (*s).y + (*s).vy * p.dt;
     (*s).theta = (*s).theta + (*s).omega * p.dt;
     let dist = length2((*s).x - p.target_x, (*s).y - p.target_y);
-    let reward = -dist / 100.0 - p.tilt_cost * abs((*s).theta) - p.spin_cost * abs((*s).omega);
     let out = (*s).x < p.x_min || (*s).x > p.x_max || (*s).y < p.y_min || (*s).y > p.y_max;
-    return StepOut(reward, out || abs((*s).theta) > p.max_tilt);
+    let terminated = out || abs((*s).theta) > p.max_tilt;
+    let reward = -dist / 100.0 - p.tilt_cost * abs((*s).theta) - p.spin_cost * abs((*s).omega)
+        + select(0.0, p.crash_penalty, terminated);
+    return StepOut(reward, terminated);
 }
 
 fn observe(s: State) -> Obs {

@@ -10,7 +10,7 @@
 //! * Reward: `-|y' - 300| / 100` (thesis eq. 1, rewards 7/10).
 //! * Start: `y` uniform in `[300 - start_spread, 300 + start_spread]` (default spread 100;
 //!   the `source` preset is the thesis's fixed start, spread 0), `v = 0`.
-//! * Terminated: `y' > 590` or `y' < 100`. Truncated: 500 steps.
+//! * Terminated: `y' > 590` or `y' < 100` (reward `+ crash_penalty`, default 0). Truncated: 500 steps.
 //!
 //! **Planar mode** (`mode = "planar"`): a 2-D quadrotor with two rotors `arm` from its
 //! centre; state x, y (up), theta (rad, + = counter-clockwise), vx, vy, omega.
@@ -76,6 +76,10 @@ pub struct QuadcopterParams {
     pub spin_cost: f32,
     /// Planar: tilting past this (radians) terminates.
     pub max_tilt: f32,
+    /// Added to the reward of a terminating step (0 = the thesis's reward). Every step's
+    /// reward is negative, so without a penalty ending early can look better than a poor
+    /// hover: a learner may be trained with one and evaluated with 0.
+    pub crash_penalty: f32,
     pub max_episode_steps: u32,
 }
 
@@ -101,6 +105,7 @@ impl Default for QuadcopterParams {
             tilt_cost: 0.1,
             spin_cost: 0.01,
             max_tilt: std::f32::consts::FRAC_PI_2,
+            crash_penalty: 0.0,
             max_episode_steps: 500,
         }
     }
@@ -150,6 +155,7 @@ impl Env for Quadcopter {
             ("thrust", p.thrust),
             ("reverse_thrust", p.reverse_thrust),
             ("tilt_cost", p.tilt_cost),
+            ("crash_penalty", p.crash_penalty),
             ("spin_cost", p.spin_cost),
         ])?;
         if !(p.num_actions == 2 || p.num_actions == 3) {
@@ -212,8 +218,9 @@ impl Env for Quadcopter {
                 };
                 s.vy += (a - p.gravity) * p.dt;
                 s.y += s.vy * p.dt;
-                let reward = -(s.y - p.target_y).abs() / 100.0;
-                StepOut { reward, terminated: s.y > p.y_max || s.y < p.y_min }
+                let terminated = s.y > p.y_max || s.y < p.y_min;
+                let reward = -(s.y - p.target_y).abs() / 100.0 + if terminated { p.crash_penalty } else { 0.0 };
+                StepOut { reward, terminated }
             }
             QuadMode::Planar => {
                 let (t1, t2) = (action[0], action[1]);
@@ -225,9 +232,11 @@ impl Env for Quadcopter {
                 s.y += s.vy * p.dt;
                 s.theta += s.omega * p.dt;
                 let dist = math::length(s.x - p.target_x, s.y - p.target_y);
-                let reward = -dist / 100.0 - p.tilt_cost * s.theta.abs() - p.spin_cost * s.omega.abs();
                 let out = s.x < p.x_min || s.x > p.x_max || s.y < p.y_min || s.y > p.y_max;
-                StepOut { reward, terminated: out || s.theta.abs() > p.max_tilt }
+                let terminated = out || s.theta.abs() > p.max_tilt;
+                let reward = -dist / 100.0 - p.tilt_cost * s.theta.abs() - p.spin_cost * s.omega.abs()
+                    + if terminated { p.crash_penalty } else { 0.0 };
+                StepOut { reward, terminated }
             }
         }
     }

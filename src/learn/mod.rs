@@ -1,0 +1,130 @@
+//! The learner: PPO (discrete and continuous) on burn, consuming the batched simulator.
+//! Networks in [`nets`], the algorithm in [`ppo`] (one file, read top to bottom, CleanRL's
+//! names), run directories, metrics and checkpoints in [`run`]. The device is chosen by the
+//! caller (the binary): library code never picks one.
+
+pub mod nets;
+pub mod ppo;
+pub mod run;
+
+use crate::error::{Error, Result};
+use crate::sim::gpu::GpuContext;
+use crate::sim::{Backend, VecEnv};
+use burn::module::Module;
+use burn::prelude::Device;
+use ppo::{Metrics, Ppo};
+use run::{CheckpointState, RunDir, TrainConfig};
+use serde::Serialize;
+use std::sync::Arc;
+
+/// Where the simulator runs during training and evaluation.
+#[derive(Clone)]
+pub struct SimBackend {
+    pub backend: Backend,
+    pub ctx: Option<Arc<GpuContext>>,
+}
+
+impl SimBackend {
+    pub fn cpu() -> Self {
+        Self { backend: Backend::Cpu, ctx: None }
+    }
+
+    fn make(&self, cfg: &TrainConfig, n: usize, seed: u32) -> Result<Box<dyn VecEnv>> {
+        Ok(crate::sim::make(&cfg.env, n, seed, self.backend, self.ctx.clone())?.0)
+    }
+}
+
+/// Build the learner for a config, fresh or from the run's checkpoint.
+pub fn learner(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, resume: bool) -> Result<Ppo> {
+    let seed = cfg.run.seed;
+    let mut state = None;
+    let mut weights = None;
+    if resume {
+        let path = run.checkpoint_path();
+        let bytes = std::fs::read(&path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+        let (s, model, optim) = run::unpack_checkpoint(&bytes, &path)?;
+        state = Some(s);
+        weights = Some((model, optim));
+    }
+    // A resumed run starts new episodes (the env keys differ from the first run's).
+    let env_seed = (seed as u32).wrapping_add(state.as_ref().map_or(0, |s| s.update as u32));
+    let env = sim.make(cfg, cfg.ppo.num_envs, env_seed)?;
+    let mut ppo = Ppo::new(cfg.ppo.clone(), env, device.clone(), seed)?;
+    if let (Some(s), Some((model, optim))) = (state, weights) {
+        let bad = |e: burn::store::RecordError| Error::Config(format!("{}: {e}", run.checkpoint_path().display()));
+        let record = burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(model)).map_err(bad)?;
+        ppo.model = ppo.model.clone().try_load_record(record).map_err(bad)?;
+        ppo.optim = ppo.optim.clone().from_bytes(burn::tensor::Bytes::from_bytes_vec(optim)).map_err(bad)?;
+        ppo.update = s.update;
+        ppo.global_step = s.global_step;
+    }
+    Ok(ppo)
+}
+
+/// Write the learner's checkpoint atomically.
+pub fn save_checkpoint(ppo: &Ppo, run: &RunDir) -> Result<()> {
+    let gpu = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
+    let model = ppo.model.clone().into_record().into_bytes().map_err(gpu)?;
+    let optim = ppo.optim.into_bytes().map_err(gpu)?;
+    let state = CheckpointState { update: ppo.update, global_step: ppo.global_step, seed: ppo.seed };
+    run::write_atomic(&run.checkpoint_path(), &run::pack_checkpoint(&state, &model, &optim))
+}
+
+/// Train to the end of the config's budget, logging and checkpointing as it goes.
+pub fn train(ppo: &mut Ppo, cfg: &TrainConfig, run: &mut RunDir, mut on_update: impl FnMut(&Metrics)) -> Result<()> {
+    while !ppo.finished() {
+        let m = ppo.iterate()?;
+        run.log(&m)?;
+        on_update(&m);
+        if ppo.update.is_multiple_of(cfg.run.checkpoint_every.max(1)) || ppo.finished() {
+            save_checkpoint(ppo, run)?;
+        }
+    }
+    Ok(())
+}
+
+/// The deterministic evaluation report (`gpugym eval --json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalReport {
+    pub env: String,
+    pub episodes: usize,
+    pub mean_return: f64,
+    pub std_return: f64,
+    pub mean_length: f64,
+    /// Fraction of episodes that ran to the step limit (truncated, not terminated).
+    pub full_length_rate: f64,
+    /// The env's own metric (`hits`, `landings`), if it has one.
+    pub metric: Option<&'static str>,
+    pub mean_metric: Option<f64>,
+    /// Returns of each episode.
+    pub returns: Vec<f64>,
+}
+
+/// Run the deterministic policy for `episodes` episodes (one per instance).
+pub fn evaluate(ppo: &Ppo, cfg: &TrainConfig, sim: &SimBackend, episodes: usize) -> Result<EvalReport> {
+    if episodes == 0 {
+        return Err(Error::invalid("episodes", "0; expected >= 1"));
+    }
+    let mut eval_cfg = cfg.clone();
+    for s in &cfg.run.eval_set {
+        eval_cfg.env.set(s)?;
+    }
+    let mut env = sim.make(&eval_cfg, episodes, (cfg.run.seed as u32) ^ 0x5EED_E7A1)?;
+    let limit = env.max_episode_steps();
+    let metric = env.metric_name();
+    let res = ppo::evaluate(&ppo.model, env.as_mut(), &ppo.device)?;
+    let n = res.len().max(1) as f64;
+    let mean_return = res.iter().map(|r| r.0).sum::<f64>() / n;
+    let std_return = (res.iter().map(|r| (r.0 - mean_return).powi(2)).sum::<f64>() / n).sqrt();
+    Ok(EvalReport {
+        env: cfg.env.env.clone(),
+        episodes: res.len(),
+        mean_return,
+        std_return,
+        mean_length: res.iter().map(|r| r.1 as f64).sum::<f64>() / n,
+        full_length_rate: res.iter().filter(|r| r.1 >= limit).count() as f64 / n,
+        metric,
+        mean_metric: metric.map(|_| res.iter().map(|r| r.2).sum::<f64>() / n),
+        returns: res.iter().map(|r| r.0).collect(),
+    })
+}

@@ -1,0 +1,544 @@
+//! PPO (Schulman et al. 2017), as CleanRL's `ppo.py` / `ppo_continuous_action.py` write it,
+//! read top to bottom: config, rollout into preallocated `[steps, envs, ...]` storage, GAE as
+//! an explicit reversed loop, shuffled minibatch epochs, logging under CleanRL's metric keys.
+//!
+//! Choices that differ from CleanRL, each on purpose:
+//! - truncated episodes are bootstrapped from the value of their final observation,
+//!   `r += gamma V(s_final)` (SB3's `OnPolicyAlgorithm.collect_rollouts`);
+//! - continuous actions are sampled from the diagonal Gaussian, stored unclipped, and
+//!   *clipped* to the Box before they reach the env (as CleanRL's `ClipAction` wrapper);
+//! - gradient clipping is by the *global* norm over all parameters (PyTorch's
+//!   `clip_grad_norm_`), not burn's per-tensor clipping.
+//!
+//! Action sampling happens on the host from the network's outputs (the batches here are a
+//! few dozen instances: a host round trip costs less than a device sampler).
+
+use crate::envs::ActionSpace;
+use crate::error::{Error, Result};
+use crate::learn::nets::ActorCritic;
+use crate::sim::VecEnv;
+use burn::module::{ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use burn::tensor::activation::{log_softmax, softmax};
+use rand::{RngExt, SeedableRng, rngs::StdRng};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// PPO hyperparameters; defaults are CleanRL's `ppo.py`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Environment steps to train for (all instances together).
+    pub total_timesteps: u64,
+    /// Parallel instances.
+    pub num_envs: usize,
+    /// Steps per instance per rollout.
+    pub num_steps: usize,
+    pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0.
+    pub anneal_lr: bool,
+    pub gamma: f32,
+    pub gae_lambda: f32,
+    pub num_minibatches: usize,
+    pub update_epochs: usize,
+    /// Normalise advantages per minibatch.
+    pub norm_adv: bool,
+    pub clip_coef: f32,
+    /// Clip the value loss as the policy loss.
+    pub clip_vloss: bool,
+    pub ent_coef: f32,
+    pub vf_coef: f32,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f32,
+    /// Stop an update's epochs early past this approximate KL (0 = never).
+    pub target_kl: f32,
+    /// Hidden layer widths of the actor and the critic MLPs.
+    pub hidden: Vec<usize>,
+    /// Bootstrap truncated episodes from V(final observation) (SB3; CleanRL does not).
+    pub bootstrap_truncated: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            total_timesteps: 500_000,
+            num_envs: 4,
+            num_steps: 128,
+            learning_rate: 2.5e-4,
+            anneal_lr: true,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            num_minibatches: 4,
+            update_epochs: 4,
+            norm_adv: true,
+            clip_coef: 0.2,
+            clip_vloss: true,
+            ent_coef: 0.01,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            target_kl: 0.0,
+            hidden: vec![64, 64],
+            bootstrap_truncated: true,
+        }
+    }
+}
+
+impl PpoConfig {
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.num_steps
+    }
+    pub fn minibatch_size(&self) -> usize {
+        self.batch_size() / self.num_minibatches.max(1)
+    }
+    pub fn num_updates(&self) -> usize {
+        (self.total_timesteps / self.batch_size().max(1) as u64) as usize
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |f: &str, m: String| Err(Error::invalid(format!("ppo.{f}"), m));
+        if self.num_envs == 0 || self.num_steps == 0 {
+            return bad("num_envs / num_steps", "expected >= 1".into());
+        }
+        if self.num_minibatches == 0 || !self.batch_size().is_multiple_of(self.num_minibatches) {
+            return bad(
+                "num_minibatches",
+                format!("{}; expected a divisor of num_envs * num_steps = {}", self.num_minibatches, self.batch_size()),
+            );
+        }
+        if self.num_updates() == 0 {
+            return bad(
+                "total_timesteps",
+                format!("{}; expected at least one batch of {}", self.total_timesteps, self.batch_size()),
+            );
+        }
+        for (f, v) in [
+            ("learning_rate", self.learning_rate as f32),
+            ("gamma", self.gamma),
+            ("gae_lambda", self.gae_lambda),
+            ("clip_coef", self.clip_coef),
+            ("max_grad_norm", self.max_grad_norm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(f, format!("{v}; expected a finite value > 0"));
+            }
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
+        }
+        Ok(())
+    }
+}
+
+/// One update's metrics, under CleanRL's keys.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Metrics {
+    pub global_step: u64,
+    pub update: usize,
+    /// (key, value), CleanRL's names: `charts/episodic_return`, `losses/approx_kl`, ...
+    pub values: Vec<(&'static str, f64)>,
+}
+
+impl Metrics {
+    pub fn get(&self, key: &str) -> Option<f64> {
+        self.values.iter().find(|(k, _)| *k == key).map(|(_, v)| *v)
+    }
+}
+
+/// A policy's actions for a batch of observations (host side).
+pub enum Policy<'a> {
+    /// Sample from the distribution; `rng` is the host sampler.
+    Sample(&'a mut StdRng),
+    /// The distribution's mode (argmax / mean): deterministic evaluation.
+    Mode,
+}
+
+/// Host-side distribution work for one batch of network outputs.
+pub struct Acting {
+    /// Actions to store (continuous: unclipped samples).
+    pub raw: Vec<f32>,
+    /// Actions for the env (continuous: clipped to the Box).
+    pub env: Vec<f32>,
+    pub logprob: Vec<f32>,
+}
+
+const LN_2PI: f32 = 1.837_877_1;
+
+/// Turn network outputs `[n, k]` into actions: categorical over logits or diagonal Gaussian
+/// around means with `log_std`.
+pub fn act(space: &ActionSpace, out: &[f32], log_std: Option<&[f32]>, n: usize, mode: Policy<'_>) -> Acting {
+    match space {
+        ActionSpace::Discrete(k) => {
+            let k = *k as usize;
+            let (mut raw, mut logprob) = (Vec::with_capacity(n), Vec::with_capacity(n));
+            let mut rng = match mode {
+                Policy::Sample(r) => Some(r),
+                Policy::Mode => None,
+            };
+            for row in out.chunks_exact(k) {
+                let m = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                let z: f32 = row.iter().map(|&l| (l - m).exp()).sum();
+                let a = match rng.as_deref_mut() {
+                    Some(r) => {
+                        let mut u = r.random::<f32>() * z;
+                        let mut pick = k - 1;
+                        for (j, &l) in row.iter().enumerate() {
+                            u -= (l - m).exp();
+                            if u <= 0.0 {
+                                pick = j;
+                                break;
+                            }
+                        }
+                        pick
+                    }
+                    None => row.iter().enumerate().fold(0, |b, (j, &l)| if l > row[b] { j } else { b }),
+                };
+                raw.push(a as f32);
+                logprob.push(row[a] - m - z.ln());
+            }
+            Acting { env: raw.clone(), raw, logprob }
+        }
+        ActionSpace::Box { low, high } => {
+            let d = low.len();
+            let log_std = log_std.unwrap_or(&[]);
+            let mut raw = out.to_vec();
+            let mut logprob = vec![0.0; n];
+            if let Policy::Sample(r) = mode {
+                for (i, row) in raw.chunks_exact_mut(d).enumerate() {
+                    for j in 0..d {
+                        // Box-Muller: one standard normal per component.
+                        let (u1, u2): (f32, f32) = (r.random::<f32>().max(1e-12), r.random());
+                        let eps = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
+                        row[j] += log_std[j].exp() * eps;
+                        logprob[i] += -0.5 * eps * eps - log_std[j] - 0.5 * LN_2PI;
+                    }
+                }
+            }
+            let env = raw
+                .chunks_exact(d)
+                .flat_map(|a| a.iter().enumerate().map(|(j, &v)| v.clamp(low[j], high[j])))
+                .collect();
+            Acting { raw, env, logprob }
+        }
+    }
+}
+
+/// Sum of squares of every gradient, then each scaled by `max / norm` when the global norm
+/// exceeds `max` (PyTorch's `clip_grad_norm_`). Returns the norm before clipping.
+fn clip_global_norm(model: &ActorCritic, grads: &mut GradientsParams, max: f32) -> f32 {
+    struct SumSq<'a> {
+        grads: &'a GradientsParams,
+        total: f32,
+    }
+    impl ModuleVisitor for SumSq<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if let Some(g) = self.grads.get::<D>(param.id) {
+                self.total += g.powf_scalar(2.0).sum().into_scalar::<f32>();
+            }
+        }
+    }
+    struct Scale<'a> {
+        grads: &'a mut GradientsParams,
+        k: f32,
+    }
+    impl ModuleVisitor for Scale<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if let Some(g) = self.grads.remove::<D>(param.id) {
+                self.grads.register::<D>(param.id, g.mul_scalar(self.k));
+            }
+        }
+    }
+    let mut s = SumSq { grads, total: 0.0 };
+    model.visit(&mut s);
+    let norm = s.total.sqrt();
+    if norm > max {
+        model.visit(&mut Scale { grads, k: max / (norm + 1e-6) });
+    }
+    norm
+}
+
+fn tensor2(data: Vec<f32>, shape: [usize; 2], device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(data, shape), device)
+}
+
+fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
+    let n = data.len();
+    Tensor::from_data(TensorData::new(data, [n]), device)
+}
+
+fn host(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap_or_default()
+}
+
+fn host1(t: Tensor<1>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap_or_default()
+}
+
+/// The training state: model, optimizer, the env batch and the step counters.
+pub struct Ppo {
+    pub cfg: PpoConfig,
+    pub device: Device,
+    pub model: ActorCritic,
+    pub optim: ModuleOptimizer,
+    pub env: Box<dyn VecEnv>,
+    pub seed: u64,
+    pub update: usize,
+    pub global_step: u64,
+    obs: Vec<f32>,
+    done: Vec<f32>,
+}
+
+/// Outputs per network evaluation: `[n, k]` policy outputs and `[n]` values.
+fn forward(model: &ActorCritic, obs: &[f32], n: usize, od: usize, device: &Device) -> (Vec<f32>, Vec<f32>) {
+    let x = tensor2(obs.to_vec(), [n, od], device);
+    (host(model.policy(x.clone())), host1(model.value(x)))
+}
+
+impl Ppo {
+    /// A fresh learner on `device` (an autodiff device) for the state-mode batch `env`.
+    pub fn new(cfg: PpoConfig, env: Box<dyn VecEnv>, device: Device, seed: u64) -> Result<Self> {
+        cfg.validate()?;
+        if env.num_envs() != cfg.num_envs {
+            return Err(Error::invalid(
+                "ppo.num_envs",
+                format!("{} but the env batch has {}", cfg.num_envs, env.num_envs()),
+            ));
+        }
+        if env.obs_mode() != crate::envs::ObsMode::State {
+            return Err(Error::invalid(
+                "env.obs",
+                "the MLP policy takes state observations; pixel training needs the CNN policy (not built yet)",
+            ));
+        }
+        device.seed(seed);
+        let space = env.action_space().clone();
+        let outputs = match &space {
+            ActionSpace::Discrete(k) => *k as usize,
+            ActionSpace::Box { low, .. } => low.len(),
+        };
+        let model = ActorCritic::new(env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), &device);
+        let optim = AdamConfig::new().with_epsilon(1e-5).init();
+        let obs = env.obs().to_vec();
+        let n = cfg.num_envs;
+        Ok(Self { cfg, device, model, optim, env, seed, update: 0, global_step: 0, obs, done: vec![0.0; n] })
+    }
+
+    pub fn finished(&self) -> bool {
+        self.update >= self.cfg.num_updates()
+    }
+
+    fn log_std(model: &ActorCritic) -> Option<Vec<f32>> {
+        model.log_std.as_ref().map(|p| host1(p.val()))
+    }
+
+    /// One PPO iteration: a rollout of `num_steps` steps, GAE, `update_epochs` epochs.
+    pub fn iterate(&mut self) -> Result<Metrics> {
+        let c = self.cfg.clone();
+        let (n, t_max) = (c.num_envs, c.num_steps);
+        let od = self.env.obs_dim();
+        let space = self.env.action_space().clone();
+        let ad = space.dim();
+        let k = match &space {
+            ActionSpace::Discrete(k) => *k as usize,
+            ActionSpace::Box { low, .. } => low.len(),
+        };
+        self.update += 1;
+        let frac = if c.anneal_lr { 1.0 - (self.update - 1) as f64 / c.num_updates() as f64 } else { 1.0 };
+        let lr = frac * c.learning_rate;
+        // One RNG per update from (seed, update): a resumed run continues the same stream.
+        let mut rng = StdRng::seed_from_u64(self.seed ^ (self.update as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let start = Instant::now();
+
+        // Rollout storage, [steps, envs, ...] (CleanRL's layout).
+        let mut obs_b = vec![0.0f32; t_max * n * od];
+        let mut act_b = vec![0.0f32; t_max * n * ad];
+        let mut logp_b = vec![0.0f32; t_max * n];
+        let mut rew_b = vec![0.0f32; t_max * n];
+        let mut done_b = vec![0.0f32; t_max * n];
+        let mut val_b = vec![0.0f32; t_max * n];
+        let (mut ep_returns, mut ep_lengths) = (Vec::new(), Vec::new());
+
+        let policy = self.model.valid();
+        let log_std = Self::log_std(&policy);
+        for t in 0..t_max {
+            obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(&self.obs);
+            done_b[t * n..(t + 1) * n].copy_from_slice(&self.done);
+            let (out, value) = forward(&policy, &self.obs, n, od, &self.device);
+            let a = act(&space, &out, log_std.as_deref(), n, Policy::Sample(&mut rng));
+            val_b[t * n..(t + 1) * n].copy_from_slice(&value);
+            act_b[t * n * ad..(t + 1) * n * ad].copy_from_slice(&a.raw);
+            logp_b[t * n..(t + 1) * n].copy_from_slice(&a.logprob);
+            self.env.step(&a.env)?;
+            let mut r = self.env.rewards().to_vec();
+            let trunc: Vec<usize> =
+                (0..n).filter(|&i| self.env.truncated()[i] != 0 && self.env.terminated()[i] == 0).collect();
+            if c.bootstrap_truncated && !trunc.is_empty() {
+                let fin: Vec<f32> = trunc.iter().flat_map(|&i| self.env.final_obs(i).to_vec()).collect();
+                let (_, v) = forward(&policy, &fin, trunc.len(), od, &self.device);
+                for (j, &i) in trunc.iter().enumerate() {
+                    r[i] += c.gamma * v[j];
+                }
+            }
+            rew_b[t * n..(t + 1) * n].copy_from_slice(&r);
+            for i in 0..n {
+                self.done[i] = (self.env.terminated()[i] | self.env.truncated()[i]) as f32;
+            }
+            for ep in self.env.episodes() {
+                ep_returns.push(ep.ret as f64);
+                ep_lengths.push(ep.length as f64);
+            }
+            self.obs.copy_from_slice(self.env.obs());
+        }
+        self.global_step += (n * t_max) as u64;
+
+        // GAE (Schulman et al. 2016), the reversed loop of CleanRL.
+        let (_, next_value) = forward(&policy, &self.obs, n, od, &self.device);
+        let mut adv_b = vec![0.0f32; t_max * n];
+        for i in 0..n {
+            let mut lastgaelam = 0.0;
+            for t in (0..t_max).rev() {
+                let (nextnonterminal, nextvalue) = if t == t_max - 1 {
+                    (1.0 - self.done[i], next_value[i])
+                } else {
+                    (1.0 - done_b[(t + 1) * n + i], val_b[(t + 1) * n + i])
+                };
+                let delta = rew_b[t * n + i] + c.gamma * nextvalue * nextnonterminal - val_b[t * n + i];
+                lastgaelam = delta + c.gamma * c.gae_lambda * nextnonterminal * lastgaelam;
+                adv_b[t * n + i] = lastgaelam;
+            }
+        }
+        let ret_b: Vec<f32> = adv_b.iter().zip(&val_b).map(|(a, v)| a + v).collect();
+
+        // Minibatch epochs.
+        let batch = n * t_max;
+        let mb = c.minibatch_size();
+        let mut inds: Vec<usize> = (0..batch).collect();
+        let (mut pg_l, mut v_l, mut ent_l, mut kl, mut clipfracs) = (0.0, 0.0, 0.0, 0.0, Vec::new());
+        'epochs: for _ in 0..c.update_epochs {
+            for i in (1..batch).rev() {
+                inds.swap(i, rng.random_range(0..=i));
+            }
+            for chunk in inds.chunks(mb) {
+                let take = |src: &[f32], w: usize| {
+                    chunk.iter().flat_map(|&j| src[j * w..(j + 1) * w].iter().copied()).collect::<Vec<f32>>()
+                };
+                let mut adv = take(&adv_b, 1);
+                if c.norm_adv {
+                    let mean = adv.iter().sum::<f32>() / adv.len() as f32;
+                    let std = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f32>() / (adv.len() as f32 - 1.0).max(1.0))
+                        .sqrt();
+                    adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
+                }
+                let d = &self.device;
+                let x = tensor2(take(&obs_b, od), [chunk.len(), od], d);
+                let out = self.model.policy(x.clone()); // [mb, k]
+                let newvalue = self.model.value(x); // [mb]
+                let actions = take(&act_b, ad);
+                let (newlogprob, entropy): (Tensor<1>, Tensor<1>) = match &space {
+                    ActionSpace::Discrete(_) => {
+                        let onehot: Vec<f32> = actions
+                            .iter()
+                            .flat_map(|&a| (0..k).map(move |j| (j == a as usize) as u32 as f32))
+                            .collect();
+                        let logp = log_softmax(out.clone(), 1); // [mb, k]
+                        let lp = (logp.clone() * tensor2(onehot, [chunk.len(), k], d)).sum_dim(1).flatten(0, 1);
+                        let ent = -(softmax(out, 1) * logp).sum_dim(1).flatten(0, 1);
+                        (lp, ent)
+                    }
+                    ActionSpace::Box { .. } => {
+                        let log_std = self.model.log_std.as_ref().expect("continuous policies have a log std").val(); // [ad]
+                        let ls: Tensor<2> = log_std.clone().unsqueeze(); // [1, ad]
+                        let z = (tensor2(actions, [chunk.len(), ad], d) - out) / ls.clone().exp(); // [mb, ad]
+                        let lp = (z.powf_scalar(2.0).mul_scalar(-0.5) - ls - 0.5 * LN_2PI).sum_dim(1).flatten(0, 1);
+                        let ent = (log_std.add_scalar(0.5 + 0.5 * LN_2PI)).sum().expand([chunk.len()]);
+                        (lp, ent)
+                    }
+                };
+                let logratio = newlogprob - tensor1(take(&logp_b, 1), d);
+                let ratio = logratio.clone().exp();
+                {
+                    let (lr_h, r_h) = (host1(logratio.clone()), host1(ratio.clone()));
+                    kl = lr_h.iter().zip(&r_h).map(|(l, r)| (r - 1.0) - l).sum::<f32>() / r_h.len() as f32;
+                    clipfracs
+                        .push(r_h.iter().filter(|r| (*r - 1.0).abs() > c.clip_coef).count() as f32 / r_h.len() as f32);
+                }
+                let adv_t = tensor1(adv, d);
+                let pg_loss1 = -adv_t.clone() * ratio.clone();
+                let pg_loss2 = -adv_t * ratio.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef);
+                let pg_loss = pg_loss1.max_pair(pg_loss2).mean();
+                let returns = tensor1(take(&ret_b, 1), d);
+                let v_loss = if c.clip_vloss {
+                    let old = tensor1(take(&val_b, 1), d);
+                    let unclipped = (newvalue.clone() - returns.clone()).powf_scalar(2.0);
+                    let clipped = old.clone() + (newvalue - old).clamp(-c.clip_coef, c.clip_coef);
+                    unclipped.max_pair((clipped - returns).powf_scalar(2.0)).mean().mul_scalar(0.5)
+                } else {
+                    (newvalue - returns).powf_scalar(2.0).mean().mul_scalar(0.5)
+                };
+                let entropy_loss = entropy.mean();
+                pg_l = pg_loss.clone().into_scalar::<f32>();
+                v_l = v_loss.clone().into_scalar::<f32>();
+                ent_l = entropy_loss.clone().into_scalar::<f32>();
+                let loss = pg_loss - entropy_loss.mul_scalar(c.ent_coef) + v_loss.mul_scalar(c.vf_coef);
+                let mut grads = GradientsParams::from_grads(loss.backward(), &self.model);
+                clip_global_norm(&self.model, &mut grads, c.max_grad_norm);
+                self.model = self.optim.step(lr, self.model.clone(), grads);
+            }
+            if c.target_kl > 0.0 && kl > c.target_kl {
+                break 'epochs;
+            }
+        }
+        let var = |v: &[f32]| {
+            let m = v.iter().sum::<f32>() / v.len() as f32;
+            v.iter().map(|x| (x - m).powi(2)).sum::<f32>() / v.len() as f32
+        };
+        let resid: Vec<f32> = ret_b.iter().zip(&val_b).map(|(r, v)| r - v).collect();
+        let var_y = var(&ret_b);
+        let explained_var = if var_y == 0.0 { f32::NAN } else { 1.0 - var(&resid) / var_y };
+        let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+        let secs = start.elapsed().as_secs_f64().max(1e-9);
+        Ok(Metrics {
+            global_step: self.global_step,
+            update: self.update,
+            values: vec![
+                ("charts/episodic_return", mean(&ep_returns)),
+                ("charts/episodic_length", mean(&ep_lengths)),
+                ("charts/episodes", ep_returns.len() as f64),
+                ("charts/learning_rate", lr),
+                ("charts/SPS", batch as f64 / secs),
+                ("losses/value_loss", v_l as f64),
+                ("losses/policy_loss", pg_l as f64),
+                ("losses/entropy", ent_l as f64),
+                ("losses/approx_kl", kl as f64),
+                ("losses/clipfrac", clipfracs.iter().sum::<f32>() as f64 / clipfracs.len().max(1) as f64),
+                ("losses/explained_variance", explained_var as f64),
+            ],
+        })
+    }
+}
+
+/// Deterministic evaluation: the policy's mode on `env` until every instance has finished
+/// one episode. Returns each instance's (return, length, metric).
+pub fn evaluate(model: &ActorCritic, env: &mut dyn VecEnv, device: &Device) -> Result<Vec<(f64, u32, f64)>> {
+    let policy = model.valid();
+    let n = env.num_envs();
+    let od = env.obs_dim();
+    let space = env.action_space().clone();
+    let log_std = Ppo::log_std(&policy);
+    env.reset()?;
+    let mut result: Vec<Option<(f64, u32, f64)>> = vec![None; n];
+    let limit = env.max_episode_steps() as usize + 1;
+    for _ in 0..limit {
+        let obs = env.obs().to_vec();
+        let (out, _) = forward(&policy, &obs, n, od, device);
+        let a = act(&space, &out, log_std.as_deref(), n, Policy::Mode);
+        env.step(&a.env)?;
+        for ep in env.episodes() {
+            result[ep.env_index].get_or_insert((ep.ret as f64, ep.length, ep.metric as f64));
+        }
+        if result.iter().all(Option::is_some) {
+            break;
+        }
+    }
+    Ok(result.into_iter().flatten().collect())
+}

@@ -1,0 +1,158 @@
+//! The learner reaches known-good results (release-mode tests, burn's CPU backend), and
+//! its run machinery (checkpoints, resume, determinism, config errors) works.
+
+use burn::prelude::*;
+use gpugym::learn::run::{RunDir, TrainConfig};
+use gpugym::learn::{SimBackend, evaluate, learner, save_checkpoint, train};
+
+fn device() -> Device {
+    Device::flex().autodiff()
+}
+
+fn config(name: &str, sets: &[&str]) -> TrainConfig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
+    TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("gpugym-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn ppo_solves_cartpole_with_the_shipped_config() {
+    let cfg = config("ppo_cartpole.toml", &[]);
+    let mut run = RunDir::create(Some(tmp("cartpole")), &cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
+    let t = std::time::Instant::now();
+    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
+    assert!(ppo.global_step <= 500_000);
+    let report = evaluate(&ppo, &cfg, &sim, 100).unwrap();
+    eprintln!(
+        "cartpole: {} steps in {:.1}s, eval mean return {:.1} +- {:.1}",
+        ppo.global_step,
+        t.elapsed().as_secs_f64(),
+        report.mean_return,
+        report.std_return
+    );
+    assert_eq!(report.episodes, 100);
+    assert!(report.mean_return >= 475.0, "mean return {} over 100 episodes", report.mean_return);
+    std::fs::remove_dir_all(&run.path).ok();
+}
+
+#[test]
+fn ppo_hovers_the_quadcopter_better_than_the_thesis() {
+    let cfg = config("ppo_quadcopter.toml", &[]);
+    let mut run = RunDir::create(Some(tmp("quadcopter")), &cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
+    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
+    // The thesis's task: start at 300, its reward; its best result was about -3.
+    let report = evaluate(&ppo, &cfg, &sim, 100).unwrap();
+    eprintln!("quadcopter from 300: mean return {:.2} over {} episodes", report.mean_return, report.episodes);
+    assert!(report.mean_return >= -3.0, "mean return {}", report.mean_return);
+    assert_eq!(report.full_length_rate, 1.0, "no crash");
+    // From starts spread over [200, 400]: reach 300 and hold |y - 300| < 5 over the second half.
+    let mut spread = cfg.clone();
+    spread.env.set("params.start_spread=100").unwrap();
+    spread.env.set("params.crash_penalty=0").unwrap();
+    let (mut env, _) = gpugym::sim::make(&spread.env, 100, 99, gpugym::Backend::Cpu, None).unwrap();
+    let policy = ppo.model.valid();
+    let mut worst_late: f32 = 0.0;
+    for t in 0..499 {
+        let obs = env.obs().to_vec();
+        let x = Tensor::<2>::from_data(TensorData::new(obs, [100, 2]), &ppo.device);
+        let logits = policy.policy(x).into_data().try_to_vec::<f32>().unwrap();
+        let a: Vec<f32> = logits.chunks(2).map(|l| if l[1] > l[0] { 1.0 } else { 0.0 }).collect();
+        env.step(&a).unwrap();
+        assert!(env.terminated().iter().all(|&x| x == 0), "crashed at step {t}");
+        if t >= 250 {
+            worst_late = env.obs().chunks(2).fold(worst_late, |w, o| w.max(o[0].abs() * 300.0));
+        }
+    }
+    eprintln!("quadcopter from spread starts: worst |y - 300| over steps 250..500 = {worst_late:.2}");
+    assert!(worst_late < 5.0, "{worst_late}");
+    std::fs::remove_dir_all(&run.path).ok();
+}
+
+#[test]
+fn checkpoints_restore_weights_optimizer_and_counters() {
+    let cfg = config("ppo_cartpole.toml", &["ppo.total_timesteps=4096", "run.checkpoint_every=1"]);
+    let mut run = RunDir::create(Some(tmp("resume")), &cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut a = learner(&cfg, &run, &device(), &sim, false).unwrap();
+    for _ in 0..3 {
+        let m = a.iterate().unwrap();
+        run.log(&m).unwrap();
+    }
+    save_checkpoint(&a, &run).unwrap();
+    assert!(!run.checkpoint_path().with_extension("tmp").exists(), "the temp file is renamed away");
+    let b = learner(&cfg, &run, &device(), &sim, true).unwrap();
+    assert_eq!((b.update, b.global_step), (a.update, a.global_step));
+    let probe = Tensor::<2>::from_data(TensorData::new(vec![0.1f32, -0.2, 0.03, 0.4], [1, 4]), &a.device);
+    let (pa, pb) = (a.model.policy(probe.clone()).into_data(), b.model.policy(probe.clone()).into_data());
+    assert_eq!(pa, pb, "weights restored");
+    // The optimizer's state (Adam moments, step count) came back too: the same gradient
+    // moves both models to the same place (a fresh Adam would take a different first step).
+    let step = |p: &mut gpugym::learn::ppo::Ppo| {
+        let x = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, 0.1, -0.2, 0.5], [1, 4]), &p.device);
+        let loss = p.model.policy(x.clone()).sum() + p.model.value(x).sum();
+        let grads = burn::optim::GradientsParams::from_grads(loss.backward(), &p.model);
+        p.model = p.optim.step(1e-3, p.model.clone(), grads);
+        p.model.policy(probe.clone()).into_data().try_to_vec::<f32>().unwrap()
+    };
+    let (mut a, mut b) = (a, b);
+    let (after_a, after_b) = (step(&mut a), step(&mut b));
+    assert_eq!(after_a, after_b, "optimizer state restored");
+    let mut fresh = learner(&cfg, &run, &device(), &sim, true).unwrap();
+    fresh.optim = burn::optim::AdamConfig::new().with_epsilon(1e-5).init();
+    assert_ne!(step(&mut fresh), after_a, "the check can tell a fresh optimizer apart");
+    let mut b2 = b;
+    // Finishing the resumed run reaches the configured budget and appends metrics.
+    let mut run2 = RunDir::open(&run.path).unwrap().0;
+    train(&mut b2, &cfg, &mut run2, |_| {}).unwrap();
+    assert_eq!(b2.update, cfg.ppo.num_updates());
+    let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + cfg.ppo.num_updates(), "header + one row per update");
+    assert!(csv.lines().next().unwrap().contains("charts/episodic_return,") && csv.contains("losses/approx_kl"));
+    // A damaged checkpoint is an error naming the file, not a panic.
+    let path = run.checkpoint_path();
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let e = learner(&cfg, &run, &device(), &sim, true).err().expect("a truncated checkpoint is refused");
+    assert!(e.to_string().contains("checkpoint.bin"), "{e}");
+    std::fs::remove_dir_all(&run.path).ok();
+}
+
+#[test]
+fn same_seed_same_training_other_seed_other_training() {
+    let go = |seed: &str| {
+        let cfg = config("ppo_cartpole.toml", &["ppo.total_timesteps=2048", &format!("run.seed={seed}")]);
+        let run = RunDir::create(Some(tmp(&format!("det{seed}"))), &cfg).unwrap();
+        let mut p = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
+        let ms: Vec<Vec<f64>> = (0..cfg.ppo.num_updates())
+            .map(|_| p.iterate().unwrap().values.iter().filter(|(k, _)| !k.contains("SPS")).map(|(_, v)| *v).collect())
+            .collect();
+        std::fs::remove_dir_all(&run.path).ok();
+        format!("{ms:?}")
+    };
+    assert_eq!(go("5"), go("5"));
+    assert_ne!(go("5"), go("6"));
+}
+
+#[test]
+fn train_config_errors_name_the_key() {
+    let msg = |sets: &[&str]| {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/ppo_cartpole.toml");
+        TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+            .expect_err("an error")
+            .to_string()
+    };
+    assert!(msg(&["ppo.learning_rat=1e-3"]).contains("learning_rat"));
+    assert!(msg(&["ppo.num_minibatches=3"]).contains("num_minibatches"));
+    assert!(msg(&["ppo.learning_rate=-1"]).contains("learning_rate"));
+    assert!(msg(&["algo.x=1"]).contains("algo"));
+    assert!(msg(&["env.env=\"nope\""]).contains("nope"));
+}
