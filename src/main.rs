@@ -67,6 +67,9 @@ enum Cmd {
         /// One JSON object: episodes, mean_return, std_return, mean_length, the env's metric.
         #[arg(long)]
         json: bool,
+        /// Also write an animated GIF of one episode (64x64 frames scaled by 4).
+        #[arg(long)]
+        gif: Option<PathBuf>,
     },
     /// Write a strip of the 64x64 frames an agent sees under random actions.
     Render {
@@ -201,7 +204,7 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Bench(a) => bench(a),
         Cmd::Step { env, backend } => step(env.resolve()?, backend),
         Cmd::Train { config, backend, out, sets, resume, quiet } => train(config, backend, out, sets, resume, quiet),
-        Cmd::Eval { run, episodes, backend, json } => eval(&run, episodes, backend, json),
+        Cmd::Eval { run, episodes, backend, json, gif } => eval(&run, episodes, backend, json, gif),
         Cmd::Render { env, seed, steps, scale, out, backend } => {
             render(env.resolve()?, seed, steps, scale, &out, backend)
         }
@@ -436,6 +439,7 @@ fn train(
     std::fs::write(run.path.join("eval.json"), serde_json::to_string_pretty(&report)?)?;
     println!("run directory: {}", run.path.display());
     println!("  metrics:    {}", run.path.join("metrics.csv").display());
+    println!("  curve:      {}", run.path.join("curve.png").display());
     println!("  checkpoint: {}", run.checkpoint_path().display());
     println!(
         "  evaluation: {} episodes, mean return {:.2} +- {:.2}, mean length {:.1}{}",
@@ -448,10 +452,14 @@ fn train(
     Ok(())
 }
 
-fn eval(run_dir: &std::path::Path, episodes: usize, backend: Backend, json: bool) -> Result<()> {
+fn eval(run_dir: &std::path::Path, episodes: usize, backend: Backend, json: bool, gif: Option<PathBuf>) -> Result<()> {
     let (run, cfg) = gpugym::learn::run::RunDir::open(run_dir)?;
     let sim = sim_backend(backend)?;
     let ppo = gpugym::learn::learner(&cfg, &run, &learner_device(), &sim, true)?;
+    if let Some(path) = &gif {
+        let n = gpugym::learn::record_gif(&ppo, &cfg, path, 1, 4, 500)?;
+        eprintln!("wrote {n} frames to {}", path.display());
+    }
     let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, episodes)?;
     if json {
         let mut v = serde_json::to_value(&report)?;

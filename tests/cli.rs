@@ -172,7 +172,7 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     );
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("run directory") && out.contains("evaluation: 5 episodes"), "{out}");
-    for f in ["config.toml", "metrics.csv", "checkpoint.bin", "eval.json"] {
+    for f in ["config.toml", "metrics.csv", "checkpoint.bin", "eval.json", "curve.png"] {
         assert!(dir.join(f).exists(), "{f} missing");
     }
     // The resolved config holds the override.
@@ -184,6 +184,15 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
         assert!(!r[k].is_null(), "missing {k} in {r}");
     }
     assert_eq!(r["episodes"], 7);
+    // An animated GIF of an episode, from the env's 64x64 frames.
+    let gif = dir.join("episode.gif");
+    let (code, _, err) =
+        gpugym(&["eval", "--run", d, "--episodes", "1", "--backend", "cpu", "--gif", gif.to_str().unwrap()], "");
+    assert_eq!(code, 0, "{err}");
+    let bytes = std::fs::read(&gif).unwrap();
+    assert_eq!(&bytes[..6], b"GIF89a");
+    assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]), 256, "64 px scaled by 4");
+    assert!(err.contains("frames"), "{err}");
     // Resume continues to the (already reached) budget without error; a bad key is named.
     let (code, _, err) = gpugym(&["train", "--resume", d, "--quiet", "--backend", "cpu"], "");
     assert_eq!(code, 0, "{err}");

@@ -156,3 +156,32 @@ fn train_config_errors_name_the_key() {
     assert!(msg(&["algo.x=1"]).contains("algo"));
     assert!(msg(&["env.env=\"nope\""]).contains("nope"));
 }
+
+#[test]
+fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
+    // A tiny pixel run: two instances, eight steps, one update: the CNN torso, pixel
+    // rollout storage and final-stack bootstrapping all run (no learning result expected).
+    let cfg = config(
+        "ppo_pixel_lander.toml",
+        &[
+            "ppo.num_envs=2",
+            "ppo.num_steps=8",
+            "ppo.num_minibatches=2",
+            "ppo.update_epochs=1",
+            "ppo.total_timesteps=16",
+            "env.params.max_episode_steps=5",
+        ],
+    );
+    let mut run = RunDir::create(Some(tmp("pixels")), &cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
+    assert!(ppo.model.cnn.is_some());
+    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
+    let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
+    let row: Vec<f64> = csv.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(row[0], 16.0, "global step");
+    assert!(row.iter().skip(2).filter(|v| v.is_finite()).count() >= 8, "losses are finite: {row:?}");
+    let report = evaluate(&ppo, &cfg, &sim, 2).unwrap();
+    assert_eq!((report.episodes, report.mean_length), (2, 5.0));
+    std::fs::remove_dir_all(&run.path).ok();
+}

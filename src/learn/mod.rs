@@ -78,9 +78,10 @@ pub fn train(ppo: &mut Ppo, cfg: &TrainConfig, run: &mut RunDir, mut on_update: 
         on_update(&m);
         if ppo.update.is_multiple_of(cfg.run.checkpoint_every.max(1)) || ppo.finished() {
             save_checkpoint(ppo, run)?;
+            run.plot()?;
         }
     }
-    Ok(())
+    run.plot()
 }
 
 /// The deterministic evaluation report (`gpugym eval --json`).
@@ -127,4 +128,83 @@ pub fn evaluate(ppo: &Ppo, cfg: &TrainConfig, sim: &SimBackend, episodes: usize)
         mean_metric: metric.map(|_| res.iter().map(|r| r.2).sum::<f64>() / n),
         returns: res.iter().map(|r| r.0).collect(),
     })
+}
+
+/// Write an animated GIF of `episodes` episodes of the deterministic policy, from the
+/// 64x64 frames the env renders, scaled by `scale`, at most `max_frames` frames (every
+/// k-th frame of long episodes). A state-observation policy drives a state batch while a
+/// pixel batch of the same seed takes the same actions: same keys, same episode, frames to
+/// watch. Returns the number of frames written.
+pub fn record_gif(
+    ppo: &Ppo,
+    cfg: &TrainConfig,
+    path: &std::path::Path,
+    episodes: usize,
+    scale: usize,
+    max_frames: usize,
+) -> Result<usize> {
+    use crate::envs::ObsMode;
+    use crate::render::{FRAME_PIXELS, FRAME_SIDE};
+    let mut eval_cfg = cfg.clone();
+    for s in &cfg.run.eval_set {
+        eval_cfg.env.set(s)?;
+    }
+    let seed = (cfg.run.seed as u32) ^ 0x61F0;
+    let mut pixel_cfg = eval_cfg.env.clone();
+    pixel_cfg.obs = Some(ObsMode::Pixels);
+    let mut view = crate::sim::make_cpu(&pixel_cfg, 1, seed)?;
+    let mut driver = if eval_cfg.env.obs_mode() == ObsMode::Pixels {
+        None
+    } else {
+        Some(crate::sim::make_cpu(&eval_cfg.env, 1, seed)?)
+    };
+    let policy = ppo.model.valid();
+    let space = view.action_space().clone();
+    let log_std = policy.log_std.as_ref().map(|p| p.val().into_data().try_to_vec::<f32>().unwrap_or_default());
+    let stride = (view.max_episode_steps() as usize * episodes).div_ceil(max_frames.max(1)).max(1);
+    let mut frames: Vec<Vec<u8>> = Vec::new();
+    let mut stack = vec![0u8; 4 * FRAME_PIXELS];
+    let (mut done, mut t) = (0, 0usize);
+    while done < episodes {
+        view.pixels_into(&mut stack)?;
+        if t % stride == 0 {
+            frames.push(stack[3 * FRAME_PIXELS..].to_vec());
+        }
+        let obs: Vec<f32> = match &driver {
+            Some(d) => d.obs().to_vec(),
+            None => stack.iter().map(|&p| p as f32).collect(),
+        };
+        let (out, _) = ppo::forward_pub(&policy, &obs, &ppo.device);
+        let a = ppo::act(&space, &out, log_std.as_deref(), 1, ppo::Policy::Mode);
+        view.step(&a.env)?;
+        if let Some(d) = driver.as_mut() {
+            d.step(&a.env)?;
+        }
+        done += (view.terminated()[0] | view.truncated()[0]) as usize;
+        t += 1;
+    }
+    let side = FRAME_SIDE * scale.clamp(1, 16);
+    let palette: Vec<u8> = (0..=255u8).flat_map(|g| [g, g, g]).collect();
+    let file = std::fs::File::create(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+    let gif_err = |e: gif::EncodingError| Error::Config(format!("writing {}: {e}", path.display()));
+    let mut enc =
+        gif::Encoder::new(std::io::BufWriter::new(file), side as u16, side as u16, &palette).map_err(gif_err)?;
+    enc.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
+    let k = side / FRAME_SIDE;
+    for f in &frames {
+        let mut px = vec![0u8; side * side];
+        for (i, p) in px.iter_mut().enumerate() {
+            *p = f[(i / side / k) * FRAME_SIDE + (i % side) / k];
+        }
+        let mut frame = gif::Frame {
+            width: side as u16,
+            height: side as u16,
+            buffer: std::borrow::Cow::Owned(px),
+            delay: 3,
+            ..Default::default()
+        };
+        frame.dispose = gif::DisposalMethod::Keep;
+        enc.write_frame(&frame).map_err(gif_err)?;
+    }
+    Ok(frames.len())
 }

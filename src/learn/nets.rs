@@ -25,6 +25,11 @@ pub struct Mlp {
 }
 
 impl Mlp {
+    /// Width of the first layer's input.
+    pub fn input_width(&self) -> usize {
+        self.layers.first().map_or(0, |l| l.weight.val().dims()[0])
+    }
+
     pub fn new(d_in: usize, hidden: &[usize], d_out: usize, out_gain: f64, device: &Device) -> Self {
         let mut dims = vec![d_in];
         dims.extend_from_slice(hidden);
@@ -87,34 +92,73 @@ impl NatureCnn {
     }
 }
 
-/// Separate actor and critic MLPs (CleanRL's `Agent`); a state-independent log std for
-/// continuous actions.
+/// CleanRL's agents. State observations: separate actor and critic MLPs (`ppo.py`).
+/// Pixel observations: a shared Nature-CNN torso with linear actor and critic heads
+/// (`ppo_atari.py`). A state-independent log std for continuous actions.
 #[derive(Module, Debug)]
 pub struct ActorCritic {
+    /// Pixel torso: `[b, 4 * 64 * 64]` -> `[b, 512]`; `None` for state observations.
+    pub cnn: Option<NatureCnn>,
     pub actor: Mlp,
     pub critic: Mlp,
     /// `[action_dim]`, continuous actions only.
     pub log_std: Option<Param<Tensor<1>>>,
 }
 
+/// Floats in one flattened `[4, 64, 64]` pixel observation.
+pub const PIXEL_OBS: usize = 4 * 64 * 64;
+
 impl ActorCritic {
-    /// `outputs`: logits (discrete) or means (continuous).
-    pub fn new(obs_dim: usize, hidden: &[usize], outputs: usize, continuous: bool, device: &Device) -> Self {
+    /// `outputs`: logits (discrete) or means (continuous). `pixels`: take `[4, 64, 64]`
+    /// stacks (flattened), else `obs_dim` state floats.
+    pub fn new(
+        obs_dim: usize,
+        hidden: &[usize],
+        outputs: usize,
+        continuous: bool,
+        pixels: bool,
+        device: &Device,
+    ) -> Self {
+        let (cnn, d_in, hidden) =
+            if pixels { (Some(NatureCnn::new(device)), CNN_FEATURES, &[][..]) } else { (None, obs_dim, hidden) };
         Self {
-            actor: Mlp::new(obs_dim, hidden, outputs, 0.01, device),
-            critic: Mlp::new(obs_dim, hidden, 1, 1.0, device),
+            cnn,
+            actor: Mlp::new(d_in, hidden, outputs, 0.01, device),
+            critic: Mlp::new(d_in, hidden, 1, 1.0, device),
             log_std: continuous.then(|| Initializer::Zeros.init([outputs], device)),
+        }
+    }
+
+    /// Floats per observation of a state-observation agent.
+    pub fn actor_input(&self) -> usize {
+        self.actor.input_width()
+    }
+
+    /// Input features: the observation itself, or the CNN's `[b, 512]`.
+    fn features(&self, obs: Tensor<2>) -> Tensor<2> {
+        match &self.cnn {
+            Some(cnn) => {
+                let [b, _] = obs.dims();
+                cnn.forward(obs.reshape([b, 4, 64, 64]))
+            }
+            None => obs,
         }
     }
 
     /// Logits or means `[b, outputs]`.
     pub fn policy(&self, obs: Tensor<2>) -> Tensor<2> {
-        self.actor.forward(obs)
+        self.actor.forward(self.features(obs))
     }
 
     /// Values `[b]`.
     pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
-        self.critic.forward(obs).flatten(0, 1)
+        self.critic.forward(self.features(obs)).flatten(0, 1)
+    }
+
+    /// Both, with the torso run once: (`[b, outputs]`, `[b]`).
+    pub fn policy_value(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>) {
+        let f = self.features(obs);
+        (self.actor.forward(f.clone()), self.critic.forward(f).flatten(0, 1))
     }
 }
 
@@ -128,9 +172,12 @@ mod tests {
         let cnn = NatureCnn::new(&device);
         let out = cnn.forward(Tensor::zeros([2, 4, 64, 64], &device));
         assert_eq!(out.dims(), [2, CNN_FEATURES]);
-        let ac = ActorCritic::new(4, &[64, 64], 2, false, &device);
+        let ac = ActorCritic::new(4, &[64, 64], 2, false, false, &device);
         assert_eq!(ac.policy(Tensor::zeros([3, 4], &device)).dims(), [3, 2]);
         assert_eq!(ac.value(Tensor::zeros([3, 4], &device)).dims(), [3]);
+        let px = ActorCritic::new(0, &[], 3, true, true, &device);
+        let (p, v) = px.policy_value(Tensor::zeros([2, PIXEL_OBS], &device));
+        assert_eq!((p.dims(), v.dims()), ([2, 3], [2]));
     }
 
     #[test]

@@ -13,9 +13,9 @@
 //! Action sampling happens on the host from the network's outputs (the batches here are a
 //! few dozen instances: a host round trip costs less than a device sampler).
 
-use crate::envs::ActionSpace;
+use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
-use crate::learn::nets::ActorCritic;
+use crate::learn::nets::{ActorCritic, PIXEL_OBS};
 use crate::sim::VecEnv;
 use burn::module::{ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -290,8 +290,48 @@ pub struct Ppo {
 
 /// Outputs per network evaluation: `[n, k]` policy outputs and `[n]` values.
 fn forward(model: &ActorCritic, obs: &[f32], n: usize, od: usize, device: &Device) -> (Vec<f32>, Vec<f32>) {
-    let x = tensor2(obs.to_vec(), [n, od], device);
-    (host(model.policy(x.clone())), host1(model.value(x)))
+    let (p, v) = model.policy_value(tensor2(obs.to_vec(), [n, od], device));
+    (host(p), host1(v))
+}
+
+/// One batch of observations (`[n, obs_len]`, n inferred) through the policy: host outputs.
+pub fn forward_pub(model: &ActorCritic, obs: &[f32], device: &Device) -> (Vec<f32>, Vec<f32>) {
+    let od = if model.cnn.is_some() { PIXEL_OBS } else { model.actor_input() };
+    forward(model, obs, obs.len() / od.max(1), od, device)
+}
+
+/// Floats per instance the networks take: the state vector, or a flattened `[4, 64, 64]`.
+fn obs_len(env: &dyn VecEnv) -> usize {
+    if env.obs_mode() == ObsMode::Pixels { PIXEL_OBS } else { env.obs_dim() }
+}
+
+/// The batch's observations as floats (pixels keep their 0..255 values; the CNN scales them).
+fn read_obs(env: &dyn VecEnv, out: &mut Vec<f32>) -> Result<()> {
+    if env.obs_mode() == ObsMode::Pixels {
+        let mut px = vec![0u8; env.num_envs() * PIXEL_OBS];
+        env.pixels_into(&mut px)?;
+        out.clear();
+        out.extend(px.iter().map(|&p| p as f32));
+    } else {
+        out.clear();
+        out.extend_from_slice(env.obs());
+    }
+    Ok(())
+}
+
+/// The final observations of instances `idx` (which finished in the last step).
+fn final_obs(env: &dyn VecEnv, idx: &[usize]) -> Result<Vec<f32>> {
+    let mut out = Vec::with_capacity(idx.len() * obs_len(env));
+    let mut px = vec![0u8; PIXEL_OBS];
+    for &i in idx {
+        if env.obs_mode() == ObsMode::Pixels {
+            env.final_pixels_into(i, &mut px)?;
+            out.extend(px.iter().map(|&p| p as f32));
+        } else {
+            out.extend_from_slice(env.final_obs(i));
+        }
+    }
+    Ok(out)
 }
 
 impl Ppo {
@@ -304,21 +344,17 @@ impl Ppo {
                 format!("{} but the env batch has {}", cfg.num_envs, env.num_envs()),
             ));
         }
-        if env.obs_mode() != crate::envs::ObsMode::State {
-            return Err(Error::invalid(
-                "env.obs",
-                "the MLP policy takes state observations; pixel training needs the CNN policy (not built yet)",
-            ));
-        }
         device.seed(seed);
         let space = env.action_space().clone();
         let outputs = match &space {
             ActionSpace::Discrete(k) => *k as usize,
             ActionSpace::Box { low, .. } => low.len(),
         };
-        let model = ActorCritic::new(env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), &device);
+        let pixels = env.obs_mode() == ObsMode::Pixels;
+        let model = ActorCritic::new(env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), pixels, &device);
         let optim = AdamConfig::new().with_epsilon(1e-5).init();
-        let obs = env.obs().to_vec();
+        let mut obs = Vec::new();
+        read_obs(env.as_ref(), &mut obs)?;
         let n = cfg.num_envs;
         Ok(Self { cfg, device, model, optim, env, seed, update: 0, global_step: 0, obs, done: vec![0.0; n] })
     }
@@ -335,7 +371,7 @@ impl Ppo {
     pub fn iterate(&mut self) -> Result<Metrics> {
         let c = self.cfg.clone();
         let (n, t_max) = (c.num_envs, c.num_steps);
-        let od = self.env.obs_dim();
+        let od = obs_len(self.env.as_ref());
         let space = self.env.action_space().clone();
         let ad = space.dim();
         let k = match &space {
@@ -373,7 +409,7 @@ impl Ppo {
             let trunc: Vec<usize> =
                 (0..n).filter(|&i| self.env.truncated()[i] != 0 && self.env.terminated()[i] == 0).collect();
             if c.bootstrap_truncated && !trunc.is_empty() {
-                let fin: Vec<f32> = trunc.iter().flat_map(|&i| self.env.final_obs(i).to_vec()).collect();
+                let fin = final_obs(self.env.as_ref(), &trunc)?;
                 let (_, v) = forward(&policy, &fin, trunc.len(), od, &self.device);
                 for (j, &i) in trunc.iter().enumerate() {
                     r[i] += c.gamma * v[j];
@@ -387,7 +423,7 @@ impl Ppo {
                 ep_returns.push(ep.ret as f64);
                 ep_lengths.push(ep.length as f64);
             }
-            self.obs.copy_from_slice(self.env.obs());
+            read_obs(self.env.as_ref(), &mut self.obs)?;
         }
         self.global_step += (n * t_max) as u64;
 
@@ -431,8 +467,7 @@ impl Ppo {
                 }
                 let d = &self.device;
                 let x = tensor2(take(&obs_b, od), [chunk.len(), od], d);
-                let out = self.model.policy(x.clone()); // [mb, k]
-                let newvalue = self.model.value(x); // [mb]
+                let (out, newvalue) = self.model.policy_value(x); // [mb, k], [mb]
                 let actions = take(&act_b, ad);
                 let (newlogprob, entropy): (Tensor<1>, Tensor<1>) = match &space {
                     ActionSpace::Discrete(_) => {
@@ -522,14 +557,15 @@ impl Ppo {
 pub fn evaluate(model: &ActorCritic, env: &mut dyn VecEnv, device: &Device) -> Result<Vec<(f64, u32, f64)>> {
     let policy = model.valid();
     let n = env.num_envs();
-    let od = env.obs_dim();
+    let od = obs_len(env);
     let space = env.action_space().clone();
     let log_std = Ppo::log_std(&policy);
     env.reset()?;
     let mut result: Vec<Option<(f64, u32, f64)>> = vec![None; n];
     let limit = env.max_episode_steps() as usize + 1;
     for _ in 0..limit {
-        let obs = env.obs().to_vec();
+        let mut obs = Vec::new();
+        read_obs(env, &mut obs)?;
         let (out, _) = forward(&policy, &obs, n, od, device);
         let a = act(&space, &out, log_std.as_deref(), n, Policy::Mode);
         env.step(&a.env)?;
