@@ -392,7 +392,7 @@ impl Ppo {
         let mut rew_b = vec![0.0f32; t_max * n];
         let mut done_b = vec![0.0f32; t_max * n];
         let mut val_b = vec![0.0f32; t_max * n];
-        let (mut ep_returns, mut ep_lengths) = (Vec::new(), Vec::new());
+        let (mut ep_returns, mut ep_lengths, mut ep_metrics) = (Vec::new(), Vec::new(), Vec::new());
 
         let policy = self.model.valid();
         let log_std = Self::log_std(&policy);
@@ -422,6 +422,7 @@ impl Ppo {
             for ep in self.env.episodes() {
                 ep_returns.push(ep.ret as f64);
                 ep_lengths.push(ep.length as f64);
+                ep_metrics.push(ep.metric as f64);
             }
             read_obs(self.env.as_ref(), &mut self.obs)?;
         }
@@ -539,6 +540,8 @@ impl Ppo {
                 ("charts/episodic_return", mean(&ep_returns)),
                 ("charts/episodic_length", mean(&ep_lengths)),
                 ("charts/episodes", ep_returns.len() as f64),
+                // The env's own metric per episode (moon hits, landings; 0 where it has none).
+                ("charts/episodic_metric", mean(&ep_metrics)),
                 ("charts/learning_rate", lr),
                 ("charts/SPS", batch as f64 / secs),
                 ("losses/value_loss", v_l as f64),
