@@ -159,29 +159,23 @@ impl Words {
     }
 }
 
-impl ser::SerializeSeq for &mut Words {
-    type Ok = ();
-    type Error = WordsError;
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, v: &T) -> Result<(), WordsError> {
-        self.element(v)
-    }
-    fn end(self) -> Result<(), WordsError> {
-        self.path.pop();
-        Ok(())
-    }
+/// Sequences and tuples (fixed-size arrays) flatten the same way.
+macro_rules! sequence {
+    ($($tr:ident),*) => {$(
+        impl ser::$tr for &mut Words {
+            type Ok = ();
+            type Error = WordsError;
+            fn serialize_element<T: ?Sized + Serialize>(&mut self, v: &T) -> Result<(), WordsError> {
+                self.element(v)
+            }
+            fn end(self) -> Result<(), WordsError> {
+                self.path.pop();
+                Ok(())
+            }
+        }
+    )*};
 }
-
-impl ser::SerializeTuple for &mut Words {
-    type Ok = ();
-    type Error = WordsError;
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, v: &T) -> Result<(), WordsError> {
-        self.element(v)
-    }
-    fn end(self) -> Result<(), WordsError> {
-        self.path.pop();
-        Ok(())
-    }
-}
+sequence!(SerializeSeq, SerializeTuple);
 
 impl ser::SerializeStruct for &mut Words {
     type Ok = ();
