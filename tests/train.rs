@@ -185,3 +185,18 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
     assert_eq!((report.episodes, report.mean_length), (2, 5.0));
     std::fs::remove_dir_all(&run.path).ok();
 }
+
+#[test]
+fn every_shipped_run_config_loads() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let cfg = TrainConfig::load(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            gpugym::sim::make_cpu(&cfg.env, cfg.ppo.num_envs, 0).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 5, "{n} run configs");
+}
