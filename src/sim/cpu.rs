@@ -1,7 +1,7 @@
 //! The CPU reference backend: the batch pipeline of [`crate::sim`] on plain Rust, split over
 //! all cores with `rayon::join` (contiguous chunks, so each core streams its own memory).
 
-use super::vec_env::{BatchConfig, BatchSpec, EpisodeStat, Meta, VecEnv, check_actions};
+use super::vec_env::{BatchConfig, BatchSpec, Meta, StepOutputs, VecEnv, check_actions};
 use crate::envs::{Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
@@ -17,14 +17,9 @@ pub struct CpuVecEnv<E: Env> {
     params: E::Params,
     states: Vec<E::State>,
     meta: Vec<Meta>,
-    obs: Vec<f32>,
     ring: Vec<u8>,
-    rewards: Vec<f32>,
-    terminated: Vec<u8>,
-    truncated: Vec<u8>,
+    out: StepOutputs,
     final_states: Vec<E::State>,
-    final_obs: Vec<f32>,
-    final_meta: Vec<Meta>,
 }
 
 /// Mutable views of a contiguous range of instances: what one core works on.
@@ -40,6 +35,7 @@ struct Lanes<'a, S> {
     final_states: &'a mut [S],
     final_obs: &'a mut [f32],
     final_meta: &'a mut [Meta],
+    final_metric: &'a mut [f32],
     actions: &'a [f32],
 }
 
@@ -60,6 +56,7 @@ impl<'a, S> Lanes<'a, S> {
         let (fs0, fs1) = self.final_states.split_at_mut(n);
         let (fo0, fo1) = self.final_obs.split_at_mut((n * od).min(self.final_obs.len()));
         let (fm0, fm1) = self.final_meta.split_at_mut(n);
+        let (fx0, fx1) = self.final_metric.split_at_mut(n);
         let (a0, a1) = self.actions.split_at((n * ad).min(self.actions.len()));
         (
             Lanes {
@@ -74,6 +71,7 @@ impl<'a, S> Lanes<'a, S> {
                 final_states: fs0,
                 final_obs: fo0,
                 final_meta: fm0,
+                final_metric: fx0,
                 actions: a0,
             },
             Lanes {
@@ -88,6 +86,7 @@ impl<'a, S> Lanes<'a, S> {
                 final_states: fs1,
                 final_obs: fo1,
                 final_meta: fm1,
+                final_metric: fx1,
                 actions: a1,
             },
         )
@@ -104,20 +103,14 @@ impl<E: Env> CpuVecEnv<E> {
         let ring_len = ring_len
             .filter(|&b| b <= isize::MAX as usize)
             .ok_or_else(|| Error::invalid("num_envs", format!("{n} pixel instances do not fit in memory")))?;
-        let state_obs = if pixels { 0 } else { n * obs_dim };
         let mut env = Self {
             spec,
             params,
             states: vec![E::State::zeroed(); n],
             meta: vec![Meta::default(); n],
-            obs: vec![0.0; state_obs],
             ring: vec![0; ring_len],
-            rewards: vec![0.0; n],
-            terminated: vec![0; n],
-            truncated: vec![0; n],
+            out: StepOutputs::new(n, if pixels { 0 } else { obs_dim }),
             final_states: vec![E::State::zeroed(); n],
-            final_obs: vec![0.0; state_obs],
-            final_meta: vec![Meta::default(); n],
         };
         env.reset()?;
         Ok(env)
@@ -163,14 +156,15 @@ impl<E: Env> CpuVecEnv<E> {
             first: 0,
             states: &mut self.states,
             meta: &mut self.meta,
-            obs: &mut self.obs,
+            obs: &mut self.out.obs,
             ring: &mut self.ring,
-            rewards: &mut self.rewards,
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
+            rewards: &mut self.out.rewards,
+            terminated: &mut self.out.terminated,
+            truncated: &mut self.out.truncated,
             final_states: &mut self.final_states,
-            final_obs: &mut self.final_obs,
-            final_meta: &mut self.final_meta,
+            final_obs: &mut self.out.final_obs,
+            final_meta: &mut self.out.final_meta,
+            final_metric: &mut self.out.final_metric,
             actions,
         };
         fn go<E: Env>(ctx: &Ctx<E>, lanes: Lanes<'_, E::State>, grain: usize, reset: bool) {
@@ -268,6 +262,7 @@ impl<E: Env> Ctx<'_, E> {
             let (s, m) = (&mut l.states[k], &mut l.meta[k]);
             l.final_states[k] = *s;
             l.final_meta[k] = *m;
+            l.final_metric[k] = E::metric(s);
             m.episode += 1;
             m.t = 0;
             m.ep_return = 0.0;
@@ -303,8 +298,8 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
         Ok(())
     }
 
-    fn obs(&self) -> &[f32] {
-        &self.obs
+    fn outputs(&self) -> &StepOutputs {
+        &self.out
     }
 
     fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
@@ -329,21 +324,6 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
         Ok(())
     }
 
-    fn rewards(&self) -> &[f32] {
-        &self.rewards
-    }
-    fn terminated(&self) -> &[u8] {
-        &self.terminated
-    }
-    fn truncated(&self) -> &[u8] {
-        &self.truncated
-    }
-
-    fn final_obs(&self, i: usize) -> &[f32] {
-        let od = if self.final_obs.is_empty() { 0 } else { self.spec.obs_dim };
-        &self.final_obs[i * od..(i + 1) * od]
-    }
-
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
         if self.spec.batch.obs != ObsMode::Pixels {
             return Err(Error::invalid("obs", "final pixels were asked for, but this batch runs in state mode"));
@@ -357,19 +337,5 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
         }
         StackView(self.meta[i].stack).final_stack().gather(&self.ring[i * RING_BYTES..(i + 1) * RING_BYTES], out);
         Ok(())
-    }
-
-    fn episodes(&self) -> Vec<EpisodeStat> {
-        (0..self.spec.batch.num_envs)
-            .filter(|&i| self.terminated[i] != 0 || self.truncated[i] != 0)
-            .map(|i| EpisodeStat {
-                env_index: i,
-                ret: self.final_meta[i].ep_return,
-                length: self.final_meta[i].t,
-                metric: E::metric(&self.final_states[i]),
-                terminated: self.terminated[i] != 0,
-                truncated: self.truncated[i] != 0,
-            })
-            .collect()
     }
 }

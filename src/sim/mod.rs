@@ -22,4 +22,6 @@ pub mod gpu;
 mod vec_env;
 
 pub use cpu::CpuVecEnv;
-pub use vec_env::{Backend, BatchConfig, BatchSpec, EpisodeStat, Meta, VecEnv, check_actions, make, make_cpu};
+pub use vec_env::{
+    Backend, BatchConfig, BatchSpec, EpisodeStat, Meta, StepOutputs, VecEnv, check_actions, make, make_cpu,
+};

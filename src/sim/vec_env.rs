@@ -86,11 +86,70 @@ impl BatchSpec {
     }
 }
 
+/// The host-side outputs of the last `reset` / `step`, the same for both backends (the GPU
+/// fills them by readback).
+#[derive(Clone, Debug, Default)]
+pub struct StepOutputs {
+    /// `[N, obs_dim]` state observations (empty in pixel mode).
+    pub obs: Vec<f32>,
+    pub rewards: Vec<f32>,
+    pub terminated: Vec<u8>,
+    pub truncated: Vec<u8>,
+    /// `[N, obs_dim]`, valid where an instance finished in the last step (state mode).
+    pub final_obs: Vec<f32>,
+    /// Bookkeeping an instance finished its episode with (return, length).
+    pub final_meta: Vec<Meta>,
+    /// The env metric an instance finished its episode with.
+    pub final_metric: Vec<f32>,
+    obs_dim: usize,
+}
+
+impl StepOutputs {
+    /// Buffers for `n` instances; `obs_dim` 0 in pixel mode.
+    pub fn new(n: usize, obs_dim: usize) -> Self {
+        Self {
+            obs: vec![0.0; n * obs_dim],
+            rewards: vec![0.0; n],
+            terminated: vec![0; n],
+            truncated: vec![0; n],
+            final_obs: vec![0.0; n * obs_dim],
+            final_meta: vec![Meta::default(); n],
+            final_metric: vec![0.0; n],
+            obs_dim,
+        }
+    }
+
+    pub fn done(&self, i: usize) -> bool {
+        self.terminated[i] != 0 || self.truncated[i] != 0
+    }
+
+    pub fn final_obs(&self, i: usize) -> &[f32] {
+        &self.final_obs[i * self.obs_dim..(i + 1) * self.obs_dim]
+    }
+
+    /// Episodes that finished in the last step.
+    pub fn episodes(&self) -> Vec<EpisodeStat> {
+        (0..self.rewards.len())
+            .filter(|&i| self.done(i))
+            .map(|i| EpisodeStat {
+                env_index: i,
+                ret: self.final_meta[i].ep_return,
+                length: self.final_meta[i].t,
+                metric: self.final_metric[i],
+                terminated: self.terminated[i] != 0,
+                truncated: self.truncated[i] != 0,
+            })
+            .collect()
+    }
+}
+
 /// A batch of N instances of one env. Implemented by the CPU reference and the GPU backend.
 ///
 /// After `reset` or `step`, the getters return the outputs of that call.
 pub trait VecEnv: Send {
     fn spec(&self) -> &BatchSpec;
+    /// The last call's outputs; the getters below read them.
+    fn outputs(&self) -> &StepOutputs;
     fn env_name(&self) -> &str {
         &self.spec().env_name
     }
@@ -139,20 +198,32 @@ pub trait VecEnv: Send {
     }
 
     /// State observations `[N, obs_dim]` (state mode only; empty in pixel mode).
-    fn obs(&self) -> &[f32];
+    fn obs(&self) -> &[f32] {
+        &self.outputs().obs
+    }
     /// Copy the pixel observations `[N, 4, 64, 64]` into `out` (pixel mode only).
     fn pixels_into(&self, out: &mut [u8]) -> Result<()>;
-    fn rewards(&self) -> &[f32];
-    fn terminated(&self) -> &[u8];
-    fn truncated(&self) -> &[u8];
+    fn rewards(&self) -> &[f32] {
+        &self.outputs().rewards
+    }
+    fn terminated(&self) -> &[u8] {
+        &self.outputs().terminated
+    }
+    fn truncated(&self) -> &[u8] {
+        &self.outputs().truncated
+    }
     /// State observation that instance `i` ended its episode with (valid where it was done
     /// in the last step; state mode only).
-    fn final_obs(&self, i: usize) -> &[f32];
+    fn final_obs(&self, i: usize) -> &[f32] {
+        self.outputs().final_obs(i)
+    }
     /// The final `[4, 64, 64]` stack of instance `i` (valid where it was done in the last
     /// step; pixel mode only).
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()>;
     /// Episodes that finished in the last step.
-    fn episodes(&self) -> Vec<EpisodeStat>;
+    fn episodes(&self) -> Vec<EpisodeStat> {
+        self.outputs().episodes()
+    }
     /// Step `steps` times with uniformly random actions drawn on the device, in one
     /// submission, without readback. Returns false where the backend has no device actions.
     fn step_device_random(&mut self, _steps: usize) -> Result<bool> {

@@ -7,7 +7,7 @@ use super::context::{GpuContext, align4};
 use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
-use crate::sim::vec_env::{BatchConfig, BatchSpec, EpisodeStat, Meta, VecEnv, check_actions};
+use crate::sim::vec_env::{BatchConfig, BatchSpec, Meta, StepOutputs, VecEnv, check_actions};
 use bytemuck::{Pod, Zeroable};
 use std::sync::Arc;
 
@@ -69,13 +69,8 @@ pub struct GpuVecEnv<E: Env> {
     bind: wgpu::BindGroup,
     readback: bool,
     // Host mirrors of the last step's outputs (filled when readback is on).
-    obs: Vec<f32>,
-    rewards: Vec<f32>,
+    out: StepOutputs,
     flags: Vec<u32>,
-    terminated: Vec<u8>,
-    truncated: Vec<u8>,
-    final_obs: Vec<f32>,
-    final_meta: Vec<Meta>,
     final_states: Vec<E::State>,
 }
 
@@ -263,13 +258,8 @@ impl<E: Env> GpuVecEnv<E> {
             pipes,
             bind,
             readback: true,
-            obs: vec![0.0; n * od as usize],
-            rewards: vec![0.0; n],
+            out: StepOutputs::new(n, od as usize),
             flags: vec![0; n],
-            terminated: vec![0; n],
-            truncated: vec![0; n],
-            final_obs: vec![0.0; n * od as usize],
-            final_meta: vec![Meta::default(); n],
             final_states: vec![E::State::zeroed(); n],
         };
         env.reset()?;
@@ -382,18 +372,21 @@ impl<E: Env> GpuVecEnv<E> {
     }
 
     fn read_outputs(&mut self) -> Result<()> {
-        let Self { ctx, buf, obs, rewards, flags, final_obs, final_meta, final_states, .. } = self;
+        let Self { ctx, buf, out, flags, final_states, .. } = self;
         ctx.read_many(&mut [
-            (&buf.obs, 0, bytemuck::cast_slice_mut(&mut obs[..])),
-            (&buf.rewards, 0, bytemuck::cast_slice_mut(&mut rewards[..])),
+            (&buf.obs, 0, bytemuck::cast_slice_mut(&mut out.obs[..])),
+            (&buf.rewards, 0, bytemuck::cast_slice_mut(&mut out.rewards[..])),
             (&buf.flags, 0, bytemuck::cast_slice_mut(&mut flags[..])),
-            (&buf.final_obs, 0, bytemuck::cast_slice_mut(&mut final_obs[..])),
-            (&buf.final_meta, 0, bytemuck::cast_slice_mut(&mut final_meta[..])),
+            (&buf.final_obs, 0, bytemuck::cast_slice_mut(&mut out.final_obs[..])),
+            (&buf.final_meta, 0, bytemuck::cast_slice_mut(&mut out.final_meta[..])),
             (&buf.final_states, 0, bytemuck::cast_slice_mut(&mut final_states[..])),
         ])?;
-        for (i, f) in self.flags.iter().enumerate() {
-            self.terminated[i] = (f & 1) as u8;
-            self.truncated[i] = ((f >> 1) & 1) as u8;
+        for (i, f) in flags.iter().enumerate() {
+            out.terminated[i] = (f & 1) as u8;
+            out.truncated[i] = ((f >> 1) & 1) as u8;
+            if f & 3 != 0 {
+                out.final_metric[i] = E::metric(&final_states[i]);
+            }
         }
         Ok(())
     }
@@ -436,8 +429,8 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         self.readback = on;
     }
 
-    fn obs(&self) -> &[f32] {
-        &self.obs
+    fn outputs(&self) -> &StepOutputs {
+        &self.out
     }
 
     fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
@@ -458,21 +451,6 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         Ok(())
     }
 
-    fn rewards(&self) -> &[f32] {
-        &self.rewards
-    }
-    fn terminated(&self) -> &[u8] {
-        &self.terminated
-    }
-    fn truncated(&self) -> &[u8] {
-        &self.truncated
-    }
-
-    fn final_obs(&self, i: usize) -> &[f32] {
-        let od = if self.final_obs.is_empty() { 0 } else { self.spec.obs_dim };
-        &self.final_obs[i * od..(i + 1) * od]
-    }
-
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
         if out.len() != STACK * FRAME_PIXELS || i >= self.n() {
             return Err(Error::Shape {
@@ -485,20 +463,6 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         let rb = RING_SLOTS * FRAME_PIXELS;
         StackView(meta[i].stack).final_stack().gather(&ring[i * rb..(i + 1) * rb], out);
         Ok(())
-    }
-
-    fn episodes(&self) -> Vec<EpisodeStat> {
-        (0..self.n())
-            .filter(|&i| self.flags[i] & 3 != 0)
-            .map(|i| EpisodeStat {
-                env_index: i,
-                ret: self.final_meta[i].ep_return,
-                length: self.final_meta[i].t,
-                metric: E::metric(&self.final_states[i]),
-                terminated: self.terminated[i] != 0,
-                truncated: self.truncated[i] != 0,
-            })
-            .collect()
     }
 
     fn sync(&mut self) -> Result<()> {
