@@ -1,6 +1,6 @@
-//! Nature-CNN on burn's CPU backend (flex), batch 256 of `[4, 64, 64]` stacks: training
-//! samples/s (forward + backward + Adam) and inference samples/s; and one PPO iteration of
-//! the CartPole config. Run: `cargo bench --bench learner`.
+//! Nature-CNN (the unfold + GEMM formulation of `learn::nets`) on burn's CPU backend (flex),
+//! batch 256 of `[4, 64, 64]` stacks: training samples/s (forward + backward + Adam) and
+//! inference samples/s. Run: `cargo bench --bench learner`.
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;

@@ -4,6 +4,11 @@
 //! frame stack) -> [`sim`] (the batch layer, CPU reference and GPU backends) -> the CLI.
 //! See `ARCHITECTURE.md`.
 
+/// See the `mimalloc` feature in `Cargo.toml`: +25 % Nature-CNN training throughput on flex.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 pub mod bench;
 pub mod config;
 pub mod envs;

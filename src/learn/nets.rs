@@ -3,7 +3,6 @@
 //! for hidden layers, 0.01 for the policy head, 1 for the value head; biases 0).
 
 use burn::module::Param;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Initializer, Linear};
 use burn::prelude::*;
 use burn::tensor::activation::{relu, tanh};
@@ -53,42 +52,99 @@ impl Mlp {
 
 /// Nature-CNN (Mnih et al. 2015) sized for 64x64: `[b, 4, 64, 64]` u8-valued floats in,
 /// `[b, 512]` features out; pixels are scaled by 1/255 here, on the device.
+///
+/// The three convolutions (8x8 stride 4 -> 32, 4x4 stride 2 -> 64, 3x3 stride 1 -> 64) run
+/// as unfold + one matrix product each: the unfold is one `select` of precomputed patch
+/// indices, so forward and backward are large GEMMs plus one gather (scatter-add going back)
+/// per layer, instead of the backend's generic convolution (on flex its backward runs as
+/// transposed and swapped convolutions). Feature maps between layers are NHWC. Each weight
+/// matrix is `[c_in * k * k, c_out]`, the transpose of the flattened NCHW kernel
+/// `[c_out, c_in, k, k]`, so the network is exactly Nature-CNN (the tests check it against
+/// burn's `conv2d`), with PyTorch's orthogonal init of the flattened kernel.
 #[derive(Module, Debug)]
 pub struct NatureCnn {
-    conv1: Conv2d,
-    conv2: Conv2d,
-    conv3: Conv2d,
+    /// `[4 * 8 * 8, 32]`
+    conv1: Linear,
+    /// `[32 * 4 * 4, 64]`
+    conv2: Linear,
+    /// `[64 * 3 * 3, 64]`
+    conv3: Linear,
+    /// `[64 * 4 * 4, 512]`, input in PyTorch's NCHW flatten order.
     fc: Linear,
 }
 
 /// Features out of the Nature-CNN.
 pub const CNN_FEATURES: usize = 512;
 
+/// Gather indices of a `k x k` stride-`s` unfold of one `[c, h, w]` map stored NCHW
+/// (`nchw`) or NHWC: for each output position (row-major, `o x o` of them) the `c * k * k`
+/// input offsets in NCHW kernel order `(ch, ky, kx)`.
+fn patch_indices(c: usize, hw: usize, k: usize, s: usize, nchw: bool) -> Vec<i64> {
+    let o = (hw - k) / s + 1;
+    let mut idx = Vec::with_capacity(o * o * c * k * k);
+    for oy in 0..o {
+        for ox in 0..o {
+            for ch in 0..c {
+                for ky in 0..k {
+                    for kx in 0..k {
+                        let (y, x) = (oy * s + ky, ox * s + kx);
+                        let at = if nchw { (ch * hw + y) * hw + x } else { (y * hw + x) * c + ch };
+                        idx.push(at as i64);
+                    }
+                }
+            }
+        }
+    }
+    idx
+}
+
+/// The three unfolds' indices, built once.
+fn unfold_indices() -> &'static [Vec<i64>; 3] {
+    static IDX: std::sync::OnceLock<[Vec<i64>; 3]> = std::sync::OnceLock::new();
+    IDX.get_or_init(|| {
+        [patch_indices(4, 64, 8, 4, true), patch_indices(32, 15, 4, 2, false), patch_indices(64, 6, 3, 1, false)]
+    })
+}
+
+/// `[b, n] -> [b * positions, c * k * k]` patches of a conv layer (`which` indexes
+/// `unfold_indices`); then `[.., c * k * k] @ [c * k * k, c_out]`.
+fn conv_gemm(x: Tensor<2>, which: usize, layer: &Linear, scale: f32) -> Tensor<2> {
+    let idx = &unfold_indices()[which];
+    let [b, _] = x.dims();
+    let rows = layer.weight.val().dims()[0];
+    let device = x.device();
+    let ind = Tensor::<1, Int>::from_data(TensorData::new(idx.clone(), [idx.len()]), &device);
+    let patches: Tensor<2> = x.select(1, ind).reshape([b * (idx.len() / rows), rows]);
+    let mut y = patches.matmul(layer.weight.val());
+    if scale != 1.0 {
+        y = y.mul_scalar(scale);
+    }
+    match &layer.bias {
+        Some(bias) => y + bias.val().unsqueeze::<2>(),
+        None => y,
+    }
+}
+
 impl NatureCnn {
     pub fn new(device: &Device) -> Self {
-        // Orthogonal weights of gain sqrt 2, zero biases (burn's initializer would also
-        // apply to the 1-D bias, which orthogonal init cannot take).
-        let conv = |c_in: usize, c_out: usize, k: usize, s: usize| {
-            let mut c = Conv2dConfig::new([c_in, c_out], [k, k]).with_stride([s, s]).init(device);
-            c.weight = Initializer::Orthogonal { gain: SQRT2 }.init([c_out, c_in, k, k], device);
-            c.bias = Some(Initializer::Zeros.init([c_out], device));
-            c
-        };
         Self {
-            conv1: conv(4, 32, 8, 4),
-            conv2: conv(32, 64, 4, 2),
-            conv3: conv(64, 64, 3, 1),
+            conv1: layer_init(4 * 8 * 8, 32, SQRT2, device),
+            conv2: layer_init(32 * 4 * 4, 64, SQRT2, device),
+            conv3: layer_init(64 * 3 * 3, 64, SQRT2, device),
             fc: layer_init(64 * 4 * 4, CNN_FEATURES, SQRT2, device),
         }
     }
 
-    pub fn forward(&self, x: Tensor<4>) -> Tensor<2> {
-        let x = x.mul_scalar(1.0 / 255.0); // [b, 4, 64, 64]
-        let x = relu(self.conv1.forward(x)); // [b, 32, 15, 15]
-        let x = relu(self.conv2.forward(x)); // [b, 64, 6, 6]
-        let x = relu(self.conv3.forward(x)); // [b, 64, 4, 4]
-        let x: Tensor<2> = x.flatten(1, 3); // [b, 1024]
-        relu(self.fc.forward(x)) // [b, 512]
+    /// `[b, 4 * 64 * 64]` (flattened NCHW stacks) -> `[b, 512]`.
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let [b, _] = x.dims();
+        // The 1/255 is applied to conv1's product, `(x @ W) / 255 = (x / 255) @ W`: a 4x
+        // smaller tensor than the input.
+        let x = relu(conv_gemm(x, 0, &self.conv1, 1.0 / 255.0)); // [b * 15 * 15, 32]
+        let x = relu(conv_gemm(x.reshape([b, 15 * 15 * 32]), 1, &self.conv2, 1.0)); // [b * 6 * 6, 64]
+        let x = relu(conv_gemm(x.reshape([b, 6 * 6 * 64]), 2, &self.conv3, 1.0)); // [b * 4 * 4, 64]
+        let x: Tensor<3> = x.reshape([b, 16, 64]).swap_dims(1, 2); // [b, 64, 16]: NCHW order
+        relu(self.fc.forward(x.reshape([b, 64 * 16]))) // [b, 512]
     }
 }
 
@@ -137,10 +193,7 @@ impl ActorCritic {
     /// Input features: the observation itself, or the CNN's `[b, 512]`.
     fn features(&self, obs: Tensor<2>) -> Tensor<2> {
         match &self.cnn {
-            Some(cnn) => {
-                let [b, _] = obs.dims();
-                cnn.forward(obs.reshape([b, 4, 64, 64]))
-            }
+            Some(cnn) => cnn.forward(obs),
             None => obs,
         }
     }
@@ -170,7 +223,7 @@ mod tests {
     fn shapes_follow_the_comments() {
         let device = Device::flex();
         let cnn = NatureCnn::new(&device);
-        let out = cnn.forward(Tensor::zeros([2, 4, 64, 64], &device));
+        let out = cnn.forward(Tensor::zeros([2, PIXEL_OBS], &device));
         assert_eq!(out.dims(), [2, CNN_FEATURES]);
         let ac = ActorCritic::new(4, &[64, 64], 2, false, false, &device);
         assert_eq!(ac.policy(Tensor::zeros([3, 4], &device)).dims(), [3, 2]);
@@ -178,6 +231,43 @@ mod tests {
         let px = ActorCritic::new(0, &[], 3, true, true, &device);
         let (p, v) = px.policy_value(Tensor::zeros([2, PIXEL_OBS], &device));
         assert_eq!((p.dims(), v.dims()), ([2, 3], [2]));
+    }
+
+    /// The GEMM formulation is Nature-CNN itself: each weight matrix transposed is the NCHW
+    /// kernel that burn's own `conv2d` takes; same input, same features.
+    #[test]
+    fn the_gemm_cnn_equals_burns_conv2d_nature_cnn() {
+        use burn::tensor::module::conv2d;
+        use burn::tensor::ops::ConvOptions;
+        let device = Device::flex();
+        let mut cnn = NatureCnn::new(&device);
+        // Nonzero biases, so that their place is checked too.
+        for l in [&mut cnn.conv1, &mut cnn.conv2, &mut cnn.conv3, &mut cnn.fc] {
+            let bias = l.bias.take().unwrap().val();
+            l.bias = Some(Param::from_tensor(bias.add_scalar(0.25)));
+        }
+        let b = 3;
+        let pixels: Vec<f32> = (0..b * PIXEL_OBS).map(|i| ((i * 7919) % 251) as f32).collect();
+        let x = Tensor::<2>::from_data(TensorData::new(pixels, [b, PIXEL_OBS]), &device);
+        let got = cnn.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
+
+        let bias = |l: &Linear| l.bias.as_ref().unwrap().val();
+        let conv = |y: Tensor<4>, l: &Linear, shape: [usize; 4], s: usize| {
+            let k: Tensor<4> = l.weight.val().transpose().reshape(shape);
+            relu(conv2d(y, k, Some(bias(l)), ConvOptions::new([s, s], [0, 0], [1, 1], 1)))
+        };
+        let y = x.reshape([b, 4, 64, 64]).mul_scalar(1.0 / 255.0);
+        let y = conv(y, &cnn.conv1, [32, 4, 8, 8], 4);
+        let y = conv(y, &cnn.conv2, [64, 32, 4, 4], 2);
+        let y = conv(y, &cnn.conv3, [64, 64, 3, 3], 1);
+        let flat: Tensor<2> = y.flatten(1, 3); // [b, 64 * 4 * 4], PyTorch's order
+        let want = relu(flat.matmul(cnn.fc.weight.val()) + bias(&cnn.fc).unsqueeze::<2>());
+        let want = want.into_data().try_to_vec::<f32>().unwrap();
+        let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(scale > 0.1, "the features are not all zero");
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert!((g - w).abs() <= 1e-4 * scale, "feature {i}: {g} vs {w}");
+        }
     }
 
     #[test]
