@@ -200,5 +200,12 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
         gpugym(&["train", "--config", "configs/ppo_cartpole.toml", "--set", "ppo.lr=1", "--out", d], "");
     assert_eq!(code, 2);
     assert!(err.contains("lr"), "{err}");
+    // A fresh run into a directory that holds one is refused, and the old run is untouched.
+    let metrics = std::fs::read(dir.join("metrics.csv")).unwrap();
+    let (code, _, err) =
+        gpugym(&["train", "--config", "configs/ppo_cartpole.toml", "--quiet", "--backend", "cpu", "--out", d], "");
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("already holds a run") && err.contains("--resume"), "{err}");
+    assert_eq!(std::fs::read(dir.join("metrics.csv")).unwrap(), metrics);
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -156,13 +156,22 @@ pub struct RunDir {
 }
 
 impl RunDir {
-    /// Create `out` (or `runs/<env>-<unix seconds>`) and write the resolved config.
+    /// Create `out` (or `runs/<env>-<unix seconds>`) and write the resolved config. A
+    /// directory that already holds a run is refused: its metrics and checkpoint would mix
+    /// with the new run's (`--resume` continues it instead).
     pub fn create(out: Option<PathBuf>, cfg: &TrainConfig) -> Result<Self> {
         let path = out.unwrap_or_else(|| {
             let t =
                 std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
             PathBuf::from("runs").join(format!("{}-{t}", cfg.env.env))
         });
+        if ["metrics.csv", "checkpoint.bin"].iter().any(|f| path.join(f).exists()) {
+            return Err(Error::Config(format!(
+                "--out {}: the directory already holds a run; continue it with `--resume {}` or choose another --out",
+                path.display(),
+                path.display()
+            )));
+        }
         std::fs::create_dir_all(&path).map_err(io(&path))?;
         write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
         Ok(Self { path, columns: None })
