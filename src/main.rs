@@ -396,18 +396,23 @@ fn train(
     quiet: bool,
 ) -> Result<()> {
     use gpugym::learn::run::{RunDir, TrainConfig};
-    let (mut run, cfg, resuming) = match (&resume, &config) {
+    let (mut run, cfg, resuming, sim) = match (&resume, &config) {
         (Some(dir), _) => {
             let (run, cfg) = RunDir::open(dir)?;
-            (run, cfg, true)
+            (run, cfg, true, sim_backend(backend)?)
         }
         (None, Some(path)) => {
-            let cfg = TrainConfig::load(path, &sets)?;
-            (RunDir::create(out, &cfg)?, cfg, false)
+            let mut cfg = TrainConfig::load(path, &sets)?;
+            let sim = sim_backend(backend)?;
+            let hardware = sim.ctx.as_ref().is_some_and(|c| !c.is_software());
+            if hardware && !cfg.run.gpu_set.is_empty() {
+                eprintln!("simulator on a hardware GPU: applying run.gpu_set {:?}", cfg.run.gpu_set);
+                cfg.apply_gpu_set()?;
+            }
+            (RunDir::create(out, &cfg)?, cfg, false, sim)
         }
         (None, None) => bail!("give --config FILE or --resume DIR"),
     };
-    let sim = sim_backend(backend)?;
     eprintln!(
         "learner: burn flex (CPU, {} threads); run directory: {}",
         rayon::current_num_threads(),
@@ -437,9 +442,12 @@ fn train(
     bar.finish();
     let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, cfg.run.eval_episodes)?;
     std::fs::write(run.path.join("eval.json"), serde_json::to_string_pretty(&report)?)?;
+    let gif = run.path.join("episode.gif");
+    gpugym::learn::record_gif(&ppo, &cfg, &gif, 1, 4, 500)?;
     println!("run directory: {}", run.path.display());
     println!("  metrics:    {}", run.path.join("metrics.csv").display());
     println!("  curve:      {}", run.path.join("curve.png").display());
+    println!("  gif:        {} (one evaluation episode)", gif.display());
     println!("  checkpoint: {}", run.checkpoint_path().display());
     println!(
         "  evaluation: {} episodes, mean return {:.2} +- {:.2}, mean length {:.1}{}",

@@ -172,7 +172,8 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     );
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("run directory") && out.contains("evaluation: 5 episodes"), "{out}");
-    for f in ["config.toml", "metrics.csv", "checkpoint.bin", "eval.json", "curve.png"] {
+    assert!(out.contains("gif:"), "{out}");
+    for f in ["config.toml", "metrics.csv", "checkpoint.bin", "eval.json", "curve.png", "episode.gif"] {
         assert!(dir.join(f).exists(), "{f} missing");
     }
     // The resolved config holds the override.

@@ -155,6 +155,15 @@ fn train_config_errors_name_the_key() {
     assert!(msg(&["ppo.learning_rate=-1"]).contains("learning_rate"));
     assert!(msg(&["algo.x=1"]).contains("algo"));
     assert!(msg(&["env.env=\"nope\""]).contains("nope"));
+    assert!(msg(&["run.eval_episodes=0"]).contains("eval_episodes"));
+    // GPU-only overrides apply once, into the resolved config, and name a bad key.
+    let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_envs=64\", \"run.seed=9\"]"]);
+    assert_eq!(cfg.ppo.num_envs, 4);
+    cfg.apply_gpu_set().unwrap();
+    assert_eq!((cfg.ppo.num_envs, cfg.run.seed, cfg.run.gpu_set.len()), (64, 9, 0));
+    let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_env=64\"]"]);
+    let e = cfg.apply_gpu_set().expect_err("unknown key").to_string();
+    assert!(e.contains("gpu_set") && e.contains("num_env"), "{e}");
 }
 
 #[test]
@@ -193,8 +202,10 @@ fn every_shipped_run_config_loads() {
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
-            let cfg = TrainConfig::load(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let mut cfg = TrainConfig::load(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             gpugym::sim::make_cpu(&cfg.env, cfg.ppo.num_envs, 0).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            // The GPU-sized variant is a valid config too.
+            cfg.apply_gpu_set().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             n += 1;
         }
     }

@@ -30,11 +30,15 @@ pub struct RunConfig {
     /// Env overrides for evaluation (`params.crash_penalty=0`, `preset=source`): train on a
     /// shaped or randomised task, measure on the reference one.
     pub eval_set: Vec<String>,
+    /// Overrides (`ppo.num_envs=256`) applied when the simulator runs on a hardware GPU, so
+    /// that one config is sized for 2 CPU cores and scales up where a GPU is. The run
+    /// directory's `config.toml` holds the values after they were applied.
+    pub gpu_set: Vec<String>,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
-        Self { seed: 1, eval_episodes: 100, checkpoint_every: 10, eval_set: Vec::new() }
+        Self { seed: 1, eval_episodes: 100, checkpoint_every: 10, eval_set: Vec::new(), gpu_set: Vec::new() }
     }
 }
 
@@ -76,7 +80,20 @@ impl TrainConfig {
             .map_err(|e: toml::de::Error| Error::Config(e.message().to_string()))?;
         crate::envs::info(&cfg.env.env)?;
         cfg.ppo.validate()?;
+        if cfg.run.eval_episodes == 0 {
+            return Err(Error::invalid("run.eval_episodes", "0; expected >= 1"));
+        }
         Ok(cfg)
+    }
+
+    /// Apply `run.gpu_set` (and empty it, so that a resumed run does not apply it twice).
+    pub fn apply_gpu_set(&mut self) -> Result<()> {
+        if self.run.gpu_set.is_empty() {
+            return Ok(());
+        }
+        let sets = std::mem::take(&mut self.run.gpu_set);
+        *self = Self::from_toml(&self.to_toml(), &sets).map_err(|e| Error::Config(format!("run.gpu_set: {e}")))?;
+        Ok(())
     }
 
     pub fn load(path: &Path, sets: &[String]) -> Result<Self> {
