@@ -158,7 +158,7 @@ fn train_config_errors_name_the_key() {
     assert!(msg(&["run.eval_episodes=0"]).contains("eval_episodes"));
     // GPU-only overrides apply once, into the resolved config, and name a bad key.
     let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_envs=64\", \"run.seed=9\"]"]);
-    assert_eq!(cfg.ppo.num_envs, 4);
+    assert_eq!(cfg.ppo.num_envs, 8);
     cfg.apply_gpu_set().unwrap();
     assert_eq!((cfg.ppo.num_envs, cfg.run.seed, cfg.run.gpu_set.len()), (64, 9, 0));
     let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_env=64\"]"]);

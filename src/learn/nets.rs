@@ -5,7 +5,7 @@
 use burn::module::Param;
 use burn::nn::{Initializer, Linear};
 use burn::prelude::*;
-use burn::tensor::activation::{relu, tanh};
+use burn::tensor::activation::{relu, sigmoid};
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 
@@ -20,7 +20,7 @@ pub fn layer_init(d_in: usize, d_out: usize, gain: f64, device: &Device) -> Line
 /// Tanh MLP: `d_in -> hidden... -> d_out`, the last layer linear with gain `out_gain`.
 #[derive(Module, Debug)]
 pub struct Mlp {
-    layers: Vec<Linear>,
+    pub layers: Vec<Linear>,
 }
 
 impl Mlp {
@@ -43,7 +43,10 @@ impl Mlp {
         for (i, l) in self.layers.iter().enumerate() {
             x = l.forward(x);
             if i < last {
-                x = tanh(x);
+                // tanh(x) = 2 sigmoid(2x) - 1: flex's sigmoid (through exp) is 2.5x faster
+                // than its tanh (through libm's expm1f), forward and backward; tanh was
+                // half of a CartPole run's time.
+                x = sigmoid(x.mul_scalar(2.0)).mul_scalar(2.0).sub_scalar(1.0);
             }
         }
         x
@@ -215,6 +218,66 @@ impl ActorCritic {
     }
 }
 
+/// `tanh` through one `exp` (glibc's `tanhf` goes through `expm1f` and was 60 % of a
+/// CartPole run's rollout time); absolute error ~1e-7.
+#[inline]
+fn fast_tanh(x: f32) -> f32 {
+    let x = x.clamp(-15.0, 15.0);
+    1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
+}
+
+/// A copy of an MLP's weights on the host, for rollout inference of state policies: a
+/// 4-envs x 64-64 forward is a few thousand multiply-adds, far less than the per-op cost
+/// of a dozen burn tensor ops (CartPole's 125k rollout steps). Same arithmetic as
+/// [`Mlp::forward`] (the tests compare them).
+#[derive(Clone, Debug)]
+pub struct HostMlp {
+    /// Per layer: weight `[d_in, d_out]` row-major, bias `[d_out]`.
+    layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
+}
+
+impl HostMlp {
+    pub fn new(mlp: &Mlp) -> Self {
+        let to_vec = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap_or_default();
+        let layers = mlp
+            .layers
+            .iter()
+            .map(|l| {
+                let [d_in, d_out] = l.weight.val().dims();
+                let b = l
+                    .bias
+                    .as_ref()
+                    .map_or(vec![0.0; d_out], |b| b.val().into_data().try_to_vec::<f32>().unwrap_or_default());
+                (to_vec(l.weight.val()), b, d_in, d_out)
+            })
+            .collect();
+        Self { layers }
+    }
+
+    /// `[n, d_in]` -> `[n, d_out]`.
+    pub fn forward(&self, x: &[f32], n: usize) -> Vec<f32> {
+        let mut cur = x.to_vec();
+        let last = self.layers.len().saturating_sub(1);
+        for (li, (w, b, d_in, d_out)) in self.layers.iter().enumerate() {
+            let mut next = vec![0.0f32; n * d_out];
+            for r in 0..n {
+                let out = &mut next[r * d_out..(r + 1) * d_out];
+                out.copy_from_slice(b);
+                for (k, &xv) in cur[r * d_in..(r + 1) * d_in].iter().enumerate() {
+                    for (o, &wv) in out.iter_mut().zip(&w[k * d_out..(k + 1) * d_out]) {
+                        *o += xv * wv;
+                    }
+                }
+                if li < last {
+                    out.iter_mut().for_each(|v| *v = fast_tanh(*v));
+                }
+            }
+            cur = next;
+        }
+        cur
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -267,6 +330,21 @@ mod tests {
         assert!(scale > 0.1, "the features are not all zero");
         for (i, (g, w)) in got.iter().zip(&want).enumerate() {
             assert!((g - w).abs() <= 1e-4 * scale, "feature {i}: {g} vs {w}");
+        }
+    }
+
+    #[test]
+    fn the_host_mlp_computes_what_burn_computes() {
+        let device = Device::flex();
+        let mlp = Mlp::new(5, &[64, 32], 3, 1.0, &device);
+        let x: Vec<f32> = (0..4 * 5).map(|i| (i as f32 * 0.37).sin() * 2.0).collect();
+        let want = mlp.forward(Tensor::from_data(TensorData::new(x.clone(), [4, 5]), &device));
+        let want = want.into_data().try_to_vec::<f32>().unwrap();
+        let got = HostMlp::new(&mlp).forward(&x, 4);
+        assert_eq!(got.len(), want.len());
+        assert!(want.iter().any(|v| v.abs() > 1e-2), "outputs are not all ~0: {want:?}");
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-5 * (1.0 + w.abs()), "{g} vs {w}");
         }
     }
 

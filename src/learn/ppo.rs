@@ -15,7 +15,7 @@
 
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
-use crate::learn::nets::{ActorCritic, PIXEL_OBS};
+use crate::learn::nets::{ActorCritic, HostMlp, PIXEL_OBS};
 use crate::sim::VecEnv;
 use burn::module::{ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -294,6 +294,32 @@ fn forward(model: &ActorCritic, obs: &[f32], n: usize, od: usize, device: &Devic
     (host(p), host1(v))
 }
 
+/// Rollout inference: the burn model, or for state policies host copies of its MLPs
+/// (taken once per rollout, after the last optimizer step).
+enum Infer {
+    Burn(ActorCritic),
+    Host(HostMlp, HostMlp),
+}
+
+impl Infer {
+    fn new(model: &ActorCritic) -> Self {
+        let valid = model.valid();
+        if valid.cnn.is_some() {
+            Infer::Burn(valid)
+        } else {
+            Infer::Host(HostMlp::new(&valid.actor), HostMlp::new(&valid.critic))
+        }
+    }
+
+    /// `[n, k]` policy outputs and `[n]` values.
+    fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> (Vec<f32>, Vec<f32>) {
+        match self {
+            Infer::Burn(m) => forward(m, obs, n, od, device),
+            Infer::Host(actor, critic) => (actor.forward(obs, n), critic.forward(obs, n)),
+        }
+    }
+}
+
 /// One batch of observations (`[n, obs_len]`, n inferred) through the policy: host outputs.
 pub fn forward_pub(model: &ActorCritic, obs: &[f32], device: &Device) -> (Vec<f32>, Vec<f32>) {
     let od = if model.cnn.is_some() { PIXEL_OBS } else { model.actor_input() };
@@ -394,12 +420,12 @@ impl Ppo {
         let mut val_b = vec![0.0f32; t_max * n];
         let (mut ep_returns, mut ep_lengths, mut ep_metrics) = (Vec::new(), Vec::new(), Vec::new());
 
-        let policy = self.model.valid();
-        let log_std = Self::log_std(&policy);
+        let policy = Infer::new(&self.model);
+        let log_std = Self::log_std(&self.model);
         for t in 0..t_max {
             obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(&self.obs);
             done_b[t * n..(t + 1) * n].copy_from_slice(&self.done);
-            let (out, value) = forward(&policy, &self.obs, n, od, &self.device);
+            let (out, value) = policy.forward(&self.obs, n, od, &self.device);
             let a = act(&space, &out, log_std.as_deref(), n, Policy::Sample(&mut rng));
             val_b[t * n..(t + 1) * n].copy_from_slice(&value);
             act_b[t * n * ad..(t + 1) * n * ad].copy_from_slice(&a.raw);
@@ -410,7 +436,7 @@ impl Ppo {
                 (0..n).filter(|&i| self.env.truncated()[i] != 0 && self.env.terminated()[i] == 0).collect();
             if c.bootstrap_truncated && !trunc.is_empty() {
                 let fin = final_obs(self.env.as_ref(), &trunc)?;
-                let (_, v) = forward(&policy, &fin, trunc.len(), od, &self.device);
+                let (_, v) = policy.forward(&fin, trunc.len(), od, &self.device);
                 for (j, &i) in trunc.iter().enumerate() {
                     r[i] += c.gamma * v[j];
                 }
@@ -429,7 +455,7 @@ impl Ppo {
         self.global_step += (n * t_max) as u64;
 
         // GAE (Schulman et al. 2016), the reversed loop of CleanRL.
-        let (_, next_value) = forward(&policy, &self.obs, n, od, &self.device);
+        let (_, next_value) = policy.forward(&self.obs, n, od, &self.device);
         let mut adv_b = vec![0.0f32; t_max * n];
         for i in 0..n {
             let mut lastgaelam = 0.0;
@@ -558,18 +584,18 @@ impl Ppo {
 /// Deterministic evaluation: the policy's mode on `env` until every instance has finished
 /// one episode. Returns each instance's (return, length, metric).
 pub fn evaluate(model: &ActorCritic, env: &mut dyn VecEnv, device: &Device) -> Result<Vec<(f64, u32, f64)>> {
-    let policy = model.valid();
+    let policy = Infer::new(model);
     let n = env.num_envs();
     let od = obs_len(env);
     let space = env.action_space().clone();
-    let log_std = Ppo::log_std(&policy);
+    let log_std = Ppo::log_std(model);
     env.reset()?;
     let mut result: Vec<Option<(f64, u32, f64)>> = vec![None; n];
     let limit = env.max_episode_steps() as usize + 1;
     for _ in 0..limit {
         let mut obs = Vec::new();
         read_obs(env, &mut obs)?;
-        let (out, _) = forward(&policy, &obs, n, od, device);
+        let (out, _) = policy.forward(&obs, n, od, device);
         let a = act(&space, &out, log_std.as_deref(), n, Policy::Mode);
         env.step(&a.env)?;
         for ep in env.episodes() {
