@@ -23,6 +23,9 @@ pub struct EnvConfig {
     pub obs: Option<ObsMode>,
     #[serde(default)]
     pub preset: Option<String>,
+    /// Physics steps per agent step (see `BatchConfig::action_repeat`); default 1.
+    #[serde(default)]
+    pub action_repeat: Option<u32>,
     #[serde(default)]
     pub params: toml::Table,
 }
@@ -31,7 +34,7 @@ impl EnvConfig {
     /// The default config of a registered env.
     pub fn new(env: &str) -> Result<Self> {
         info(env)?;
-        Ok(Self { env: env.to_string(), obs: None, preset: None, params: toml::Table::new() })
+        Ok(Self { env: env.to_string(), obs: None, preset: None, action_repeat: None, params: toml::Table::new() })
     }
 
     pub fn from_toml(text: &str) -> Result<Self> {
@@ -54,8 +57,13 @@ impl EnvConfig {
         self.obs.unwrap_or_else(|| info(&self.env).map(|i| i.default_obs).unwrap_or_default())
     }
 
-    /// Apply `key=value` (value in TOML syntax; bare words are strings). `obs`, `preset`
-    /// or `params.<field>` / `<field>`.
+    /// Physics steps per agent step: the config's, else 1.
+    pub fn action_repeat(&self) -> u32 {
+        self.action_repeat.unwrap_or(1)
+    }
+
+    /// Apply `key=value` (value in TOML syntax; bare words are strings). `obs`, `preset`,
+    /// `action_repeat` or `params.<field>` / `<field>`.
     pub fn set(&mut self, assignment: &str) -> Result<()> {
         let (key, raw) = assignment.split_once('=').ok_or_else(|| Error::invalid(assignment, "expected key=value"))?;
         let (key, raw) = (key.trim(), raw.trim());
@@ -72,6 +80,14 @@ impl EnvConfig {
                 )
             }
             "preset" => self.preset = Some(raw.trim_matches('"').to_string()),
+            "action_repeat" => {
+                self.action_repeat = Some(
+                    value
+                        .as_integer()
+                        .and_then(|v| u32::try_from(v).ok())
+                        .ok_or_else(|| Error::invalid("action_repeat", format!("`{raw}`; expected an integer >= 1")))?,
+                )
+            }
             "env" => {
                 return Err(Error::invalid("env", "cannot be changed with --set; use --env or the config file"));
             }

@@ -133,7 +133,8 @@ pub struct GpuOracle<E: Env> {
 
 impl<E: Env> GpuOracle<E> {
     pub fn new(ctx: std::sync::Arc<crate::sim::gpu::GpuContext>, name: &str, p: E::Params) -> Result<Self> {
-        let batch = crate::sim::BatchConfig { num_envs: 1, seed: 0, obs: crate::envs::ObsMode::State };
+        let batch =
+            crate::sim::BatchConfig { num_envs: 1, seed: 0, obs: crate::envs::ObsMode::State, action_repeat: 1 };
         Ok(Self { env: crate::sim::gpu::GpuVecEnv::new(ctx, name, p, batch)? })
     }
 

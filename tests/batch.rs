@@ -11,7 +11,7 @@ use gpugym::sim::{BatchConfig, CpuVecEnv, VecEnv};
 use rand::{RngExt, SeedableRng};
 
 fn batch(n: usize, seed: u32, obs: ObsMode) -> BatchConfig {
-    BatchConfig { num_envs: n, seed, obs }
+    BatchConfig { num_envs: n, seed, obs, action_repeat: 1 }
 }
 
 fn observe<E: Env>(s: &E::State, p: &E::Params) -> Vec<f32> {
@@ -146,4 +146,41 @@ fn frame_stack_pads_with_the_first_frame_and_keeps_the_final_stack() {
     assert_ne!(fresh, terminal);
     assert!(frames(&env, 1).iter().all(|f| *f == fresh));
     assert_eq!(StackView(env.meta()[1].stack).len(), 1);
+}
+
+#[test]
+fn action_repeat_is_k_plain_steps_with_summed_rewards_stopping_at_the_end() {
+    let p = MoonParams::default();
+    let mut rep =
+        CpuVecEnv::<Moon>::new("moon", p.clone(), BatchConfig { action_repeat: 3, ..batch(1, 7, ObsMode::State) })
+            .unwrap();
+    let mut plain = CpuVecEnv::<Moon>::new("moon", p.clone(), batch(1, 7, ObsMode::State)).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let (mut ends, mut short) = (0, 0);
+    for t in 0..3000 {
+        let a: Vec<f32> = (0..3).map(|_| rng.random_range(-1.0..=1.0)).collect();
+        rep.step(&a).unwrap();
+        let (mut r, mut k) = (0.0, 0);
+        while k < 3 {
+            plain.step(&a).unwrap();
+            r += plain.rewards()[0];
+            k += 1;
+            if plain.terminated()[0] | plain.truncated()[0] != 0 {
+                break;
+            }
+        }
+        assert_eq!(rep.rewards()[0], r, "step {t}: summed reward");
+        assert_eq!(
+            (rep.terminated()[0], rep.truncated()[0]),
+            (plain.terminated()[0], plain.truncated()[0]),
+            "step {t}"
+        );
+        assert_eq!(rep.obs(), plain.obs(), "step {t}: observation after the last physics step");
+        assert_eq!(rep.episodes(), plain.episodes(), "step {t}: episode stats count physics steps");
+        ends += rep.episodes().len();
+        short += (k < 3) as usize;
+    }
+    assert!(ends >= 2 && short >= 1, "episodes ended ({ends}), one inside a repeat ({short})");
+    let bad = CpuVecEnv::<Moon>::new("moon", p, BatchConfig { action_repeat: 0, ..batch(1, 7, ObsMode::State) });
+    assert!(bad.err().expect("action_repeat 0 is refused").to_string().contains("action_repeat"));
 }

@@ -89,7 +89,7 @@ fn batch_layer_steps_cartpole_like_gymnasium() {
     let mut env = CpuVecEnv::<CartPole>::new(
         "cartpole",
         CartPoleParams::default(),
-        BatchConfig { num_envs: n, seed: 0, obs: ObsMode::State },
+        BatchConfig { num_envs: n, seed: 0, obs: ObsMode::State, action_repeat: 1 },
     )
     .unwrap();
     for (s, r) in env.states_mut().iter_mut().zip(&rows) {

@@ -21,7 +21,7 @@ fn context() -> Option<std::sync::Arc<GpuContext>> {
 #[test]
 fn a_batch_over_the_device_limits_says_what_the_limit_is() {
     let Some(ctx) = context() else { return };
-    let batch = BatchConfig { num_envs: 50_000_000, seed: 0, obs: ObsMode::Pixels };
+    let batch = BatchConfig { num_envs: 50_000_000, seed: 0, obs: ObsMode::Pixels, action_repeat: 1 };
     let e =
         GpuVecEnv::<Moon>::new(ctx, "moon", MoonParams::default(), batch).err().expect("a 1 TB frame ring cannot fit");
     let m = e.to_string();
@@ -31,7 +31,7 @@ fn a_batch_over_the_device_limits_says_what_the_limit_is() {
 #[test]
 fn bad_actions_are_refused_before_upload() {
     let Some(ctx) = context() else { return };
-    let batch = BatchConfig { num_envs: 8, seed: 0, obs: ObsMode::State };
+    let batch = BatchConfig { num_envs: 8, seed: 0, obs: ObsMode::State, action_repeat: 1 };
     let mut env = GpuVecEnv::<CartPole>::new(ctx, "cartpole", CartPoleParams::default(), batch).unwrap();
     let before = env.obs().to_vec();
     let mut a = vec![0.0f32; 8];

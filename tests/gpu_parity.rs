@@ -101,7 +101,7 @@ fn actions(env: &dyn VecEnv, rng: &mut rand::rngs::StdRng) -> Vec<f32> {
 fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 2048;
     let p = cfg.params::<E>().unwrap();
-    let batch = BatchConfig { num_envs: n, seed: 5, obs: ObsMode::State };
+    let batch = BatchConfig { num_envs: n, seed: 5, obs: ObsMode::State, action_repeat: cfg.action_repeat() };
     let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
     let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(11);
@@ -165,7 +165,7 @@ fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) 
 fn rollout_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 256;
     let p = cfg.params::<E>().unwrap();
-    let batch = BatchConfig { num_envs: n, seed: 9, obs: ObsMode::State };
+    let batch = BatchConfig { num_envs: n, seed: 9, obs: ObsMode::State, action_repeat: cfg.action_repeat() };
     let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
     let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
@@ -191,7 +191,7 @@ fn rollout_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
 fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 64;
     let p = cfg.params::<E>().unwrap();
-    let batch = BatchConfig { num_envs: n, seed: 2, obs: ObsMode::Pixels };
+    let batch = BatchConfig { num_envs: n, seed: 2, obs: ObsMode::Pixels, action_repeat: cfg.action_repeat() };
     let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
     let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(4);
@@ -229,6 +229,23 @@ fn gpu_matches_cpu_for_every_env() {
             one_step_parity::<E>(&ctx, &cfg, &label);
             rollout_parity::<E>(&ctx, &cfg, &label);
             frame_parity::<E>(&ctx, &config(env, sets, ObsMode::Pixels), &label);
+        })
+        .unwrap();
+    }
+}
+
+#[test]
+fn gpu_matches_cpu_with_action_repeat() {
+    // Three physics steps per step: summed rewards, the first end stops the repeat, and the
+    // frame is the one after the last physics step, on both backends.
+    let Some(ctx) = context() else { return };
+    for env in ["moon", "dino", "cartpole"] {
+        let label = format!("{env} action_repeat=3");
+        let sets = ["action_repeat=3"];
+        gpugym::with_env!(env, E => {
+            one_step_parity::<E>(&ctx, &config(env, &sets, ObsMode::State), &label);
+            rollout_parity::<E>(&ctx, &config(env, &sets, ObsMode::State), &label);
+            frame_parity::<E>(&ctx, &config(env, &sets, ObsMode::Pixels), &label);
         })
         .unwrap();
     }

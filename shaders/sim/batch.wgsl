@@ -17,7 +17,8 @@ struct Batch {
     rand_seed: u32,
     // Added to the instance index in RNG keys.
     index_base: u32,
-    _pad1: u32,
+    // Physics steps per step, same action, rewards summed, stop at the first end.
+    action_repeat: u32,
 }
 
 // Mirror of sim::Meta (16 bytes).
@@ -105,15 +106,24 @@ fn step_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     for (var j = 0u; j < batch.act_dim; j = j + 1u) {
         a[j] = actions[i * batch.act_dim + j];
     }
-    var rng = rng_new(episode_key(batch.seed, batch.index_base + i, m.episode), m.t + 1u);
-    let out = step(&s, a, &rng);
-    m.t = m.t + 1u;
-    m.ep_return = m.ep_return + out.reward;
+    var reward = 0.0;
+    var terminated = false;
+    for (var k = 0u; k < batch.action_repeat; k = k + 1u) {
+        var rng = rng_new(episode_key(batch.seed, batch.index_base + i, m.episode), m.t + 1u);
+        let out = step(&s, a, &rng);
+        m.t = m.t + 1u;
+        m.ep_return = m.ep_return + out.reward;
+        reward = reward + out.reward;
+        terminated = out.terminated;
+        if (terminated || m.t >= batch.max_steps) {
+            break;
+        }
+    }
     let truncated = m.t >= batch.max_steps;
-    rewards[i] = out.reward;
-    flags[i] = u32(out.terminated) | (u32(truncated) << 1u);
+    rewards[i] = reward;
+    flags[i] = u32(terminated) | (u32(truncated) << 1u);
     var view = stack_push(m.stack);
-    if (out.terminated || truncated) {
+    if (terminated || truncated) {
         final_states[i] = s;
         final_meta[i] = m;
         if (batch.pixels == 0u) {

@@ -297,7 +297,7 @@ fn forward(model: &ActorCritic, obs: &[f32], n: usize, od: usize, device: &Devic
 /// Rollout inference: the burn model, or for state policies host copies of its MLPs
 /// (taken once per rollout, after the last optimizer step).
 enum Infer {
-    Burn(ActorCritic),
+    Burn(Box<ActorCritic>),
     Host(HostMlp, HostMlp),
 }
 
@@ -305,7 +305,7 @@ impl Infer {
     fn new(model: &ActorCritic) -> Self {
         let valid = model.valid();
         if valid.cnn.is_some() {
-            Infer::Burn(valid)
+            Infer::Burn(Box::new(valid))
         } else {
             Infer::Host(HostMlp::new(&valid.actor), HostMlp::new(&valid.critic))
         }

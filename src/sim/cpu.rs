@@ -150,8 +150,15 @@ impl<E: Env> CpuVecEnv<E> {
         let (od, ad, grain) = (self.spec.obs_dim, self.spec.space.dim(), self.grain());
         let rb = if self.spec.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
         let od = if self.spec.batch.obs == ObsMode::Pixels { 0 } else { od };
-        let ctx =
-            Ctx::<E> { params: &self.params, seed: self.spec.batch.seed, max_steps: self.spec.max_steps, od, ad, rb };
+        let ctx = Ctx::<E> {
+            params: &self.params,
+            seed: self.spec.batch.seed,
+            max_steps: self.spec.max_steps,
+            repeat: self.spec.batch.action_repeat,
+            od,
+            ad,
+            rb,
+        };
         let lanes = Lanes {
             first: 0,
             states: &mut self.states,
@@ -187,6 +194,8 @@ struct Ctx<'a, E: Env> {
     params: &'a E::Params,
     seed: u32,
     max_steps: u32,
+    /// Physics steps per step (`BatchConfig::action_repeat`).
+    repeat: u32,
     od: usize,
     ad: usize,
     rb: usize,
@@ -239,12 +248,20 @@ impl<E: Env> Ctx<'_, E> {
             .zip(l.actions.chunks_exact(ad));
         for (k, (((((s, m), reward), term), trunc), action)) in rows.enumerate() {
             let i = (l.first + k) as u32;
-            let mut rng = Rng::for_episode(self.seed, i, m.episode, m.t + 1);
-            let out = E::step(s, action, &mut rng, self.params);
-            m.t += 1;
-            m.ep_return += out.reward;
-            *reward = out.reward;
-            *term = out.terminated as u8;
+            let (mut r, mut ended) = (0.0, false);
+            for _ in 0..self.repeat {
+                let mut rng = Rng::for_episode(self.seed, i, m.episode, m.t + 1);
+                let out = E::step(s, action, &mut rng, self.params);
+                m.t += 1;
+                m.ep_return += out.reward;
+                r += out.reward;
+                ended = out.terminated;
+                if ended || m.t >= self.max_steps {
+                    break;
+                }
+            }
+            *reward = r;
+            *term = ended as u8;
             *trunc = (m.t >= self.max_steps) as u8;
             if PIXELS {
                 let view = StackView(m.stack).push();

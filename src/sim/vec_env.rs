@@ -25,6 +25,11 @@ pub struct BatchConfig {
     /// Instance `i`'s episodes are keyed by `(seed, i, episode)`.
     pub seed: u32,
     pub obs: ObsMode,
+    /// Physics steps per `step` call with the same action (EnvPool's `frame_skip`,
+    /// Gymnasium's `MaxAndSkip` without the max): rewards are summed, the episode stops at
+    /// the first end, observations and frames are those after the last physics step.
+    /// Episode lengths and the step limit count physics steps. 1 = plain steps.
+    pub action_repeat: u32,
 }
 
 /// Per-instance bookkeeping of the batch layer, the same for every env.
@@ -73,6 +78,9 @@ impl BatchSpec {
     pub fn of<E: Env>(name: &str, p: &E::Params, batch: BatchConfig) -> Result<Self> {
         if batch.num_envs == 0 {
             return Err(Error::invalid("num_envs", "0; expected >= 1"));
+        }
+        if !(1..=64).contains(&batch.action_repeat) {
+            return Err(Error::invalid("action_repeat", format!("{}; expected 1 to 64", batch.action_repeat)));
         }
         Ok(Self {
             env_name: name.to_string(),
@@ -239,7 +247,7 @@ pub trait VecEnv: Send {
 
 /// Build the CPU reference batch for a config.
 pub fn make_cpu(cfg: &EnvConfig, num_envs: usize, seed: u32) -> Result<Box<dyn VecEnv>> {
-    let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode() };
+    let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode(), action_repeat: cfg.action_repeat() };
     crate::with_env!(cfg.env.as_str(), E => {
         let params = cfg.params::<E>()?;
         Box::new(crate::sim::CpuVecEnv::<E>::new(&cfg.env, params, batch)?) as Box<dyn VecEnv>
@@ -308,7 +316,7 @@ pub fn make(
         let what = format!("{}{note}", env.describe());
         return Ok((env, what));
     };
-    let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode() };
+    let batch = BatchConfig { num_envs, seed, obs: cfg.obs_mode(), action_repeat: cfg.action_repeat() };
     let env = crate::with_env!(cfg.env.as_str(), E => {
         let params = cfg.params::<E>()?;
         Box::new(crate::sim::gpu::GpuVecEnv::<E>::new(ctx, &cfg.env, params, batch)?) as Box<dyn VecEnv>

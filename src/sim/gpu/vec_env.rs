@@ -28,7 +28,8 @@ pub struct BatchUniform {
     pub rand_seed: u32,
     /// Added to the instance index in RNG keys (a batch can be a slice of a larger one).
     pub index_base: u32,
-    pub _pad1: u32,
+    /// Physics steps per step (`BatchConfig::action_repeat`).
+    pub action_repeat: u32,
 }
 const _: () = assert!(std::mem::size_of::<BatchUniform>() == 48);
 
@@ -108,7 +109,7 @@ impl<E: Env> GpuVecEnv<E> {
             pixels: pixels as u32,
             rand_seed: batch.seed ^ 0x9E37_79B9,
             index_base: 0,
-            _pad1: 0,
+            action_repeat: batch.action_repeat,
         };
 
         // Every buffer must fit the device's binding limit: say which and by how much.
