@@ -428,7 +428,16 @@ fn train(
     );
     bar.set_position(ppo.global_step);
     let mut recent = f64::NAN;
-    gpugym::learn::train(&mut ppo, &cfg, &mut run, |m| {
+    // Ctrl-C: finish the current update, write the checkpoint, stop (a second Ctrl-C exits
+    // at once; checkpoints are written atomically either way).
+    static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing this update and writing the checkpoint (Ctrl-C again to quit now)");
+    });
+    let done = gpugym::learn::train_until(&mut ppo, &cfg, &mut run, &STOP, |m| {
         if let Some(r) = m.get("charts/episodic_return").filter(|r| r.is_finite()) {
             recent = r;
         }
@@ -440,6 +449,16 @@ fn train(
         }
     })?;
     bar.finish();
+    if !done {
+        println!(
+            "stopped at update {} (step {}); checkpoint: {}",
+            ppo.update,
+            ppo.global_step,
+            run.checkpoint_path().display()
+        );
+        println!("continue with: gpugym train --resume {}", run.path.display());
+        std::process::exit(130);
+    }
     let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, cfg.run.eval_episodes)?;
     std::fs::write(run.path.join("eval.json"), serde_json::to_string_pretty(&report)?)?;
     let gif = run.path.join("episode.gif");

@@ -210,3 +210,38 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     assert_eq!(std::fs::read(dir.join("metrics.csv")).unwrap(), metrics);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn ctrl_c_stops_training_with_a_checkpoint_that_resume_continues() {
+    let dir = std::env::temp_dir().join(format!("gpugym-cli-sigint-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_gpugym"))
+        .args(["train", "--config", "configs/ppo_cartpole.toml", "--backend", "cpu", "--quiet", "--out", d])
+        .args(["--set", "ppo.total_timesteps=50000000", "--set", "run.checkpoint_every=100000"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first logged update, then interrupt as a terminal's Ctrl-C would.
+    let metrics = dir.join("metrics.csv");
+    let t0 = std::time::Instant::now();
+    while !metrics.exists() && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    assert!(metrics.exists(), "training never logged an update");
+    assert!(!dir.join("checkpoint.bin").exists(), "no periodic checkpoint yet (checkpoint_every is huge)");
+    let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(130), "{stdout}{stderr}");
+    assert!(stdout.contains("continue with: gpugym train --resume"), "{stdout}");
+    assert!(dir.join("checkpoint.bin").exists(), "the interrupt wrote a checkpoint");
+    // The checkpoint is complete: the run reopens from it.
+    let (code, out, err) = gpugym(&["eval", "--run", d, "--episodes", "2", "--json", "--backend", "cpu"], "");
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(json(out.trim())["episodes"], 2);
+    std::fs::remove_dir_all(&dir).ok();
+}

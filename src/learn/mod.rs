@@ -16,6 +16,7 @@ use ppo::{Metrics, Ppo};
 use run::{CheckpointState, RunDir, TrainConfig};
 use serde::Serialize;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Where the simulator runs during training and evaluation.
 #[derive(Clone)]
@@ -71,17 +72,35 @@ pub fn save_checkpoint(ppo: &Ppo, run: &RunDir) -> Result<()> {
 }
 
 /// Train to the end of the config's budget, logging and checkpointing as it goes.
-pub fn train(ppo: &mut Ppo, cfg: &TrainConfig, run: &mut RunDir, mut on_update: impl FnMut(&Metrics)) -> Result<()> {
+pub fn train(ppo: &mut Ppo, cfg: &TrainConfig, run: &mut RunDir, on_update: impl FnMut(&Metrics)) -> Result<()> {
+    train_until(ppo, cfg, run, &AtomicBool::new(false), on_update).map(|_| ())
+}
+
+/// [`train`], stopping after the update during which `stop` was set (Ctrl-C in the CLI):
+/// the checkpoint is then written at once, so `--resume` continues from that update.
+/// Returns whether the budget was reached (false: stopped early).
+pub fn train_until(
+    ppo: &mut Ppo,
+    cfg: &TrainConfig,
+    run: &mut RunDir,
+    stop: &AtomicBool,
+    mut on_update: impl FnMut(&Metrics),
+) -> Result<bool> {
     while !ppo.finished() {
         let m = ppo.iterate()?;
         run.log(&m)?;
         on_update(&m);
-        if ppo.update.is_multiple_of(cfg.run.checkpoint_every.max(1)) || ppo.finished() {
+        let stopping = stop.load(Ordering::SeqCst);
+        if stopping || ppo.update.is_multiple_of(cfg.run.checkpoint_every.max(1)) || ppo.finished() {
             save_checkpoint(ppo, run)?;
             run.plot()?;
         }
+        if stopping {
+            return Ok(false);
+        }
     }
-    run.plot()
+    run.plot()?;
+    Ok(true)
 }
 
 /// The deterministic evaluation report (`gpugym eval --json`).
