@@ -67,9 +67,13 @@ enum Cmd {
         /// One JSON object: episodes, mean_return, std_return, mean_length, the env's metric.
         #[arg(long)]
         json: bool,
-        /// Also write an animated GIF of one episode (64x64 frames scaled by 4).
+        /// Also write an animated GIF of the deterministic policy (64x64 frames scaled by 4).
         #[arg(long)]
         gif: Option<PathBuf>,
+        /// Episodes in the GIF, one after another (at most 1000 frames in all: long episodes
+        /// show every k-th frame).
+        #[arg(long, default_value_t = 1)]
+        gif_episodes: usize,
     },
     /// Write a strip of the 64x64 frames an agent sees under random actions.
     Render {
@@ -204,7 +208,9 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Bench(a) => bench(a),
         Cmd::Step { env, backend } => step(env.resolve()?, backend),
         Cmd::Train { config, backend, out, sets, resume, quiet } => train(config, backend, out, sets, resume, quiet),
-        Cmd::Eval { run, episodes, backend, json, gif } => eval(&run, episodes, backend, json, gif),
+        Cmd::Eval { run, episodes, backend, json, gif, gif_episodes } => {
+            eval(&run, episodes, backend, json, gif.map(|g| (g, gif_episodes)))
+        }
         Cmd::Render { env, seed, steps, scale, out, backend } => {
             render(env.resolve()?, seed, steps, scale, &out, backend)
         }
@@ -479,13 +485,22 @@ fn train(
     Ok(())
 }
 
-fn eval(run_dir: &std::path::Path, episodes: usize, backend: Backend, json: bool, gif: Option<PathBuf>) -> Result<()> {
+fn eval(
+    run_dir: &std::path::Path,
+    episodes: usize,
+    backend: Backend,
+    json: bool,
+    gif: Option<(PathBuf, usize)>,
+) -> Result<()> {
     let (run, cfg) = gpugym::learn::run::RunDir::open(run_dir)?;
     let sim = sim_backend(backend)?;
     let ppo = gpugym::learn::learner(&cfg, &run, &learner_device(), &sim, true)?;
-    if let Some(path) = &gif {
-        let n = gpugym::learn::record_gif(&ppo, &cfg, path, 1, 4, 500)?;
-        eprintln!("wrote {n} frames to {}", path.display());
+    if let Some((path, k)) = &gif {
+        if *k == 0 {
+            bail!("--gif-episodes 0: expected >= 1");
+        }
+        let n = gpugym::learn::record_gif(&ppo, &cfg, path, *k, 4, 1000)?;
+        eprintln!("wrote {n} frames of {k} episode(s) to {}", path.display());
     }
     let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, episodes)?;
     if json {

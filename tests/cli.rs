@@ -194,6 +194,27 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     assert_eq!(&bytes[..6], b"GIF89a");
     assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]), 256, "64 px scaled by 4");
     assert!(err.contains("frames"), "{err}");
+    let frames =
+        |e: &str| -> usize { e.split("wrote ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse().unwrap() };
+    let one = frames(&err);
+    let (code, _, err) = gpugym(
+        &[
+            "eval",
+            "--run",
+            d,
+            "--episodes",
+            "1",
+            "--backend",
+            "cpu",
+            "--gif",
+            gif.to_str().unwrap(),
+            "--gif-episodes",
+            "2",
+        ],
+        "",
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(frames(&err) > one, "two episodes make a longer GIF than one: {err}");
     // Resume continues to the (already reached) budget without error; a bad key is named.
     let (code, _, err) = gpugym(&["train", "--resume", d, "--quiet", "--backend", "cpu"], "");
     assert_eq!(code, 0, "{err}");
