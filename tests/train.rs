@@ -43,6 +43,20 @@ fn ppo_solves_cartpole_with_the_shipped_config() {
 }
 
 #[test]
+fn ppo_runs_dino_to_the_step_limit_with_the_shipped_config() {
+    // Issue 4: >= 90 % of evaluation episodes reach the 10,000-step limit.
+    let cfg = config("ppo_dino.toml", &[]);
+    let mut run = RunDir::create(Some(tmp("dino")), &cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
+    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
+    let report = evaluate(&ppo, &cfg, &sim, 100).unwrap();
+    eprintln!("dino: {:.0} % of 100 episodes reach the limit", 100.0 * report.full_length_rate);
+    assert!(report.full_length_rate >= 0.9, "only {:.0} % reach the limit", 100.0 * report.full_length_rate);
+    std::fs::remove_dir_all(&run.path).ok();
+}
+
+#[test]
 fn ppo_hovers_the_quadcopter_better_than_the_thesis() {
     let cfg = config("ppo_quadcopter.toml", &[]);
     let mut run = RunDir::create(Some(tmp("quadcopter")), &cfg).unwrap();
