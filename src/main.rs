@@ -40,9 +40,14 @@ enum Cmd {
         /// A run config (see configs/ppo_cartpole.toml).
         #[arg(long, required_unless_present = "resume")]
         config: Option<PathBuf>,
-        /// Where the simulator runs (the learner runs on burn's CPU backend, flex).
+        /// Where the simulator runs.
         #[arg(long, value_enum, default_value = "auto")]
         backend: Backend,
+        /// Where the networks run: `cpu` = burn's flex backend; `gpu` = burn's wgpu backend
+        /// on the simulator's GPU device (any adapter, lavapipe included); `auto` = the GPU
+        /// when the simulator runs on a hardware GPU, else the CPU.
+        #[arg(long, value_enum, default_value = "auto")]
+        learner: Backend,
         /// Run directory (default: runs/<env>-<unix time>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -207,7 +212,9 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Envs { json } => envs(json),
         Cmd::Bench(a) => bench(a),
         Cmd::Step { env, backend } => step(env.resolve()?, backend),
-        Cmd::Train { config, backend, out, sets, resume, quiet } => train(config, backend, out, sets, resume, quiet),
+        Cmd::Train { config, backend, learner, out, sets, resume, quiet } => {
+            train(config, backend, learner, out, sets, resume, quiet)
+        }
         Cmd::Eval { run, episodes, backend, json, gif, gif_episodes } => {
             eval(&run, episodes, backend, json, gif.map(|g| (g, gif_episodes)))
         }
@@ -384,8 +391,20 @@ fn write_strip(frames: &[Vec<u8>], scale: usize, out: &std::path::Path) -> Resul
 }
 
 /// The learner's device: burn's CPU backend (flex) with autodiff, chosen here and only here.
-fn learner_device() -> burn::prelude::Device {
-    burn::prelude::Device::flex().autodiff()
+/// The learner's device and a line saying what it is.
+fn learner_device(choice: Backend, sim: &gpugym::learn::SimBackend) -> Result<(burn::prelude::Device, String)> {
+    let cpu = || {
+        (burn::prelude::Device::flex().autodiff(), format!("burn flex (CPU, {} threads)", rayon::current_num_threads()))
+    };
+    let ctx = match (choice, &sim.ctx) {
+        (Backend::Cpu, _) => return Ok(cpu()),
+        (Backend::Auto, Some(ctx)) if !ctx.is_software() => ctx.clone(),
+        (Backend::Auto, _) => return Ok(cpu()),
+        (Backend::Gpu, Some(ctx)) => ctx.clone(),
+        (Backend::Gpu, None) => gpugym::sim::gpu::GpuContext::new()?,
+    };
+    let shared = if sim.ctx.is_some() { ", shared with the simulator" } else { "" };
+    Ok((gpugym::learn::wgpu_learner_device(&ctx)?, format!("burn wgpu on {}{shared}", ctx.describe())))
 }
 
 fn sim_backend(backend: Backend) -> Result<gpugym::learn::SimBackend> {
@@ -396,6 +415,7 @@ fn sim_backend(backend: Backend) -> Result<gpugym::learn::SimBackend> {
 fn train(
     config: Option<PathBuf>,
     backend: Backend,
+    learner: Backend,
     out: Option<PathBuf>,
     sets: Vec<String>,
     resume: Option<PathBuf>,
@@ -419,12 +439,9 @@ fn train(
         }
         (None, None) => bail!("give --config FILE or --resume DIR"),
     };
-    eprintln!(
-        "learner: burn flex (CPU, {} threads); run directory: {}",
-        rayon::current_num_threads(),
-        run.path.display()
-    );
-    let mut ppo = gpugym::learn::learner(&cfg, &run, &learner_device(), &sim, resuming)?;
+    let (device, what) = learner_device(learner, &sim)?;
+    eprintln!("learner: {what}; run directory: {}", run.path.display());
+    let mut ppo = gpugym::learn::learner(&cfg, &run, &device, &sim, resuming)?;
     let total = cfg.ppo.num_updates() as u64 * cfg.ppo.batch_size() as u64;
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     bar.set_style(
@@ -494,7 +511,8 @@ fn eval(
 ) -> Result<()> {
     let (run, cfg) = gpugym::learn::run::RunDir::open(run_dir)?;
     let sim = sim_backend(backend)?;
-    let ppo = gpugym::learn::learner(&cfg, &run, &learner_device(), &sim, true)?;
+    let (device, _) = learner_device(Backend::Cpu, &sim)?;
+    let ppo = gpugym::learn::learner(&cfg, &run, &device, &sim, true)?;
     if let Some((path, k)) = &gif {
         if *k == 0 {
             bail!("--gif-episodes 0: expected >= 1");

@@ -225,3 +225,51 @@ fn every_shipped_run_config_loads() {
     }
     assert!(n >= 5, "{n} run configs");
 }
+
+#[test]
+fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
+    // On any adapter (lavapipe in CI), tiny shapes only: burn's wgpu backend on a software
+    // rasteriser compiles each kernel on first use.
+    let ctx = match gpugym::sim::gpu::GpuContext::new() {
+        Ok(ctx) => ctx,
+        Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => panic!("GPUGYM_REQUIRE_GPU=1 but {e}"),
+        Err(e) => return eprintln!("SKIPPED: no GPU adapter: {e}"),
+    };
+    let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
+    // The same weights compute the same policy on both backends.
+    let cpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, false, &device());
+    let record = cpu_model.clone().into_record();
+    let gpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, false, &gpu).load_record(record);
+    let obs: Vec<f32> = (0..3 * 4).map(|i| (i as f32 * 0.7).sin()).collect();
+    let out = |m: &gpugym::learn::nets::ActorCritic, d: &Device| {
+        let (p, v) = m.policy_value(Tensor::from_data(TensorData::new(obs.clone(), [3, 4]), d));
+        let mut all = p.into_data().try_to_vec::<f32>().unwrap();
+        all.extend(v.into_data().try_to_vec::<f32>().unwrap());
+        all
+    };
+    let (c, g) = (out(&cpu_model, &device()), out(&gpu_model, &gpu));
+    assert!(c.iter().any(|v| v.abs() > 1e-3), "{c:?}");
+    for (a, b) in c.iter().zip(&g) {
+        assert!((a - b).abs() <= 1e-5 * (1.0 + a.abs()), "flex {a} vs wgpu {b}");
+    }
+    // One PPO update with the simulator and the learner on the same device.
+    let cfg = config(
+        "ppo_cartpole.toml",
+        &[
+            "ppo.num_envs=2",
+            "ppo.num_steps=8",
+            "ppo.num_minibatches=2",
+            "ppo.update_epochs=1",
+            "ppo.total_timesteps=16",
+            "ppo.hidden=[8]",
+        ],
+    );
+    let mut run = RunDir::create(Some(tmp("wgpu-learner")), &cfg).unwrap();
+    let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
+    let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();
+    let mut losses = Vec::new();
+    train(&mut ppo, &cfg, &mut run, |m| losses.push(m.get("losses/value_loss").unwrap_or(f64::NAN))).unwrap();
+    assert_eq!(ppo.global_step, 16);
+    assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
+    std::fs::remove_dir_all(&run.path).ok();
+}

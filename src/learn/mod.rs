@@ -35,6 +35,25 @@ impl SimBackend {
     }
 }
 
+/// burn's wgpu backend on the simulator's own adapter, device and queue (one GPU context
+/// for the env batch and the networks), autodiff-wrapped for training. burn compiles its
+/// kernels to WGSL here (no SPIR-V passthrough, no fusion), so the device needs no
+/// features beyond the ones `GpuContext` opens.
+pub fn wgpu_learner_device(ctx: &GpuContext) -> Result<Device> {
+    let setup = burn::tensor::wgpu::WgpuSetup {
+        instance: ctx.instance.clone(),
+        adapter: ctx.adapter.clone(),
+        device: ctx.device.clone(),
+        queue: ctx.queue.clone(),
+        backend: ctx.info.backend,
+    };
+    let device = Device::wgpu_options()
+        .setup(setup)
+        .init()
+        .map_err(|e| Error::Gpu(format!("burn's wgpu runtime on {}: {e}", ctx.describe())))?;
+    Ok(device.autodiff())
+}
+
 /// Build the learner for a config, fresh or from the run's checkpoint.
 pub fn learner(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, resume: bool) -> Result<Ppo> {
     let seed = cfg.run.seed;

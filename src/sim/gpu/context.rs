@@ -37,7 +37,9 @@ impl GpuContext {
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("gpugym"),
-            required_features: wgpu::Features::empty(),
+            // Everything the adapter offers but mappable primary buffers, as burn's own wgpu
+            // runtime asks for (its kernels use 64-bit integers): the learner shares this device.
+            required_features: adapter.features().difference(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS),
             required_limits: adapter.limits(),
             ..Default::default()
         }))
