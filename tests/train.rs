@@ -20,16 +20,24 @@ fn tmp(name: &str) -> std::path::PathBuf {
     d
 }
 
-#[test]
-fn ppo_solves_cartpole_with_the_shipped_config() {
-    let cfg = config("ppo_cartpole.toml", &[]);
-    let mut run = RunDir::create(Some(tmp("cartpole")), &cfg).unwrap();
+/// Train a shipped config to its budget on the CPU; the learner, its config and the 100-episode
+/// evaluation. The run directory is removed.
+fn train_shipped(name: &str) -> (gpugym::learn::ppo::Ppo, TrainConfig, gpugym::learn::EvalReport) {
+    let cfg = config(name, &[]);
+    let mut run = RunDir::create(Some(tmp(name.trim_end_matches(".toml"))), &cfg).unwrap();
     let sim = SimBackend::cpu();
     let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
-    let t = std::time::Instant::now();
     train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
-    assert!(ppo.global_step <= 500_000);
     let report = evaluate(&ppo, &cfg, &sim, 100).unwrap();
+    std::fs::remove_dir_all(&run.path).ok();
+    (ppo, cfg, report)
+}
+
+#[test]
+fn ppo_solves_cartpole_with_the_shipped_config() {
+    let t = std::time::Instant::now();
+    let (ppo, _, report) = train_shipped("ppo_cartpole.toml");
+    assert!(ppo.global_step <= 500_000);
     eprintln!(
         "cartpole: {} steps in {:.1}s, eval mean return {:.1} +- {:.1}",
         ppo.global_step,
@@ -39,32 +47,20 @@ fn ppo_solves_cartpole_with_the_shipped_config() {
     );
     assert_eq!(report.episodes, 100);
     assert!(report.mean_return >= 475.0, "mean return {} over 100 episodes", report.mean_return);
-    std::fs::remove_dir_all(&run.path).ok();
 }
 
 #[test]
 fn ppo_runs_dino_to_the_step_limit_with_the_shipped_config() {
     // Issue 4: >= 90 % of evaluation episodes reach the 10,000-step limit.
-    let cfg = config("ppo_dino.toml", &[]);
-    let mut run = RunDir::create(Some(tmp("dino")), &cfg).unwrap();
-    let sim = SimBackend::cpu();
-    let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
-    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
-    let report = evaluate(&ppo, &cfg, &sim, 100).unwrap();
+    let (_, _, report) = train_shipped("ppo_dino.toml");
     eprintln!("dino: {:.0} % of 100 episodes reach the limit", 100.0 * report.full_length_rate);
     assert!(report.full_length_rate >= 0.9, "only {:.0} % reach the limit", 100.0 * report.full_length_rate);
-    std::fs::remove_dir_all(&run.path).ok();
 }
 
 #[test]
 fn ppo_hovers_the_quadcopter_better_than_the_thesis() {
-    let cfg = config("ppo_quadcopter.toml", &[]);
-    let mut run = RunDir::create(Some(tmp("quadcopter")), &cfg).unwrap();
-    let sim = SimBackend::cpu();
-    let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
-    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
     // The thesis's task: start at 300, its reward; its best result was about -3.
-    let report = evaluate(&ppo, &cfg, &sim, 100).unwrap();
+    let (ppo, cfg, report) = train_shipped("ppo_quadcopter.toml");
     eprintln!("quadcopter from 300: mean return {:.2} over {} episodes", report.mean_return, report.episodes);
     assert!(report.mean_return >= -3.0, "mean return {}", report.mean_return);
     assert_eq!(report.full_length_rate, 1.0, "no crash");
@@ -88,7 +84,6 @@ fn ppo_hovers_the_quadcopter_better_than_the_thesis() {
     }
     eprintln!("quadcopter from spread starts: worst |y - 300| over steps 250..500 = {worst_late:.2}");
     assert!(worst_late < 5.0, "{worst_late}");
-    std::fs::remove_dir_all(&run.path).ok();
 }
 
 #[test]
