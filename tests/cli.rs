@@ -1,5 +1,7 @@
 //! The command line as a user runs it.
 
+mod common;
+
 use std::io::Write;
 use std::process::{Command, Stdio};
 
@@ -125,10 +127,8 @@ fn render_writes_a_png_strip() {
 
 #[test]
 fn gpu_step_oracle_agrees_with_the_cpu_oracle() {
-    // Needs an adapter (lavapipe in CI, where GPUGYM_REQUIRE_GPU=1 makes its absence fatal).
-    if gpugym::sim::gpu::GpuContext::new().is_err() {
-        assert!(std::env::var("GPUGYM_REQUIRE_GPU").map_or(true, |v| v != "1"), "GPUGYM_REQUIRE_GPU=1 but no adapter");
-        eprintln!("SKIPPED: no GPU adapter");
+    // Needs an adapter (lavapipe in CI).
+    if common::gpu_context().is_none() {
         return;
     }
     let input = "{\"state\": {\"x\": 100.0, \"y\": 200.0, \"vx\": 1.0, \"angle\": 30.0, \"moon_x\": 400.0, \"moon_y\": 300.0}, \"action\": [0.9, 0.0, 0.8], \"t\": 7, \"seed\": 3, \"env_index\": 12}\n\
@@ -265,4 +265,38 @@ fn ctrl_c_stops_training_with_a_checkpoint_that_resume_continues() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(json(out.trim())["episodes"], 2);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn same_seed_same_training_other_seed_other_training() {
+    // Separate processes: burn's CPU backend keeps process-wide state (its RNG, thread pool)
+    // that other tests of one test binary would share.
+    let run = |seed: &str, tag: &str| -> Vec<String> {
+        let dir = std::env::temp_dir().join(format!("gpugym-cli-det-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let d = dir.to_str().unwrap();
+        let seed = format!("run.seed={seed}");
+        let args =
+            ["train", "--config", "configs/ppo_cartpole.toml", "--backend", "cpu", "--learner", "cpu", "--quiet"];
+        let (code, _, err) = gpugym(
+            &[
+                &args[..],
+                &["--out", d, "--set", "ppo.total_timesteps=3072", "--set", &seed, "--set", "run.eval_episodes=3"],
+            ]
+            .concat(),
+            "",
+        );
+        assert_eq!(code, 0, "{err}");
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        let sps = csv.lines().next().unwrap().split(',').position(|h| h == "charts/SPS").unwrap();
+        csv.lines()
+            .skip(1)
+            .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != sps).map(|(_, v)| v).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    let a = run("5", "a");
+    assert_eq!(a.len(), 3, "three updates logged");
+    assert_eq!(a, run("5", "b"), "same seed, same metrics");
+    assert_ne!(a, run("6", "c"), "another seed, other metrics");
 }

@@ -1,26 +1,17 @@
 //! GPU faults give clear errors, never a hang or a panic.
 
+mod common;
+
 use gpugym::ObsMode;
 use gpugym::envs::cartpole::{CartPole, CartPoleParams};
 use gpugym::envs::moon::{Moon, MoonParams};
-use gpugym::sim::gpu::{GpuContext, GpuVecEnv};
+use gpugym::sim::gpu::GpuVecEnv;
 use gpugym::sim::{BatchConfig, VecEnv};
 use std::process::Command;
 
-fn context() -> Option<std::sync::Arc<GpuContext>> {
-    match GpuContext::new() {
-        Ok(c) => Some(c),
-        Err(e) => {
-            assert!(std::env::var("GPUGYM_REQUIRE_GPU").map_or(true, |v| v != "1"), "GPUGYM_REQUIRE_GPU=1 but {e}");
-            eprintln!("SKIPPED: no GPU adapter: {e}");
-            None
-        }
-    }
-}
-
 #[test]
 fn a_batch_over_the_device_limits_says_what_the_limit_is() {
-    let Some(ctx) = context() else { return };
+    let Some(ctx) = common::gpu_context() else { return };
     let batch = BatchConfig { num_envs: 50_000_000, seed: 0, obs: ObsMode::Pixels, action_repeat: 1 };
     let e =
         GpuVecEnv::<Moon>::new(ctx, "moon", MoonParams::default(), batch).err().expect("a 1 TB frame ring cannot fit");
@@ -30,7 +21,7 @@ fn a_batch_over_the_device_limits_says_what_the_limit_is() {
 
 #[test]
 fn bad_actions_are_refused_before_upload() {
-    let Some(ctx) = context() else { return };
+    let Some(ctx) = common::gpu_context() else { return };
     let batch = BatchConfig { num_envs: 8, seed: 0, obs: ObsMode::State, action_repeat: 1 };
     let mut env = GpuVecEnv::<CartPole>::new(ctx, "cartpole", CartPoleParams::default(), batch).unwrap();
     let before = env.obs().to_vec();

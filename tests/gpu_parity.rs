@@ -16,6 +16,8 @@
 //! Without any adapter the tests print why and pass; with `GPUGYM_REQUIRE_GPU=1` (set by
 //! `.ci/run`) a missing adapter fails them.
 
+mod common;
+
 use gpugym::envs::Env;
 use gpugym::sim::gpu::words::{WordKind, to_words};
 use gpugym::sim::gpu::{GpuContext, GpuVecEnv};
@@ -40,20 +42,6 @@ const VARIANTS: &[(&str, &[&str])] = &[
     ("dino", &["rich_obs=true"]),
     ("cartpole", &[]),
 ];
-
-fn context() -> Option<Arc<GpuContext>> {
-    match GpuContext::new() {
-        Ok(ctx) => {
-            eprintln!("gpu parity on {}", ctx.describe());
-            Some(ctx)
-        }
-        Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => panic!("GPUGYM_REQUIRE_GPU=1 but {e}"),
-        Err(e) => {
-            eprintln!("SKIPPED: no GPU adapter: {e}");
-            None
-        }
-    }
-}
 
 fn config(env: &str, sets: &[&str], obs: ObsMode) -> EnvConfig {
     let mut c = EnvConfig::new(env).unwrap();
@@ -221,7 +209,7 @@ fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
 
 #[test]
 fn gpu_matches_cpu_for_every_env() {
-    let Some(ctx) = context() else { return };
+    let Some(ctx) = common::gpu_context() else { return };
     for &(env, sets) in VARIANTS {
         let label = format!("{env} {sets:?}");
         let cfg = config(env, sets, ObsMode::State);
@@ -238,7 +226,7 @@ fn gpu_matches_cpu_for_every_env() {
 fn gpu_matches_cpu_with_action_repeat() {
     // Three physics steps per step: summed rewards, the first end stops the repeat, and the
     // frame is the one after the last physics step, on both backends.
-    let Some(ctx) = context() else { return };
+    let Some(ctx) = common::gpu_context() else { return };
     for env in ["moon", "dino", "cartpole"] {
         let label = format!("{env} action_repeat=3");
         let sets = ["action_repeat=3"];
@@ -254,7 +242,7 @@ fn gpu_matches_cpu_with_action_repeat() {
 #[test]
 fn gpu_reset_matches_cpu_reset_exactly_for_discrete_draws() {
     // Reset draws only uniforms (exact on both sides) and affine maps of them.
-    let Some(ctx) = context() else { return };
+    let Some(ctx) = common::gpu_context() else { return };
     let cfg = config("dino", &[], ObsMode::State);
     let (cpu, _) = gpugym::sim::make(&cfg, 1000, 77, gpugym::Backend::Cpu, None).unwrap();
     let (gpu, _) = gpugym::sim::make(&cfg, 1000, 77, gpugym::Backend::Gpu, Some(ctx)).unwrap();

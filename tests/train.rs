@@ -1,6 +1,8 @@
 //! The learner reaches known-good results (release-mode tests, burn's CPU backend), and
 //! its run machinery (checkpoints, resume, determinism, config errors) works.
 
+mod common;
+
 use burn::prelude::*;
 use gpugym::learn::run::{RunDir, TrainConfig};
 use gpugym::learn::{SimBackend, evaluate, learner, save_checkpoint, train};
@@ -136,22 +138,6 @@ fn checkpoints_restore_weights_optimizer_and_counters() {
 }
 
 #[test]
-fn same_seed_same_training_other_seed_other_training() {
-    let go = |seed: &str| {
-        let cfg = config("ppo_cartpole.toml", &["ppo.total_timesteps=2048", &format!("run.seed={seed}")]);
-        let run = RunDir::create(Some(tmp(&format!("det{seed}"))), &cfg).unwrap();
-        let mut p = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
-        let ms: Vec<Vec<f64>> = (0..cfg.ppo.num_updates())
-            .map(|_| p.iterate().unwrap().values.iter().filter(|(k, _)| !k.contains("SPS")).map(|(_, v)| *v).collect())
-            .collect();
-        std::fs::remove_dir_all(&run.path).ok();
-        format!("{ms:?}")
-    };
-    assert_eq!(go("5"), go("5"));
-    assert_ne!(go("5"), go("6"));
-}
-
-#[test]
 fn train_config_errors_name_the_key() {
     let msg = |sets: &[&str]| {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/ppo_cartpole.toml");
@@ -225,14 +211,10 @@ fn every_shipped_run_config_loads() {
 fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
     // On any adapter (lavapipe in CI), tiny shapes only: burn's wgpu backend on a software
     // rasteriser compiles each kernel on first use.
-    let ctx = match gpugym::sim::gpu::GpuContext::new() {
-        Ok(ctx) => ctx,
-        Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => panic!("GPUGYM_REQUIRE_GPU=1 but {e}"),
-        Err(e) => return eprintln!("SKIPPED: no GPU adapter: {e}"),
-    };
+    let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
     // The same weights compute the same policy on both backends.
-    let cpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, false, &device());
+    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, 4, &[8], 2, false, false, &device());
     let record = cpu_model.clone().into_record();
     let gpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, false, &gpu).load_record(record);
     let obs: Vec<f32> = (0..3 * 4).map(|i| (i as f32 * 0.7).sin()).collect();

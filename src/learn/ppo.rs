@@ -370,14 +370,14 @@ impl Ppo {
                 format!("{} but the env batch has {}", cfg.num_envs, env.num_envs()),
             ));
         }
-        device.seed(seed);
         let space = env.action_space().clone();
         let outputs = match &space {
             ActionSpace::Discrete(k) => *k as usize,
             ActionSpace::Box { low, .. } => low.len(),
         };
         let pixels = env.obs_mode() == ObsMode::Pixels;
-        let model = ActorCritic::new(env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), pixels, &device);
+        let model =
+            ActorCritic::seeded(seed, env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), pixels, &device);
         let optim = AdamConfig::new().with_epsilon(1e-5).init();
         let mut obs = Vec::new();
         read_obs(env.as_ref(), &mut obs)?;
