@@ -61,7 +61,7 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
-    /// Evaluate a run's deterministic policy.
+    /// Evaluate a run's deterministic policy (or with --sample its stochastic one).
     Eval {
         #[arg(long)]
         run: PathBuf,
@@ -72,13 +72,16 @@ enum Cmd {
         /// One JSON object: episodes, mean_return, std_return, mean_length, the env's metric.
         #[arg(long)]
         json: bool,
-        /// Also write an animated GIF of the deterministic policy (64x64 frames scaled by 4).
+        /// Also write an animated GIF of the policy (64x64 frames scaled by 4).
         #[arg(long)]
         gif: Option<PathBuf>,
         /// Episodes in the GIF, one after another (at most 1000 frames in all: long episodes
         /// show every k-th frame).
         #[arg(long, default_value_t = 1)]
         gif_episodes: usize,
+        /// Sample actions from the policy (as in training) instead of taking its mode.
+        #[arg(long)]
+        sample: bool,
     },
     /// Write a strip of the 64x64 frames an agent sees under random actions.
     Render {
@@ -215,8 +218,8 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Train { config, backend, learner, out, sets, resume, quiet } => {
             train(config, backend, learner, out, sets, resume, quiet)
         }
-        Cmd::Eval { run, episodes, backend, json, gif, gif_episodes } => {
-            eval(&run, episodes, backend, json, gif.map(|g| (g, gif_episodes)))
+        Cmd::Eval { run, episodes, backend, json, gif, gif_episodes, sample } => {
+            eval(&run, episodes, backend, json, gif.map(|g| (g, gif_episodes)), sample)
         }
         Cmd::Render { env, seed, steps, scale, out, backend } => {
             render(env.resolve()?, seed, steps, scale, &out, backend)
@@ -442,6 +445,9 @@ fn train(
     let (device, what) = learner_device(learner, &sim)?;
     eprintln!("learner: {what}; run directory: {}", run.path.display());
     let mut ppo = gpugym::learn::learner(&cfg, &run, &device, &sim, resuming)?;
+    if ppo.observations_on_device() {
+        eprintln!("observations: gathered from the simulator's frames into the learner's tensors on the GPU");
+    }
     let total = cfg.ppo.num_updates() as u64 * cfg.ppo.batch_size() as u64;
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     bar.set_style(
@@ -485,20 +491,26 @@ fn train(
     let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, cfg.run.eval_episodes)?;
     std::fs::write(run.path.join("eval.json"), serde_json::to_string_pretty(&report)?)?;
     let gif = run.path.join("episode.gif");
-    gpugym::learn::record_gif(&ppo, &cfg, &gif, 1, 4, 500)?;
+    gpugym::learn::record_gif(&ppo, &cfg, &gif, 1, 4, 500, false)?;
     println!("run directory: {}", run.path.display());
     println!("  metrics:    {}", run.path.join("metrics.csv").display());
     println!("  curve:      {}", run.path.join("curve.png").display());
     println!("  gif:        {} (one evaluation episode)", gif.display());
     println!("  checkpoint: {}", run.checkpoint_path().display());
-    println!(
-        "  evaluation: {} episodes, mean return {:.2} +- {:.2}, mean length {:.1}{}",
-        report.episodes,
-        report.mean_return,
-        report.std_return,
-        report.mean_length,
-        report.metric.map(|k| format!(", mean {k} {:.2}", report.mean_metric.unwrap_or(0.0))).unwrap_or_default()
-    );
+    // The sampled policy too: it is what the training curve measures, and a pixel policy
+    // can act well sampled before its argmax does.
+    let sampled = gpugym::learn::evaluate_policy(&ppo, &cfg, &sim, cfg.run.eval_episodes, true)?;
+    for r in [&report, &sampled] {
+        println!(
+            "  evaluation: {} episodes, {} policy: mean return {:.2} +- {:.2}, mean length {:.1}{}",
+            r.episodes,
+            r.policy,
+            r.mean_return,
+            r.std_return,
+            r.mean_length,
+            r.metric.map(|k| format!(", mean {k} {:.2}", r.mean_metric.unwrap_or(0.0))).unwrap_or_default()
+        );
+    }
     Ok(())
 }
 
@@ -508,6 +520,7 @@ fn eval(
     backend: Backend,
     json: bool,
     gif: Option<(PathBuf, usize)>,
+    sample: bool,
 ) -> Result<()> {
     let (run, cfg) = gpugym::learn::run::RunDir::open(run_dir)?;
     let sim = sim_backend(backend)?;
@@ -517,10 +530,10 @@ fn eval(
         if *k == 0 {
             bail!("--gif-episodes 0: expected >= 1");
         }
-        let n = gpugym::learn::record_gif(&ppo, &cfg, path, *k, 4, 1000)?;
+        let n = gpugym::learn::record_gif(&ppo, &cfg, path, *k, 4, 1000, sample)?;
         eprintln!("wrote {n} frames of {k} episode(s) to {}", path.display());
     }
-    let report = gpugym::learn::evaluate(&ppo, &cfg, &sim, episodes)?;
+    let report = gpugym::learn::evaluate_policy(&ppo, &cfg, &sim, episodes, sample)?;
     if json {
         let mut v = serde_json::to_value(&report)?;
         if let (Some(k), Some(x)) = (report.metric, report.mean_metric) {
@@ -532,8 +545,13 @@ fn eval(
         println!("{v}");
     } else {
         println!(
-            "{} episodes: mean return {:.2} +- {:.2}, mean length {:.1}",
-            report.episodes, report.mean_return, report.std_return, report.mean_length
+            "{} episodes, {} policy: mean return {:.2} +- {:.2}, mean length {:.1}{}",
+            report.episodes,
+            report.policy,
+            report.mean_return,
+            report.std_return,
+            report.mean_length,
+            report.metric.map(|k| format!(", mean {k} {:.2}", report.mean_metric.unwrap_or(0.0))).unwrap_or_default()
         );
     }
     Ok(())

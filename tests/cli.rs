@@ -172,6 +172,7 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     );
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("run directory") && out.contains("evaluation: 5 episodes"), "{out}");
+    let out_train = out.clone();
     assert!(out.contains("gif:"), "{out}");
     for f in ["config.toml", "metrics.csv", "checkpoint.bin", "eval.json", "curve.png", "episode.gif"] {
         assert!(dir.join(f).exists(), "{f} missing");
@@ -185,6 +186,17 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
         assert!(!r[k].is_null(), "missing {k} in {r}");
     }
     assert_eq!(r["episodes"], 7);
+    assert_eq!(r["policy"], "deterministic");
+    // The sampled policy: seeded, so the same run evaluates the same way twice.
+    assert!(out_train.contains("deterministic policy") && out_train.contains("sampled policy"), "{out_train}");
+    let sampled = || {
+        let (code, out, err) = gpugym(&["eval", "--run", d, "--episodes", "7", "--json", "--sample"], "");
+        assert_eq!(code, 0, "{err}");
+        json(out.trim())
+    };
+    let (s1, s2) = (sampled(), sampled());
+    assert_eq!(s1["policy"], "sampled");
+    assert_eq!(s1["mean_return"], s2["mean_return"]);
     // An animated GIF of an episode, from the env's 64x64 frames.
     let gif = dir.join("episode.gif");
     let (code, _, err) =

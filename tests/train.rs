@@ -151,6 +151,14 @@ fn train_config_errors_name_the_key() {
     assert!(msg(&["algo.x=1"]).contains("algo"));
     assert!(msg(&["env.env=\"nope\""]).contains("nope"));
     assert!(msg(&["run.eval_episodes=0"]).contains("eval_episodes"));
+    assert!(msg(&["ppo.cnn=\"resnet\""]).contains("resnet"));
+    assert!(msg(&["ppo.aux_reward_coef=-1"]).contains("aux_reward_coef"));
+    // The auxiliary head needs a CNN torso: refused on a state env when the learner is built.
+    let cfg = config("ppo_cartpole.toml", &["ppo.aux_reward_coef=0.5"]);
+    let run = RunDir::create(Some(tmp("aux-state")), &cfg).unwrap();
+    let e = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).err().expect("refused").to_string();
+    assert!(e.contains("aux_reward_coef") && e.contains("pixel"), "{e}");
+    std::fs::remove_dir_all(&run.path).ok();
     // GPU-only overrides apply once, into the resolved config, and name a bad key.
     let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_envs=64\", \"run.seed=9\"]"]);
     assert_eq!(cfg.ppo.num_envs, 8);
@@ -163,31 +171,46 @@ fn train_config_errors_name_the_key() {
 
 #[test]
 fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
-    // A tiny pixel run: two instances, eight steps, one update: the CNN torso, pixel
-    // rollout storage and final-stack bootstrapping all run (no learning result expected).
-    let cfg = config(
-        "ppo_pixel_lander.toml",
-        &[
-            "ppo.num_envs=2",
-            "ppo.num_steps=8",
-            "ppo.num_minibatches=2",
-            "ppo.update_epochs=1",
-            "ppo.total_timesteps=16",
-            "env.params.max_episode_steps=5",
-        ],
-    );
-    let mut run = RunDir::create(Some(tmp("pixels")), &cfg).unwrap();
-    let sim = SimBackend::cpu();
-    let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
-    assert!(ppo.model.cnn.is_some());
-    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
-    let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
-    let row: Vec<f64> = csv.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
-    assert_eq!(row[0], 16.0, "global step");
-    assert!(row.iter().skip(2).filter(|v| v.is_finite()).count() >= 8, "losses are finite: {row:?}");
-    let report = evaluate(&ppo, &cfg, &sim, 2).unwrap();
-    assert_eq!((report.episodes, report.mean_length), (2, 5.0));
-    std::fs::remove_dir_all(&run.path).ok();
+    // A tiny pixel run per CNN: two instances, eight steps, one update: the torso, pixel
+    // rollout storage and final-stack bootstrapping all run (no learning result expected);
+    // with reward normalisation and the auxiliary reward head, whose state a resume restores.
+    for cnn in ["nature", "fine", "spatial"] {
+        let cnn_set = format!("ppo.cnn=\"{cnn}\"");
+        let cfg = config(
+            "ppo_pixel_lander.toml",
+            &[
+                "ppo.num_envs=2",
+                "ppo.num_steps=8",
+                "ppo.num_minibatches=2",
+                "ppo.update_epochs=1",
+                "ppo.total_timesteps=16",
+                "ppo.norm_reward=true",
+                "ppo.aux_reward_coef=0.5",
+                "env.params.max_episode_steps=5",
+                &cnn_set,
+            ],
+        );
+        let mut run = RunDir::create(Some(tmp(&format!("pixels-{cnn}"))), &cfg).unwrap();
+        let sim = SimBackend::cpu();
+        let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
+        assert!(ppo.model.cnn.as_ref().is_some_and(|c| format!("{:?}", c.arch()).eq_ignore_ascii_case(cnn)));
+        assert!(ppo.model.aux.is_some());
+        train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
+        let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let row: Vec<f64> = csv.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+        assert_eq!(row[0], 16.0, "global step");
+        assert!(row.iter().skip(2).filter(|v| v.is_finite()).count() >= 9, "{cnn}: losses are finite: {row:?}");
+        let aux = header.iter().position(|h| *h == "losses/aux_reward_loss").expect("an aux loss column");
+        assert!(row[aux].is_finite() && row[aux] > 0.0, "{cnn}: aux loss {}", row[aux]);
+        assert!(ppo.return_rms.count > 16.0, "{cnn}: the return moments saw every step");
+        let report = evaluate(&ppo, &cfg, &sim, 2).unwrap();
+        assert_eq!((report.episodes, report.mean_length), (2, 5.0));
+        save_checkpoint(&ppo, &run).unwrap();
+        let resumed = learner(&cfg, &run, &device(), &sim, true).unwrap();
+        assert_eq!(resumed.return_rms, ppo.return_rms, "{cnn}: the checkpoint keeps the reward moments");
+        std::fs::remove_dir_all(&run.path).ok();
+    }
 }
 
 #[test]
@@ -214,9 +237,9 @@ fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
     // The same weights compute the same policy on both backends.
-    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, 4, &[8], 2, false, false, &device());
+    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, 4, &[8], 2, false, None, &device());
     let record = cpu_model.clone().into_record();
-    let gpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, false, &gpu).load_record(record);
+    let gpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, None, &gpu).load_record(record);
     let obs: Vec<f32> = (0..3 * 4).map(|i| (i as f32 * 0.7).sin()).collect();
     let out = |m: &gpugym::learn::nets::ActorCritic, d: &Device| {
         let (p, v) = m.policy_value(Tensor::from_data(TensorData::new(obs.clone(), [3, 4]), d));
@@ -249,4 +272,81 @@ fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
     assert_eq!(ppo.global_step, 16);
     assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
     std::fs::remove_dir_all(&run.path).ok();
+}
+
+#[test]
+fn frame_stacks_reach_the_learners_tensor_on_the_device_as_the_host_path_reads_them() {
+    let Some(ctx) = common::gpu_context() else { return };
+    let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
+    assert!(gpugym::learn::device::FrameGather::supports(&gpu));
+    assert!(!gpugym::learn::device::FrameGather::supports(&device()), "flex has no wgpu buffers");
+    let gather = gpugym::learn::device::FrameGather::new(ctx.clone()).unwrap();
+    // A short episode limit, so that some instances finish and restart (their stacks are
+    // padded with the first frame; their final stacks are the ones before the reset).
+    let mut cfg = gpugym::EnvConfig::new("pixel_lander").unwrap();
+    cfg.set("max_episode_steps=6").unwrap();
+    cfg.set("action_mode=discrete").unwrap();
+    let n = 3;
+    let (mut env, _) = gpugym::sim::make(&cfg, n, 5, gpugym::Backend::Gpu, Some(ctx.clone())).unwrap();
+    let mut finished = 0;
+    for step in 0..8u32 {
+        let actions: Vec<f32> = (0..n as u32).map(|i| ((i * 5 + step * 7) % 12) as f32).collect();
+        env.step(&actions).unwrap();
+        let frames = env.device_frames().expect("a GPU pixel batch exposes its frames");
+        let got = gather.gather(&frames, &gpu, false).unwrap();
+        assert_eq!(got.dims(), [n, gpugym::learn::nets::PIXEL_OBS]);
+        let got = got.into_data().try_to_vec::<f32>().unwrap();
+        let mut want = vec![0u8; n * gpugym::learn::nets::PIXEL_OBS];
+        env.pixels_into(&mut want).unwrap();
+        assert!(want.iter().any(|&p| p == 255) && want.iter().any(|&p| p == 128), "rocket and moon drawn");
+        assert!(got.iter().zip(&want).all(|(g, w)| *g == *w as f32), "step {step}: the stacks differ");
+        let done: Vec<usize> = (0..n).filter(|&i| env.truncated()[i] != 0 || env.terminated()[i] != 0).collect();
+        if !done.is_empty() {
+            let fin = gather.gather(&env.device_frames().unwrap(), &gpu, true).unwrap();
+            let fin = fin.into_data().try_to_vec::<f32>().unwrap();
+            let mut want = vec![0u8; gpugym::learn::nets::PIXEL_OBS];
+            for &i in &done {
+                env.final_pixels_into(i, &mut want).unwrap();
+                let row = &fin[i * want.len()..(i + 1) * want.len()];
+                assert!(row.iter().zip(&want).all(|(g, w)| *g == *w as f32), "step {step}: final stack {i} differs");
+                finished += 1;
+            }
+        }
+    }
+    assert!(finished >= n, "every instance finished an episode ({finished})");
+}
+
+#[test]
+fn a_pixel_update_with_frames_kept_on_the_device_equals_one_through_the_host() {
+    // lavapipe in CI: two instances, four steps, the CNN on burn's wgpu backend.
+    let Some(ctx) = common::gpu_context() else { return };
+    let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
+    let cfg = config(
+        "ppo_pixel_lander.toml",
+        &[
+            "ppo.num_envs=2",
+            "ppo.num_steps=4",
+            "ppo.num_minibatches=2",
+            "ppo.update_epochs=1",
+            "ppo.total_timesteps=8",
+            "env.params.max_episode_steps=12", // a truncation inside the rollout (repeat 4)
+        ],
+    );
+    let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
+    let run_one = |device_obs: bool| {
+        let run = RunDir::create(Some(tmp(&format!("device-obs-{device_obs}"))), &cfg).unwrap();
+        let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();
+        assert!(ppo.observations_on_device(), "the default on a shared GPU device");
+        ppo.set_device_observations(device_obs).unwrap();
+        assert_eq!(ppo.observations_on_device(), device_obs);
+        let m = ppo.iterate().unwrap();
+        std::fs::remove_dir_all(&run.path).ok();
+        ["losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/approx_kl"]
+            .map(|k| m.get(k).unwrap_or(f64::NAN))
+    };
+    let (dev, host) = (run_one(true), run_one(false));
+    assert!(dev.iter().all(|v| v.is_finite()) && dev[0] > 0.0, "{dev:?}");
+    for (d, h) in dev.iter().zip(&host) {
+        assert!((d - h).abs() <= 1e-5 * (1.0 + h.abs()), "device path {dev:?} vs host path {host:?}");
+    }
 }

@@ -3,6 +3,7 @@
 //! names), run directories, metrics and checkpoints in [`run`]. The device is chosen by the
 //! caller (the binary): library code never picks one.
 
+pub mod device;
 pub mod nets;
 pub mod ppo;
 pub mod run;
@@ -77,6 +78,7 @@ pub fn learner(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBacken
         ppo.optim = ppo.optim.clone().from_bytes(burn::tensor::Bytes::from_bytes_vec(optim)).map_err(bad)?;
         ppo.update = s.update;
         ppo.global_step = s.global_step;
+        ppo.return_rms = s.return_rms.unwrap_or_default();
     }
     Ok(ppo)
 }
@@ -86,7 +88,12 @@ pub fn save_checkpoint(ppo: &Ppo, run: &RunDir) -> Result<()> {
     let gpu = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
     let model = ppo.model.clone().into_record().into_bytes().map_err(gpu)?;
     let optim = ppo.optim.into_bytes().map_err(gpu)?;
-    let state = CheckpointState { update: ppo.update, global_step: ppo.global_step, seed: ppo.seed };
+    let state = CheckpointState {
+        update: ppo.update,
+        global_step: ppo.global_step,
+        seed: ppo.seed,
+        return_rms: Some(ppo.return_rms.clone()),
+    };
     run::write_atomic(&run.checkpoint_path(), &run::pack_checkpoint(&state, &model, &optim))
 }
 
@@ -122,10 +129,12 @@ pub fn train_until(
     Ok(true)
 }
 
-/// The deterministic evaluation report (`gpugym eval --json`).
+/// The evaluation report (`gpugym eval --json`).
 #[derive(Clone, Debug, Serialize)]
 pub struct EvalReport {
     pub env: String,
+    /// `deterministic` (the distribution's mode) or `sampled`.
+    pub policy: &'static str,
     pub episodes: usize,
     pub mean_return: f64,
     pub std_return: f64,
@@ -141,6 +150,18 @@ pub struct EvalReport {
 
 /// Run the deterministic policy for `episodes` episodes (one per instance).
 pub fn evaluate(ppo: &Ppo, cfg: &TrainConfig, sim: &SimBackend, episodes: usize) -> Result<EvalReport> {
+    evaluate_policy(ppo, cfg, sim, episodes, false)
+}
+
+/// [`evaluate`], or with `sampled` the stochastic policy as it acts in training (CleanRL's
+/// evaluation scripts sample): seeded from the run's seed, so repeatable.
+pub fn evaluate_policy(
+    ppo: &Ppo,
+    cfg: &TrainConfig,
+    sim: &SimBackend,
+    episodes: usize,
+    sampled: bool,
+) -> Result<EvalReport> {
     if episodes == 0 {
         return Err(Error::invalid("episodes", "0; expected >= 1"));
     }
@@ -151,12 +172,14 @@ pub fn evaluate(ppo: &Ppo, cfg: &TrainConfig, sim: &SimBackend, episodes: usize)
     let mut env = sim.make(&eval_cfg, episodes, (cfg.run.seed as u32) ^ 0x5EED_E7A1)?;
     let limit = env.max_episode_steps();
     let metric = env.metric_name();
-    let res = ppo::evaluate(&ppo.model, env.as_mut(), &ppo.device)?;
+    let sample = sampled.then_some(cfg.run.seed ^ 0xE7A1_5A3D);
+    let res = ppo::evaluate(&ppo.model, env.as_mut(), &ppo.device, sample)?;
     let n = res.len().max(1) as f64;
     let mean_return = res.iter().map(|r| r.0).sum::<f64>() / n;
     let std_return = (res.iter().map(|r| (r.0 - mean_return).powi(2)).sum::<f64>() / n).sqrt();
     Ok(EvalReport {
         env: cfg.env.env.clone(),
+        policy: if sampled { "sampled" } else { "deterministic" },
         episodes: res.len(),
         mean_return,
         std_return,
@@ -168,7 +191,8 @@ pub fn evaluate(ppo: &Ppo, cfg: &TrainConfig, sim: &SimBackend, episodes: usize)
     })
 }
 
-/// Write an animated GIF of `episodes` episodes of the deterministic policy, from the
+/// Write an animated GIF of `episodes` episodes of the deterministic (or with `sampled`,
+/// the stochastic, seeded) policy, from the
 /// 64x64 frames the env renders, scaled by `scale`, at most `max_frames` frames (every
 /// k-th frame of long episodes). A state-observation policy drives a state batch while a
 /// pixel batch of the same seed takes the same actions: same keys, same episode, frames to
@@ -180,6 +204,7 @@ pub fn record_gif(
     episodes: usize,
     scale: usize,
     max_frames: usize,
+    sampled: bool,
 ) -> Result<usize> {
     use crate::envs::ObsMode;
     use crate::render::{FRAME_PIXELS, FRAME_SIDE};
@@ -203,6 +228,7 @@ pub fn record_gif(
     let mut frames: Vec<Vec<u8>> = Vec::new();
     let mut stack = vec![0u8; 4 * FRAME_PIXELS];
     let (mut done, mut t) = (0, 0usize);
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(cfg.run.seed ^ 0x61F0_5A3D);
     while done < episodes {
         view.pixels_into(&mut stack)?;
         if t % stride == 0 {
@@ -213,7 +239,8 @@ pub fn record_gif(
             None => stack.iter().map(|&p| p as f32).collect(),
         };
         let (out, _) = ppo::forward_pub(&policy, &obs, &ppo.device);
-        let a = ppo::act(&space, &out, log_std.as_deref(), 1, ppo::Policy::Mode);
+        let mode = if sampled { ppo::Policy::Sample(&mut rng) } else { ppo::Policy::Mode };
+        let a = ppo::act(&space, &out, log_std.as_deref(), 1, mode);
         view.step(&a.env)?;
         if let Some(d) = driver.as_mut() {
             d.step(&a.env)?;

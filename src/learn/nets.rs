@@ -5,7 +5,7 @@
 use burn::module::Param;
 use burn::nn::{Initializer, Linear};
 use burn::prelude::*;
-use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::activation::{relu, sigmoid, softmax};
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 
@@ -53,30 +53,109 @@ impl Mlp {
     }
 }
 
-/// Nature-CNN (Mnih et al. 2015) sized for 64x64: `[b, 4, 64, 64]` u8-valued floats in,
-/// `[b, 512]` features out; pixels are scaled by 1/255 here, on the device.
-///
-/// The three convolutions (8x8 stride 4 -> 32, 4x4 stride 2 -> 64, 3x3 stride 1 -> 64) run
-/// as unfold + one matrix product each: the unfold is one `select` of precomputed patch
-/// indices, so forward and backward are large GEMMs plus one gather (scatter-add going back)
-/// per layer, instead of the backend's generic convolution (on flex its backward runs as
-/// transposed and swapped convolutions). Feature maps between layers are NHWC. Each weight
-/// matrix is `[c_in * k * k, c_out]`, the transpose of the flattened NCHW kernel
-/// `[c_out, c_in, k, k]`, so the network is exactly Nature-CNN (the tests check it against
-/// burn's `conv2d`), with PyTorch's orthogonal init of the flattened kernel.
-#[derive(Module, Debug)]
-pub struct NatureCnn {
-    /// `[4 * 8 * 8, 32]`
-    conv1: Linear,
-    /// `[32 * 4 * 4, 64]`
-    conv2: Linear,
-    /// `[64 * 3 * 3, 64]`
-    conv3: Linear,
-    /// `[64 * 4 * 4, 512]`, input in PyTorch's NCHW flatten order.
-    fc: Linear,
+/// Which convolutional torso a pixel policy uses (`ppo.cnn`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CnnArch {
+    /// Nature-CNN (Mnih et al. 2015) on 64x64: 8x8 stride 4 -> 32, 4x4 stride 2 -> 64,
+    /// 3x3 stride 1 -> 64 (`[64, 4, 4]`, 1024 features), fc 512.
+    #[default]
+    Nature,
+    /// A finer first stride for 64x64 scenes of a few pixels wide objects (the pixel
+    /// lander's rocket is a 6 x 4 px triangle): 4x4 stride 2 -> 16, 3x3 stride 2 -> 32,
+    /// 3x3 stride 2 -> 64, 3x3 stride 1 -> 64 (`[64, 5, 5]`, 1600 features), fc 512. About
+    /// the Nature-CNN's multiply-adds (4.7 M against 4.1 M per frame stack).
+    Fine,
+    /// Keypoints (Finn et al. 2016, "Deep Spatial Autoencoders"): 4x4 stride 2 -> 16,
+    /// 3x3 stride 2 -> 32, 3x3 stride 1 -> 32 (`[32, 13, 13]`), then a spatial softmax per
+    /// map whose expected (x, y) are the features (64), fc 512. Positions, and differences
+    /// between them, are then linear in the features.
+    Spatial,
 }
 
-/// Features out of the Nature-CNN.
+/// One convolution: `c_in` maps of `hw x hw` in, `k x k` kernel, stride `s`, `c_out` out.
+#[derive(Clone, Copy, Debug)]
+struct ConvSpec {
+    c_in: usize,
+    hw: usize,
+    k: usize,
+    s: usize,
+    c_out: usize,
+}
+
+impl ConvSpec {
+    fn out_hw(&self) -> usize {
+        (self.hw - self.k) / self.s + 1
+    }
+}
+
+const fn conv(c_in: usize, hw: usize, k: usize, s: usize, c_out: usize) -> ConvSpec {
+    ConvSpec { c_in, hw, k, s, c_out }
+}
+
+const NATURE: [ConvSpec; 3] = [conv(4, 64, 8, 4, 32), conv(32, 15, 4, 2, 64), conv(64, 6, 3, 1, 64)];
+const FINE: [ConvSpec; 4] =
+    [conv(4, 64, 4, 2, 16), conv(16, 31, 3, 2, 32), conv(32, 15, 3, 2, 64), conv(64, 7, 3, 1, 64)];
+const SPATIAL: [ConvSpec; 3] = [conv(4, 64, 4, 2, 16), conv(16, 31, 3, 2, 32), conv(32, 15, 3, 1, 32)];
+
+impl CnnArch {
+    fn convs(self) -> &'static [ConvSpec] {
+        match self {
+            CnnArch::Nature => &NATURE,
+            CnnArch::Fine => &FINE,
+            CnnArch::Spatial => &SPATIAL,
+        }
+    }
+
+    /// Each layer's unfold indices (the first layer reads the NCHW stack, the others NHWC
+    /// maps), built once per architecture.
+    fn unfold_indices(self) -> &'static [Vec<i64>] {
+        static NAT: std::sync::OnceLock<Vec<Vec<i64>>> = std::sync::OnceLock::new();
+        static FIN: std::sync::OnceLock<Vec<Vec<i64>>> = std::sync::OnceLock::new();
+        static SPA: std::sync::OnceLock<Vec<Vec<i64>>> = std::sync::OnceLock::new();
+        let cell = match self {
+            CnnArch::Nature => &NAT,
+            CnnArch::Fine => &FIN,
+            CnnArch::Spatial => &SPA,
+        };
+        cell.get_or_init(|| {
+            self.convs().iter().enumerate().map(|(i, c)| patch_indices(c.c_in, c.hw, c.k, c.s, i == 0)).collect()
+        })
+    }
+
+    /// Features into the fully connected layer: `c_out * o * o` of the last convolution,
+    /// or two coordinates per map for the keypoint network.
+    fn flat(self) -> usize {
+        let last = self.convs()[self.convs().len() - 1];
+        match self {
+            CnnArch::Spatial => 2 * last.c_out,
+            _ => last.c_out * last.out_hw() * last.out_hw(),
+        }
+    }
+}
+
+/// The convolutional torso: `[b, 4, 64, 64]` u8-valued floats in, `[b, 512]` features out;
+/// pixels are scaled by 1/255 here, on the device.
+///
+/// The convolutions run as unfold + one matrix product each: the unfold is one `select` of
+/// precomputed patch indices, so forward and backward are large GEMMs plus one gather
+/// (scatter-add going back) per layer, instead of the backend's generic convolution (on
+/// flex its backward runs as transposed and swapped convolutions). Feature maps between
+/// layers are NHWC. Each weight matrix is `[c_in * k * k, c_out]`, the transpose of the
+/// flattened NCHW kernel `[c_out, c_in, k, k]`, so [`CnnArch::Nature`] is exactly
+/// Nature-CNN (the tests check it against burn's `conv2d`), with PyTorch's orthogonal init
+/// of the flattened kernel.
+#[derive(Module, Debug)]
+pub struct Cnn {
+    /// Per convolution `[c_in * k * k, c_out]`.
+    convs: Vec<Linear>,
+    /// `[flat, 512]`, input in PyTorch's NCHW flatten order.
+    fc: Linear,
+    #[module(skip)]
+    arch: CnnArch,
+}
+
+/// Features out of the CNN.
 pub const CNN_FEATURES: usize = 512;
 
 /// Gather indices of a `k x k` stride-`s` unfold of one `[c, h, w]` map stored NCHW
@@ -101,22 +180,13 @@ fn patch_indices(c: usize, hw: usize, k: usize, s: usize, nchw: bool) -> Vec<i64
     idx
 }
 
-/// The three unfolds' indices, built once.
-fn unfold_indices() -> &'static [Vec<i64>; 3] {
-    static IDX: std::sync::OnceLock<[Vec<i64>; 3]> = std::sync::OnceLock::new();
-    IDX.get_or_init(|| {
-        [patch_indices(4, 64, 8, 4, true), patch_indices(32, 15, 4, 2, false), patch_indices(64, 6, 3, 1, false)]
-    })
-}
-
-/// `[b, n] -> [b * positions, c * k * k]` patches of a conv layer (`which` indexes
-/// `unfold_indices`); then `[.., c * k * k] @ [c * k * k, c_out]`.
-fn conv_gemm(x: Tensor<2>, which: usize, layer: &Linear, scale: f32) -> Tensor<2> {
-    let idx = &unfold_indices()[which];
+/// `[b, n] -> [b * positions, c * k * k]` patches of a conv layer (`idx`: its unfold
+/// indices); then `[.., c * k * k] @ [c * k * k, c_out]`.
+fn conv_gemm(x: Tensor<2>, idx: &[i64], layer: &Linear, scale: f32) -> Tensor<2> {
     let [b, _] = x.dims();
     let rows = layer.weight.val().dims()[0];
     let device = x.device();
-    let ind = Tensor::<1, Int>::from_data(TensorData::new(idx.clone(), [idx.len()]), &device);
+    let ind = Tensor::<1, Int>::from_data(TensorData::new(idx.to_vec(), [idx.len()]), &device);
     let patches: Tensor<2> = x.select(1, ind).reshape([b * (idx.len() / rows), rows]);
     let mut y = patches.matmul(layer.weight.val());
     if scale != 1.0 {
@@ -128,26 +198,56 @@ fn conv_gemm(x: Tensor<2>, which: usize, layer: &Linear, scale: f32) -> Tensor<2
     }
 }
 
-impl NatureCnn {
-    pub fn new(device: &Device) -> Self {
-        Self {
-            conv1: layer_init(4 * 8 * 8, 32, SQRT2, device),
-            conv2: layer_init(32 * 4 * 4, 64, SQRT2, device),
-            conv3: layer_init(64 * 3 * 3, 64, SQRT2, device),
-            fc: layer_init(64 * 4 * 4, CNN_FEATURES, SQRT2, device),
+/// `[b, c, o * o]` maps -> `[b, 2c]`: per map the softmax over its positions, and the
+/// expected x then y coordinate (in [-1, 1]) under it.
+fn spatial_softmax(x: Tensor<3>, o: usize) -> Tensor<2> {
+    let [b, c, _] = x.dims();
+    let device = x.device();
+    let p = softmax(x, 2); // [b, c, o * o]
+    let step = 2.0 / (o - 1) as f32;
+    let (mut xs, mut ys) = (Vec::with_capacity(o * o), Vec::with_capacity(o * o));
+    for r in 0..o {
+        for q in 0..o {
+            xs.push(-1.0 + step * q as f32);
+            ys.push(-1.0 + step * r as f32);
         }
+    }
+    let mut grid = xs;
+    grid.extend(ys);
+    let grid = Tensor::<2>::from_data(TensorData::new(grid, [2, o * o]), &device).transpose(); // [o * o, 2]
+    let xy = p.reshape([b * c, o * o]).matmul(grid); // [b * c, 2]
+    xy.reshape([b, 2 * c])
+}
+
+impl Cnn {
+    pub fn new(arch: CnnArch, device: &Device) -> Self {
+        let convs = arch.convs().iter().map(|c| layer_init(c.c_in * c.k * c.k, c.c_out, SQRT2, device)).collect();
+        Self { convs, fc: layer_init(arch.flat(), CNN_FEATURES, SQRT2, device), arch }
+    }
+
+    pub fn arch(&self) -> CnnArch {
+        self.arch
     }
 
     /// `[b, 4 * 64 * 64]` (flattened NCHW stacks) -> `[b, 512]`.
-    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
         let [b, _] = x.dims();
-        // The 1/255 is applied to conv1's product, `(x @ W) / 255 = (x / 255) @ W`: a 4x
-        // smaller tensor than the input.
-        let x = relu(conv_gemm(x, 0, &self.conv1, 1.0 / 255.0)); // [b * 15 * 15, 32]
-        let x = relu(conv_gemm(x.reshape([b, 15 * 15 * 32]), 1, &self.conv2, 1.0)); // [b * 6 * 6, 64]
-        let x = relu(conv_gemm(x.reshape([b, 6 * 6 * 64]), 2, &self.conv3, 1.0)); // [b * 4 * 4, 64]
-        let x: Tensor<3> = x.reshape([b, 16, 64]).swap_dims(1, 2); // [b, 64, 16]: NCHW order
-        relu(self.fc.forward(x.reshape([b, 64 * 16]))) // [b, 512]
+        let (specs, idx) = (self.arch.convs(), self.arch.unfold_indices());
+        for (i, (layer, spec)) in self.convs.iter().zip(specs).enumerate() {
+            // The 1/255 is applied to the first product, `(x @ W) / 255 = (x / 255) @ W`:
+            // a smaller tensor than the input.
+            let scale = if i == 0 { 1.0 / 255.0 } else { 1.0 };
+            let o = spec.out_hw();
+            x = relu(conv_gemm(x, &idx[i], layer, scale)).reshape([b, o * o * spec.c_out]); // NHWC
+        }
+        let last = specs[specs.len() - 1];
+        let (o, c) = (last.out_hw(), last.c_out);
+        let x: Tensor<3> = x.reshape([b, o * o, c]).swap_dims(1, 2); // [b, c, h * w]: NCHW order
+        let flat = match self.arch {
+            CnnArch::Spatial => spatial_softmax(x, o),
+            _ => x.reshape([b, c * o * o]),
+        };
+        relu(self.fc.forward(flat)) // [b, 512]
     }
 }
 
@@ -157,11 +257,14 @@ impl NatureCnn {
 #[derive(Module, Debug)]
 pub struct ActorCritic {
     /// Pixel torso: `[b, 4 * 64 * 64]` -> `[b, 512]`; `None` for state observations.
-    pub cnn: Option<NatureCnn>,
+    pub cnn: Option<Cnn>,
     pub actor: Mlp,
     pub critic: Mlp,
     /// `[action_dim]`, continuous actions only.
     pub log_std: Option<Param<Tensor<1>>>,
+    /// Auxiliary head on the torso features, `[b, 512] -> [b, 1]`: predicts the reward of the
+    /// step that produced the observation (`ppo.aux_reward_coef`); `None` without it.
+    pub aux: Option<Linear>,
 }
 
 /// Floats in one flattened `[4, 64, 64]` pixel observation.
@@ -169,23 +272,33 @@ pub const PIXEL_OBS: usize = 4 * 64 * 64;
 
 impl ActorCritic {
     /// `outputs`: logits (discrete) or means (continuous). `pixels`: take `[4, 64, 64]`
-    /// stacks (flattened), else `obs_dim` state floats.
+    /// stacks (flattened) through that CNN, else `obs_dim` state floats.
     pub fn new(
         obs_dim: usize,
         hidden: &[usize],
         outputs: usize,
         continuous: bool,
-        pixels: bool,
+        pixels: Option<CnnArch>,
         device: &Device,
     ) -> Self {
-        let (cnn, d_in, hidden) =
-            if pixels { (Some(NatureCnn::new(device)), CNN_FEATURES, &[][..]) } else { (None, obs_dim, hidden) };
+        let (cnn, d_in, hidden) = match pixels {
+            Some(arch) => (Some(Cnn::new(arch, device)), CNN_FEATURES, &[][..]),
+            None => (None, obs_dim, hidden),
+        };
         Self {
             cnn,
             actor: Mlp::new(d_in, hidden, outputs, 0.01, device),
             critic: Mlp::new(d_in, hidden, 1, 1.0, device),
             log_std: continuous.then(|| Initializer::Zeros.init([outputs], device)),
+            aux: None,
         }
+    }
+
+    /// Add the auxiliary reward head (orthogonal, gain 1) on the torso's features.
+    pub fn with_aux_head(mut self, device: &Device) -> Self {
+        let d = self.critic.input_width();
+        self.aux = Some(layer_init(d, 1, 1.0, device));
+        self
     }
 
     /// [`ActorCritic::new`] with the device's RNG seeded first. burn's RNG is per device and
@@ -198,7 +311,7 @@ impl ActorCritic {
         hidden: &[usize],
         outputs: usize,
         continuous: bool,
-        pixels: bool,
+        pixels: Option<CnnArch>,
         device: &Device,
     ) -> Self {
         static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -228,6 +341,14 @@ impl ActorCritic {
     /// Values `[b]`.
     pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
         self.critic.forward(self.features(obs)).flatten(0, 1)
+    }
+
+    /// Policy outputs, values and (with the auxiliary head) reward predictions, the torso run
+    /// once: (`[b, outputs]`, `[b]`, `[b]`).
+    pub fn policy_value_aux(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>, Option<Tensor<1>>) {
+        let f = self.features(obs);
+        let aux = self.aux.as_ref().map(|h| h.forward(f.clone()).flatten(0, 1));
+        (self.actor.forward(f.clone()), self.critic.forward(f).flatten(0, 1), aux)
     }
 
     /// Both, with the torso run once: (`[b, outputs]`, `[b]`).
@@ -304,51 +425,72 @@ mod tests {
     #[test]
     fn shapes_follow_the_comments() {
         let device = Device::flex();
-        let cnn = NatureCnn::new(&device);
-        let out = cnn.forward(Tensor::zeros([2, PIXEL_OBS], &device));
-        assert_eq!(out.dims(), [2, CNN_FEATURES]);
-        let ac = ActorCritic::new(4, &[64, 64], 2, false, false, &device);
+        for arch in [CnnArch::Nature, CnnArch::Fine, CnnArch::Spatial] {
+            let cnn = Cnn::new(arch, &device);
+            let out = cnn.forward(Tensor::zeros([2, PIXEL_OBS], &device));
+            assert_eq!(out.dims(), [2, CNN_FEATURES]);
+        }
+        let ac = ActorCritic::new(4, &[64, 64], 2, false, None, &device);
         assert_eq!(ac.policy(Tensor::zeros([3, 4], &device)).dims(), [3, 2]);
         assert_eq!(ac.value(Tensor::zeros([3, 4], &device)).dims(), [3]);
-        let px = ActorCritic::new(0, &[], 3, true, true, &device);
+        let px = ActorCritic::new(0, &[], 3, true, Some(CnnArch::Fine), &device);
         let (p, v) = px.policy_value(Tensor::zeros([2, PIXEL_OBS], &device));
         assert_eq!((p.dims(), v.dims()), ([2, 3], [2]));
     }
 
-    /// The GEMM formulation is Nature-CNN itself: each weight matrix transposed is the NCHW
-    /// kernel that burn's own `conv2d` takes; same input, same features.
+    /// The GEMM formulation is the convolutional network itself: each weight matrix
+    /// transposed is the NCHW kernel that burn's own `conv2d` takes; same input, same
+    /// features, for every architecture.
     #[test]
-    fn the_gemm_cnn_equals_burns_conv2d_nature_cnn() {
+    fn the_gemm_cnn_equals_burns_conv2d() {
         use burn::tensor::module::conv2d;
         use burn::tensor::ops::ConvOptions;
         let device = Device::flex();
-        let mut cnn = NatureCnn::new(&device);
-        // Nonzero biases, so that their place is checked too.
-        for l in [&mut cnn.conv1, &mut cnn.conv2, &mut cnn.conv3, &mut cnn.fc] {
-            let bias = l.bias.take().unwrap().val();
-            l.bias = Some(Param::from_tensor(bias.add_scalar(0.25)));
-        }
-        let b = 3;
-        let pixels: Vec<f32> = (0..b * PIXEL_OBS).map(|i| ((i * 7919) % 251) as f32).collect();
-        let x = Tensor::<2>::from_data(TensorData::new(pixels, [b, PIXEL_OBS]), &device);
-        let got = cnn.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
+        for arch in [CnnArch::Nature, CnnArch::Fine, CnnArch::Spatial] {
+            let mut cnn = Cnn::new(arch, &device);
+            // Nonzero biases, so that their place is checked too.
+            for l in cnn.convs.iter_mut().chain([&mut cnn.fc]) {
+                let bias = l.bias.take().unwrap().val();
+                l.bias = Some(Param::from_tensor(bias.add_scalar(0.25)));
+            }
+            let b = 3;
+            let pixels: Vec<f32> = (0..b * PIXEL_OBS).map(|i| ((i * 7919) % 251) as f32).collect();
+            let x = Tensor::<2>::from_data(TensorData::new(pixels, [b, PIXEL_OBS]), &device);
+            let got = cnn.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
 
-        let bias = |l: &Linear| l.bias.as_ref().unwrap().val();
-        let conv = |y: Tensor<4>, l: &Linear, shape: [usize; 4], s: usize| {
-            let k: Tensor<4> = l.weight.val().transpose().reshape(shape);
-            relu(conv2d(y, k, Some(bias(l)), ConvOptions::new([s, s], [0, 0], [1, 1], 1)))
-        };
-        let y = x.reshape([b, 4, 64, 64]).mul_scalar(1.0 / 255.0);
-        let y = conv(y, &cnn.conv1, [32, 4, 8, 8], 4);
-        let y = conv(y, &cnn.conv2, [64, 32, 4, 4], 2);
-        let y = conv(y, &cnn.conv3, [64, 64, 3, 3], 1);
-        let flat: Tensor<2> = y.flatten(1, 3); // [b, 64 * 4 * 4], PyTorch's order
-        let want = relu(flat.matmul(cnn.fc.weight.val()) + bias(&cnn.fc).unsqueeze::<2>());
-        let want = want.into_data().try_to_vec::<f32>().unwrap();
-        let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-        assert!(scale > 0.1, "the features are not all zero");
-        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-            assert!((g - w).abs() <= 1e-4 * scale, "feature {i}: {g} vs {w}");
+            let bias = |l: &Linear| l.bias.as_ref().unwrap().val();
+            let mut y = x.reshape([b, 4, 64, 64]).mul_scalar(1.0 / 255.0);
+            for (l, c) in cnn.convs.iter().zip(arch.convs()) {
+                let k: Tensor<4> = l.weight.val().transpose().reshape([c.c_out, c.c_in, c.k, c.k]);
+                y = relu(conv2d(y, k, Some(bias(l)), ConvOptions::new([c.s, c.s], [0, 0], [1, 1], 1)));
+            }
+            let flat: Tensor<2> = match arch {
+                // Keypoints, computed here on the host: per map the softmax-weighted mean of
+                // the x and then y coordinates, both in [-1, 1].
+                CnnArch::Spatial => {
+                    let [_, c, h, w] = y.dims();
+                    let maps = y.into_data().try_to_vec::<f32>().unwrap();
+                    let mut kp = Vec::new();
+                    for m in maps.chunks_exact(h * w) {
+                        let top = m.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                        let e: Vec<f32> = m.iter().map(|v| (v - top).exp()).collect();
+                        let z: f32 = e.iter().sum();
+                        let coord = |q: usize| -1.0 + 2.0 * q as f32 / (w - 1) as f32;
+                        kp.push(e.iter().enumerate().map(|(p, v)| v * coord(p % w)).sum::<f32>() / z);
+                        kp.push(e.iter().enumerate().map(|(p, v)| v * coord(p / w)).sum::<f32>() / z);
+                    }
+                    Tensor::from_data(TensorData::new(kp, [b, 2 * c]), &device)
+                }
+                _ => y.flatten(1, 3), // [b, c * h * w], PyTorch's order
+            };
+            assert_eq!(flat.dims()[1], arch.flat());
+            let want = relu(flat.matmul(cnn.fc.weight.val()) + bias(&cnn.fc).unsqueeze::<2>());
+            let want = want.into_data().try_to_vec::<f32>().unwrap();
+            let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            assert!(scale > 0.1, "{arch:?}: the features are not all zero");
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert!((g - w).abs() <= 1e-4 * scale, "{arch:?} feature {i}: {g} vs {w}");
+            }
         }
     }
 

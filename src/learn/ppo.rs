@@ -15,7 +15,8 @@
 
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
-use crate::learn::nets::{ActorCritic, HostMlp, PIXEL_OBS};
+use crate::learn::device::FrameGather;
+use crate::learn::nets::{ActorCritic, CnnArch, HostMlp, PIXEL_OBS};
 use crate::sim::VecEnv;
 use burn::module::{ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -57,6 +58,18 @@ pub struct PpoConfig {
     pub hidden: Vec<usize>,
     /// Bootstrap truncated episodes from V(final observation) (SB3; CleanRL does not).
     pub bootstrap_truncated: bool,
+    /// The convolutional torso of pixel policies: `nature` (CleanRL's `ppo_atari.py`) or
+    /// `fine` (a first stride of 2 for small objects, see [`CnnArch`]).
+    pub cnn: CnnArch,
+    /// Divide rewards by the running std of the discounted return (SB3's
+    /// `VecNormalize(norm_reward=True)`, gymnasium's `NormalizeReward`), then clip to
+    /// +-10: values and value losses stay O(1) whatever the env's reward scale.
+    pub norm_reward: bool,
+    /// Weight of an auxiliary loss on pixel policies (UNREAL's reward prediction, Jaderberg
+    /// et al. 2016): a linear head on the shared CNN features regresses the reward of the
+    /// step that produced each observation (standardised over the rollout), which the frames
+    /// show: the torso gets a dense, low-noise target besides the returns. 0 = off (CleanRL).
+    pub aux_reward_coef: f32,
 }
 
 impl Default for PpoConfig {
@@ -80,6 +93,9 @@ impl Default for PpoConfig {
             target_kl: 0.0,
             hidden: vec![64, 64],
             bootstrap_truncated: true,
+            cnn: CnnArch::Nature,
+            norm_reward: false,
+            aux_reward_coef: 0.0,
         }
     }
 }
@@ -121,6 +137,16 @@ impl PpoConfig {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(f, format!("{v}; expected a finite value > 0"));
+            }
+        }
+        for (f, v) in [
+            ("ent_coef", self.ent_coef),
+            ("vf_coef", self.vf_coef),
+            ("target_kl", self.target_kl),
+            ("aux_reward_coef", self.aux_reward_coef),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(f, format!("{v}; expected a finite value >= 0"));
             }
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
@@ -284,8 +310,52 @@ pub struct Ppo {
     pub seed: u64,
     pub update: usize,
     pub global_step: u64,
+    /// Running moments of the discounted return (`norm_reward`), kept in checkpoints.
+    pub return_rms: RunningMeanStd,
+    /// Per instance discounted return so far (`norm_reward`).
+    disc_return: Vec<f64>,
+    /// Per instance the (normalised) reward of its last step: the auxiliary target of the
+    /// current observation.
+    last_reward: Vec<f32>,
+    /// Current observations on the host (empty when they stay on the device).
     obs: Vec<f32>,
+    /// Current observations as a tensor on the learner's device (without autodiff), when a
+    /// GPU pixel batch and the learner share the device: frames never cross the host.
+    obs_dev: Option<Tensor<2>>,
+    gather: Option<FrameGather>,
     done: Vec<f32>,
+}
+
+/// Running mean and variance over batches (Chan et al.'s parallel update, as SB3's and
+/// gymnasium's `RunningMeanStd`, which start from count 1e-4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunningMeanStd {
+    pub mean: f64,
+    pub var: f64,
+    pub count: f64,
+}
+
+impl Default for RunningMeanStd {
+    fn default() -> Self {
+        Self { mean: 0.0, var: 1.0, count: 1e-4 }
+    }
+}
+
+impl RunningMeanStd {
+    pub fn update(&mut self, xs: &[f64]) {
+        if xs.is_empty() {
+            return;
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        let delta = mean - self.mean;
+        let total = self.count + n;
+        let m2 = self.var * self.count + var * n + delta * delta * self.count * n / total;
+        self.mean += delta * n / total;
+        self.var = m2 / total;
+        self.count = total;
+    }
 }
 
 /// Outputs per network evaluation: `[n, k]` policy outputs and `[n]` values.
@@ -308,6 +378,21 @@ impl Infer {
             Infer::Burn(Box::new(valid))
         } else {
             Infer::Host(HostMlp::new(&valid.actor), HostMlp::new(&valid.critic))
+        }
+    }
+
+    /// [`Infer::forward`] of observations already in a tensor `[n, od]` (without autodiff).
+    fn forward_tensor(&self, obs: Tensor<2>) -> (Vec<f32>, Vec<f32>) {
+        match self {
+            Infer::Burn(m) => {
+                let (p, v) = m.policy_value(obs);
+                (host(p), host1(v))
+            }
+            Infer::Host(actor, critic) => {
+                let n = obs.dims()[0];
+                let x = host(obs);
+                (actor.forward(&x, n), critic.forward(&x, n))
+            }
         }
     }
 
@@ -375,14 +460,128 @@ impl Ppo {
             ActionSpace::Discrete(k) => *k as usize,
             ActionSpace::Box { low, .. } => low.len(),
         };
-        let pixels = env.obs_mode() == ObsMode::Pixels;
-        let model =
+        let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(cfg.cnn);
+        if cfg.aux_reward_coef > 0.0 && pixels.is_none() {
+            return Err(Error::invalid(
+                "ppo.aux_reward_coef",
+                format!(
+                    "{}; the auxiliary head needs pixel observations (a shared CNN torso), expected 0",
+                    cfg.aux_reward_coef
+                ),
+            ));
+        }
+        let mut model =
             ActorCritic::seeded(seed, env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), pixels, &device);
+        if cfg.aux_reward_coef > 0.0 {
+            model = model.with_aux_head(&device);
+        }
         let optim = AdamConfig::new().with_epsilon(1e-5).init();
+        // Frames stay on the device when the batch's frame ring and the learner's tensors
+        // live on the same wgpu device.
+        let gather = match env.device_frames() {
+            Some(frames) if FrameGather::supports(&device) => Some(FrameGather::new(frames.ctx.clone())?),
+            _ => None,
+        };
         let mut obs = Vec::new();
-        read_obs(env.as_ref(), &mut obs)?;
+        let obs_dev = match (&gather, env.device_frames()) {
+            (Some(g), Some(frames)) => Some(g.gather(&frames, &device, false)?),
+            _ => {
+                read_obs(env.as_ref(), &mut obs)?;
+                None
+            }
+        };
         let n = cfg.num_envs;
-        Ok(Self { cfg, device, model, optim, env, seed, update: 0, global_step: 0, obs, done: vec![0.0; n] })
+        Ok(Self {
+            cfg,
+            device,
+            model,
+            optim,
+            env,
+            seed,
+            update: 0,
+            global_step: 0,
+            return_rms: RunningMeanStd::default(),
+            disc_return: vec![0.0; n],
+            last_reward: vec![0.0; n],
+            obs,
+            obs_dev,
+            gather,
+            done: vec![0.0; n],
+        })
+    }
+
+    /// `norm_reward`: update the discounted returns and their moments with this step's
+    /// rewards, scale the rewards by the return's std and clip them to +-10; an instance
+    /// whose episode ended starts its discounted return again (SB3's `VecNormalize`).
+    fn normalize_rewards(&mut self, r: &mut [f32]) {
+        let gamma = self.cfg.gamma as f64;
+        for (g, &x) in self.disc_return.iter_mut().zip(r.iter()) {
+            *g = *g * gamma + x as f64;
+        }
+        self.return_rms.update(&self.disc_return);
+        let scale = 1.0 / (self.return_rms.var + 1e-8).sqrt();
+        for x in r.iter_mut() {
+            *x = ((*x as f64 * scale).clamp(-10.0, 10.0)) as f32;
+        }
+        let (term, trunc) = (self.env.terminated(), self.env.truncated());
+        for (i, g) in self.disc_return.iter_mut().enumerate() {
+            if term[i] != 0 || trunc[i] != 0 {
+                *g = 0.0;
+            }
+        }
+    }
+
+    /// Whether rollout observations stay on the device (see `learn::device`).
+    pub fn observations_on_device(&self) -> bool {
+        self.gather.is_some()
+    }
+
+    /// Keep rollout observations on the device (the default where possible) or read them
+    /// through the host (to compare the two paths, or to debug). Asking for the device
+    /// where the batch or the learner cannot do it is an error.
+    pub fn set_device_observations(&mut self, on: bool) -> Result<()> {
+        if on == self.gather.is_some() {
+            return Ok(());
+        }
+        if on {
+            let frames = self.env.device_frames().filter(|_| FrameGather::supports(&self.device)).ok_or_else(|| {
+                Error::invalid(
+                    "device observations",
+                    "need a GPU pixel batch and the learner on burn's wgpu backend on the same device",
+                )
+            })?;
+            self.gather = Some(FrameGather::new(frames.ctx.clone())?);
+        } else {
+            self.gather = None;
+            self.obs_dev = None;
+        }
+        self.observe()
+    }
+
+    /// Read the batch's current observations, on the device or the host.
+    fn observe(&mut self) -> Result<()> {
+        match (&self.gather, self.env.device_frames()) {
+            (Some(g), Some(frames)) => self.obs_dev = Some(g.gather(&frames, &self.device, false)?),
+            _ => read_obs(self.env.as_ref(), &mut self.obs)?,
+        }
+        Ok(())
+    }
+
+    /// Values of the final observations of instances `idx` (which finished in the last step).
+    fn final_values(&self, policy: &Infer, idx: &[usize]) -> Result<Vec<f32>> {
+        let v = match (&self.gather, self.env.device_frames()) {
+            (Some(g), Some(frames)) => {
+                let all = g.gather(&frames, &self.device, true)?;
+                let rows: Vec<i64> = idx.iter().map(|&i| i as i64).collect();
+                let rows = Tensor::<1, Int>::from_data(TensorData::new(rows, [idx.len()]), &all.device());
+                policy.forward_tensor(all.select(0, rows)).1
+            }
+            _ => {
+                let fin = final_obs(self.env.as_ref(), idx)?;
+                policy.forward(&fin, idx.len(), obs_len(self.env.as_ref()), &self.device).1
+            }
+        };
+        Ok(v)
     }
 
     pub fn finished(&self) -> bool {
@@ -412,31 +611,48 @@ impl Ppo {
         let start = Instant::now();
 
         // Rollout storage, [steps, envs, ...] (CleanRL's layout).
-        let mut obs_b = vec![0.0f32; t_max * n * od];
+        // Observations: host floats, or per step a device tensor `[n, od]`.
+        let on_device = self.obs_dev.is_some();
+        let mut obs_b = vec![0.0f32; if on_device { 0 } else { t_max * n * od }];
+        let mut obs_steps: Vec<Tensor<2>> = Vec::with_capacity(if on_device { t_max } else { 0 });
         let mut act_b = vec![0.0f32; t_max * n * ad];
         let mut logp_b = vec![0.0f32; t_max * n];
         let mut rew_b = vec![0.0f32; t_max * n];
         let mut done_b = vec![0.0f32; t_max * n];
         let mut val_b = vec![0.0f32; t_max * n];
+        // The reward that led to each observation (auxiliary target; masked at episode starts).
+        let mut prev_rew_b = vec![0.0f32; t_max * n];
         let (mut ep_returns, mut ep_lengths, mut ep_metrics) = (Vec::new(), Vec::new(), Vec::new());
 
         let policy = Infer::new(&self.model);
         let log_std = Self::log_std(&self.model);
         for t in 0..t_max {
-            obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(&self.obs);
             done_b[t * n..(t + 1) * n].copy_from_slice(&self.done);
-            let (out, value) = policy.forward(&self.obs, n, od, &self.device);
+            prev_rew_b[t * n..(t + 1) * n].copy_from_slice(&self.last_reward);
+            let (out, value) = match &self.obs_dev {
+                Some(x) => {
+                    obs_steps.push(x.clone());
+                    policy.forward_tensor(x.clone())
+                }
+                None => {
+                    obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(&self.obs);
+                    policy.forward(&self.obs, n, od, &self.device)
+                }
+            };
             let a = act(&space, &out, log_std.as_deref(), n, Policy::Sample(&mut rng));
             val_b[t * n..(t + 1) * n].copy_from_slice(&value);
             act_b[t * n * ad..(t + 1) * n * ad].copy_from_slice(&a.raw);
             logp_b[t * n..(t + 1) * n].copy_from_slice(&a.logprob);
             self.env.step(&a.env)?;
             let mut r = self.env.rewards().to_vec();
+            if c.norm_reward {
+                self.normalize_rewards(&mut r);
+            }
+            self.last_reward.copy_from_slice(&r);
             let trunc: Vec<usize> =
                 (0..n).filter(|&i| self.env.truncated()[i] != 0 && self.env.terminated()[i] == 0).collect();
             if c.bootstrap_truncated && !trunc.is_empty() {
-                let fin = final_obs(self.env.as_ref(), &trunc)?;
-                let (_, v) = policy.forward(&fin, trunc.len(), od, &self.device);
+                let v = self.final_values(&policy, &trunc)?;
                 for (j, &i) in trunc.iter().enumerate() {
                     r[i] += c.gamma * v[j];
                 }
@@ -450,12 +666,15 @@ impl Ppo {
                 ep_lengths.push(ep.length as f64);
                 ep_metrics.push(ep.metric as f64);
             }
-            read_obs(self.env.as_ref(), &mut self.obs)?;
+            self.observe()?;
         }
         self.global_step += (n * t_max) as u64;
 
         // GAE (Schulman et al. 2016), the reversed loop of CleanRL.
-        let (_, next_value) = policy.forward(&self.obs, n, od, &self.device);
+        let (_, next_value) = match &self.obs_dev {
+            Some(x) => policy.forward_tensor(x.clone()),
+            None => policy.forward(&self.obs, n, od, &self.device),
+        };
         let mut adv_b = vec![0.0f32; t_max * n];
         for i in 0..n {
             let mut lastgaelam = 0.0;
@@ -472,11 +691,23 @@ impl Ppo {
         }
         let ret_b: Vec<f32> = adv_b.iter().zip(&val_b).map(|(a, v)| a + v).collect();
 
+        // The auxiliary target standardised over the rollout (the normalised rewards of a
+        // shaped env are a few hundredths: unscaled, the head would barely train the torso).
+        if c.aux_reward_coef > 0.0 {
+            let live: Vec<f32> = prev_rew_b.iter().zip(&done_b).filter(|(_, d)| **d == 0.0).map(|(r, _)| *r).collect();
+            let m = live.iter().sum::<f32>() / live.len().max(1) as f32;
+            let sd = (live.iter().map(|r| (r - m).powi(2)).sum::<f32>() / live.len().max(1) as f32).sqrt();
+            prev_rew_b.iter_mut().for_each(|r| *r = (*r - m) / (sd + 1e-8));
+        }
+
         // Minibatch epochs.
         let batch = n * t_max;
         let mb = c.minibatch_size();
         let mut inds: Vec<usize> = (0..batch).collect();
+        // Device observations `[steps * envs, od]`, row `t * n + i` as on the host.
+        let obs_all = (!obs_steps.is_empty()).then(|| Tensor::cat(obs_steps, 0));
         let (mut pg_l, mut v_l, mut ent_l, mut kl, mut clipfracs) = (0.0, 0.0, 0.0, 0.0, Vec::new());
+        let mut aux_l = f32::NAN;
         'epochs: for _ in 0..c.update_epochs {
             for i in (1..batch).rev() {
                 inds.swap(i, rng.random_range(0..=i));
@@ -493,8 +724,15 @@ impl Ppo {
                     adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
                 }
                 let d = &self.device;
-                let x = tensor2(take(&obs_b, od), [chunk.len(), od], d);
-                let (out, newvalue) = self.model.policy_value(x); // [mb, k], [mb]
+                let x = match &obs_all {
+                    Some(all) => {
+                        let rows: Vec<i64> = chunk.iter().map(|&j| j as i64).collect();
+                        let rows = Tensor::<1, Int>::from_data(TensorData::new(rows, [chunk.len()]), &all.device());
+                        all.clone().select(0, rows).autodiff()
+                    }
+                    None => tensor2(take(&obs_b, od), [chunk.len(), od], d),
+                };
+                let (out, newvalue, aux) = self.model.policy_value_aux(x); // [mb, k], [mb], [mb]
                 let actions = take(&act_b, ad);
                 let (newlogprob, entropy): (Tensor<1>, Tensor<1>) = match &space {
                     ActionSpace::Discrete(_) => {
@@ -541,7 +779,17 @@ impl Ppo {
                 pg_l = pg_loss.clone().into_scalar::<f32>();
                 v_l = v_loss.clone().into_scalar::<f32>();
                 ent_l = entropy_loss.clone().into_scalar::<f32>();
-                let loss = pg_loss - entropy_loss.mul_scalar(c.ent_coef) + v_loss.mul_scalar(c.vf_coef);
+                let mut loss = pg_loss - entropy_loss.mul_scalar(c.ent_coef) + v_loss.mul_scalar(c.vf_coef);
+                if let Some(pred) = aux {
+                    // Observations that start an episode follow no step of theirs: masked.
+                    let mask: Vec<f32> = chunk.iter().map(|&j| 1.0 - done_b[j]).collect();
+                    let count = mask.iter().sum::<f32>().max(1.0);
+                    let target = tensor1(take(&prev_rew_b, 1), d);
+                    let se = (pred - target).powf_scalar(2.0) * tensor1(mask, d);
+                    let aux_loss = se.sum().mul_scalar(0.5 / count);
+                    aux_l = aux_loss.clone().into_scalar::<f32>();
+                    loss = loss + aux_loss.mul_scalar(c.aux_reward_coef);
+                }
                 let mut grads = GradientsParams::from_grads(loss.backward(), &self.model);
                 clip_global_norm(&self.model, &mut grads, c.max_grad_norm);
                 self.model = self.optim.step(lr, self.model.clone(), grads);
@@ -576,14 +824,23 @@ impl Ppo {
                 ("losses/approx_kl", kl as f64),
                 ("losses/clipfrac", clipfracs.iter().sum::<f32>() as f64 / clipfracs.len().max(1) as f64),
                 ("losses/explained_variance", explained_var as f64),
+                // NaN without `aux_reward_coef`.
+                ("losses/aux_reward_loss", aux_l as f64),
             ],
         })
     }
 }
 
-/// Deterministic evaluation: the policy's mode on `env` until every instance has finished
-/// one episode. Returns each instance's (return, length, metric).
-pub fn evaluate(model: &ActorCritic, env: &mut dyn VecEnv, device: &Device) -> Result<Vec<(f64, u32, f64)>> {
+/// Evaluation: the policy's mode (`sample = None`: deterministic) or samples from it (a
+/// host RNG seeded with `sample`) on `env` until every instance has finished one episode.
+/// Returns each instance's (return, length, metric).
+pub fn evaluate(
+    model: &ActorCritic,
+    env: &mut dyn VecEnv,
+    device: &Device,
+    sample: Option<u64>,
+) -> Result<Vec<(f64, u32, f64)>> {
+    let mut rng = sample.map(StdRng::seed_from_u64);
     let policy = Infer::new(model);
     let n = env.num_envs();
     let od = obs_len(env);
@@ -596,7 +853,11 @@ pub fn evaluate(model: &ActorCritic, env: &mut dyn VecEnv, device: &Device) -> R
         let mut obs = Vec::new();
         read_obs(env, &mut obs)?;
         let (out, _) = policy.forward(&obs, n, od, device);
-        let a = act(&space, &out, log_std.as_deref(), n, Policy::Mode);
+        let mode = match rng.as_mut() {
+            Some(r) => Policy::Sample(r),
+            None => Policy::Mode,
+        };
+        let a = act(&space, &out, log_std.as_deref(), n, mode);
         env.step(&a.env)?;
         for ep in env.episodes() {
             result[ep.env_index].get_or_insert((ep.ret as f64, ep.length, ep.metric as f64));
@@ -606,4 +867,25 @@ pub fn evaluate(model: &ActorCritic, env: &mut dyn VecEnv, device: &Device) -> R
         }
     }
     Ok(result.into_iter().flatten().collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Batched updates give the moments of everything seen, as one pass would.
+    #[test]
+    fn running_moments_equal_the_moments_of_all_the_data() {
+        let data: Vec<f64> = (0..1000).map(|i| ((i * 37 % 101) as f64 * 0.3).sin() * 5.0 + 2.0).collect();
+        let mut rms = RunningMeanStd { mean: 0.0, var: 1.0, count: 0.0 };
+        for chunk in data.chunks(7) {
+            rms.update(chunk);
+        }
+        let n = data.len() as f64;
+        let mean = data.iter().sum::<f64>() / n;
+        let var = data.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        assert!((rms.mean - mean).abs() < 1e-9, "{} vs {mean}", rms.mean);
+        assert!((rms.var - var).abs() < 1e-9, "{} vs {var}", rms.var);
+        assert_eq!(rms.count, n);
+    }
 }

@@ -130,6 +130,9 @@ pub struct CheckpointState {
     pub global_step: u64,
     /// The per-update sampler RNG is derived from (seed, update): this is all of its state.
     pub seed: u64,
+    /// Moments of the discounted return (`ppo.norm_reward`); absent in older checkpoints.
+    #[serde(default)]
+    pub return_rms: Option<crate::learn::ppo::RunningMeanStd>,
 }
 
 const MAGIC: &[u8; 8] = b"GPUGYMCK";

@@ -23,5 +23,6 @@ mod vec_env;
 
 pub use cpu::CpuVecEnv;
 pub use vec_env::{
-    Backend, BatchConfig, BatchSpec, EpisodeStat, Meta, StepOutputs, VecEnv, check_actions, make, make_cpu,
+    Backend, BatchConfig, BatchSpec, DeviceFrames, EpisodeStat, Meta, StepOutputs, VecEnv, check_actions, make,
+    make_cpu,
 };

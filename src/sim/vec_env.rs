@@ -60,6 +60,15 @@ pub struct EpisodeStat {
     pub truncated: bool,
 }
 
+/// A GPU pixel batch's frame ring and bookkeeping buffers (`[N, 5, 64, 64]` u8 frames as
+/// words, `[N]` [`Meta`] holding each ring position), current after every `step`.
+pub struct DeviceFrames<'a> {
+    pub ctx: &'a Arc<GpuContext>,
+    pub ring: &'a wgpu::Buffer,
+    pub meta: &'a wgpu::Buffer,
+    pub num_envs: usize,
+}
+
 /// What a batch is, whatever runs it.
 #[derive(Clone, Debug)]
 pub struct BatchSpec {
@@ -239,6 +248,11 @@ pub trait VecEnv: Send {
     }
     /// Whether `step` copies its outputs back to the host (GPU; the CPU always has them).
     fn set_readback(&mut self, _on: bool) {}
+    /// Where a GPU pixel batch keeps its frames, for on-device copies into a learner's
+    /// tensors (`learn::device`); `None` on the CPU and in state mode.
+    fn device_frames(&self) -> Option<DeviceFrames<'_>> {
+        None
+    }
     /// Wait until all submitted work has finished (a no-op on the CPU).
     fn sync(&mut self) -> Result<()> {
         Ok(())

@@ -7,7 +7,7 @@ use super::context::{GpuContext, align4};
 use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
-use crate::sim::vec_env::{BatchConfig, BatchSpec, Meta, StepOutputs, VecEnv, check_actions};
+use crate::sim::vec_env::{BatchConfig, BatchSpec, DeviceFrames, Meta, StepOutputs, VecEnv, check_actions};
 use bytemuck::{Pod, Zeroable};
 use std::sync::Arc;
 
@@ -464,6 +464,15 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         let rb = RING_SLOTS * FRAME_PIXELS;
         StackView(meta[i].stack).final_stack().gather(&ring[i * rb..(i + 1) * rb], out);
         Ok(())
+    }
+
+    fn device_frames(&self) -> Option<DeviceFrames<'_>> {
+        (self.spec.batch.obs == ObsMode::Pixels).then(|| DeviceFrames {
+            ctx: &self.ctx,
+            ring: &self.buf.ring,
+            meta: &self.buf.meta,
+            num_envs: self.n(),
+        })
     }
 
     fn sync(&mut self) -> Result<()> {

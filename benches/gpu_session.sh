@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# One prepared GPU session (a machine lent for a few minutes, without Rust): build here, run
+# there, bring back one table.
+#
+#   benches/gpu_session.sh prepare   # here: release build, binaries stripped + xz into .gpu/
+#   benches/gpu_session.sh run       # there (cwd = repo root, $OUT set): tests, benches, training
+#
+# Carry `.gpu` (and the Vulkan loader in `.gl`, see the device tool's README) with the run.
+# The binaries are ~80 MB each unstripped; stripped and xz-compressed they are ~11 MB.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+prepare() {
+  grep -qx '/.gpu/' .git/info/exclude 2>/dev/null || echo '/.gpu/' >>.git/info/exclude
+  rm -rf .gpu && mkdir -p .gpu
+  cargo build --release
+  local tests
+  tests=$(cargo test --release --no-run --message-format=json 2>/dev/null |
+    python3 -c 'import json,sys
+for l in sys.stdin:
+    m=json.loads(l)
+    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["name"] in ("train","gpu_parity","gpu_errors"):
+        print(m["target"]["name"], m["executable"])')
+  cargo bench --bench env_step --no-run
+  local bench
+  bench=$(ls -t target/release/deps/env_step-* | grep -v '\.d$' | head -1)
+  cp target/release/gpugym .gpu/gpugym
+  echo "$tests" | while read -r name path; do cp "$path" ".gpu/test_$name"; done
+  cp "$bench" .gpu/bench_env_step
+  strip .gpu/* && xz -T0 -3 .gpu/*
+  du -sh .gpu
+}
+
+run() {
+  : "${OUT:?set OUT to the folder that comes back}"
+  for f in .gl/*.deb; do [ -e "$f" ] && dpkg -x "$f" /; done
+  ldconfig || true
+  mkdir -p /tmp/gg && for f in .gpu/*.xz; do xz -dc "$f" >"/tmp/gg/$(basename "$f" .xz)"; done
+  chmod +x /tmp/gg/*
+  export GPUGYM_REQUIRE_GPU=1
+  local log="$OUT/session.log"
+  {
+    nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv || true
+    for t in /tmp/gg/test_*; do echo "== $t"; "$t" --test-threads 1 2>&1 | tail -5; done
+    echo "== gpugym bench, state, 1M instances"
+    /tmp/gg/gpugym bench --backend gpu --obs state --num-envs 1048576 --steps 200 --json
+    echo "== gpugym bench, pixels, 65536 instances"
+    /tmp/gg/gpugym bench --backend gpu --obs pixels --num-envs 65536 --steps 50 --json
+    echo "== criterion env_step"
+    /tmp/gg/bench_env_step --bench 2>&1 | grep -E 'time:|thrpt:|^[a-z_]+/' | head -80
+    echo "== pixel lander, sim + learner on the GPU (run.gpu_set), 240 s"
+    timeout 240 /tmp/gg/gpugym train --config configs/ppo_pixel_lander.toml --out /tmp/pl --quiet || true
+    cp /tmp/pl/metrics.csv "$OUT/pixel_lander_metrics.csv" 2>/dev/null || true
+  } 2>&1 | tee "$log"
+}
+
+case "${1:-}" in
+  prepare) prepare ;;
+  run) run ;;
+  *) echo "usage: $0 prepare|run" >&2; exit 2 ;;
+esac
