@@ -40,12 +40,7 @@ impl FrameGather {
             label: Some("gather"),
             source: wgpu::ShaderSource::Wgsl(crate::shaders::GATHER.into()),
         });
-        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
-            count: None,
-        };
+        let entry = crate::sim::gpu::context::buffer_entry;
         let ro = wgpu::BufferBindingType::Storage { read_only: true };
         let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("gather"),

@@ -138,6 +138,16 @@ impl GpuContext {
     }
 }
 
+/// A compute-stage buffer binding of a bind group layout.
+pub fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    }
+}
+
 /// Buffer copies move multiples of 4 bytes.
 pub fn align4(n: u64) -> u64 {
     n.div_ceil(4) * 4

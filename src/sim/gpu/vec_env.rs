@@ -190,12 +190,7 @@ impl<E: Env> GpuVecEnv<E> {
             label: Some(E::NAME),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
-        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
-            count: None,
-        };
+        let entry = super::context::buffer_entry;
         let rw = wgpu::BufferBindingType::Storage { read_only: false };
         let mut entries = vec![
             entry(0, wgpu::BufferBindingType::Storage { read_only: true }),
