@@ -506,7 +506,9 @@ impl Ppo {
             obs,
             obs_dev,
             gather,
-            done: vec![0.0; n],
+            // The first observations start episodes (GAE never reads this first row; the
+            // auxiliary loss masks it).
+            done: vec![1.0; n],
         })
     }
 
