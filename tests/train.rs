@@ -176,6 +176,9 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
     // with reward normalisation and the auxiliary reward head, whose state a resume restores.
     for cnn in ["nature", "fine", "spatial"] {
         let cnn_set = format!("ppo.cnn=\"{cnn}\"");
+        // `fine` with a critic torso of its own.
+        let share = cnn != "fine";
+        let share_set = format!("ppo.share_features_extractor={share}");
         let cfg = config(
             "ppo_pixel_lander.toml",
             &[
@@ -188,6 +191,7 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
                 "ppo.aux_reward_coef=0.5",
                 "env.params.max_episode_steps=5",
                 &cnn_set,
+                &share_set,
             ],
         );
         let mut run = RunDir::create(Some(tmp(&format!("pixels-{cnn}"))), &cfg).unwrap();
@@ -195,6 +199,7 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
         let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
         assert!(ppo.model.cnn.as_ref().is_some_and(|c| format!("{:?}", c.arch()).eq_ignore_ascii_case(cnn)));
         assert!(ppo.model.aux.is_some());
+        assert_eq!(ppo.model.critic_cnn.is_none(), share);
         train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
         let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
         let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
@@ -237,7 +242,7 @@ fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
     // The same weights compute the same policy on both backends.
-    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, 4, &[8], 2, false, None, &device());
+    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, 4, &[8], 2, false, None, &device(), |m| m);
     let record = cpu_model.clone().into_record();
     let gpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, None, &gpu).load_record(record);
     let obs: Vec<f32> = (0..3 * 4).map(|i| (i as f32 * 0.7).sin()).collect();

@@ -258,6 +258,9 @@ impl Cnn {
 pub struct ActorCritic {
     /// Pixel torso: `[b, 4 * 64 * 64]` -> `[b, 512]`; `None` for state observations.
     pub cnn: Option<Cnn>,
+    /// The critic's own pixel torso (`ppo.share_features_extractor = false`, SB3's name);
+    /// `None`: the critic reads `cnn`'s features.
+    pub critic_cnn: Option<Cnn>,
     pub actor: Mlp,
     pub critic: Mlp,
     /// `[action_dim]`, continuous actions only.
@@ -291,7 +294,14 @@ impl ActorCritic {
             critic: Mlp::new(d_in, hidden, 1, 1.0, device),
             log_std: continuous.then(|| Initializer::Zeros.init([outputs], device)),
             aux: None,
+            critic_cnn: None,
         }
+    }
+
+    /// Give the critic a pixel torso of its own (same architecture, fresh weights).
+    pub fn with_critic_torso(mut self, device: &Device) -> Self {
+        self.critic_cnn = self.cnn.as_ref().map(|c| Cnn::new(c.arch(), device));
+        self
     }
 
     /// Add the auxiliary reward head (orthogonal, gain 1) on the torso's features.
@@ -313,11 +323,12 @@ impl ActorCritic {
         continuous: bool,
         pixels: Option<CnnArch>,
         device: &Device,
+        extend: impl FnOnce(Self) -> Self,
     ) -> Self {
         static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _one_at_a_time = INIT.lock().unwrap_or_else(|p| p.into_inner());
         device.seed(seed);
-        Self::new(obs_dim, hidden, outputs, continuous, pixels, device)
+        extend(Self::new(obs_dim, hidden, outputs, continuous, pixels, device))
     }
 
     /// Floats per observation of a state-observation agent.
@@ -338,23 +349,33 @@ impl ActorCritic {
         self.actor.forward(self.features(obs))
     }
 
+    /// The critic's input: its own torso's features, else the shared ones `f`.
+    fn critic_features(&self, obs: Tensor<2>, f: Tensor<2>) -> Tensor<2> {
+        match &self.critic_cnn {
+            Some(cnn) => cnn.forward(obs),
+            None => f,
+        }
+    }
+
     /// Values `[b]`.
     pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
-        self.critic.forward(self.features(obs)).flatten(0, 1)
+        self.policy_value(obs).1
     }
 
-    /// Policy outputs, values and (with the auxiliary head) reward predictions, the torso run
-    /// once: (`[b, outputs]`, `[b]`, `[b]`).
+    /// Policy outputs, values and (with the auxiliary head, on the policy's torso) reward
+    /// predictions, a shared torso run once: (`[b, outputs]`, `[b]`, `[b]`).
     pub fn policy_value_aux(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>, Option<Tensor<1>>) {
-        let f = self.features(obs);
+        let f = self.features(obs.clone());
         let aux = self.aux.as_ref().map(|h| h.forward(f.clone()).flatten(0, 1));
-        (self.actor.forward(f.clone()), self.critic.forward(f).flatten(0, 1), aux)
+        let fc = self.critic_features(obs, f.clone());
+        (self.actor.forward(f), self.critic.forward(fc).flatten(0, 1), aux)
     }
 
-    /// Both, with the torso run once: (`[b, outputs]`, `[b]`).
+    /// Both, a shared torso run once: (`[b, outputs]`, `[b]`).
     pub fn policy_value(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>) {
-        let f = self.features(obs);
-        (self.actor.forward(f.clone()), self.critic.forward(f).flatten(0, 1))
+        let f = self.features(obs.clone());
+        let fc = self.critic_features(obs, f.clone());
+        (self.actor.forward(f), self.critic.forward(fc).flatten(0, 1))
     }
 }
 
@@ -492,6 +513,28 @@ mod tests {
                 assert!((g - w).abs() <= 1e-4 * scale, "{arch:?} feature {i}: {g} vs {w}");
             }
         }
+    }
+
+    /// A separate critic torso feeds the value only: changing its weights moves the values
+    /// and leaves the policy as it was.
+    #[test]
+    fn a_separate_critic_torso_feeds_only_the_value() {
+        let device = Device::flex();
+        let x = Tensor::<2>::from_data(
+            TensorData::new((0..2 * PIXEL_OBS).map(|i| ((i * 31) % 256) as f32).collect::<Vec<_>>(), [2, PIXEL_OBS]),
+            &device,
+        );
+        let mut m = ActorCritic::new(0, &[], 3, false, Some(CnnArch::Nature), &device).with_critic_torso(&device);
+        let (p0, v0) = m.policy_value(x.clone());
+        let c = m.critic_cnn.as_mut().unwrap();
+        let bias = c.fc.bias.take().unwrap().val();
+        c.fc.bias = Some(Param::from_tensor(bias.add_scalar(1.0)));
+        let (p1, v1) = m.policy_value(x);
+        let host = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap();
+        let host1 = |t: Tensor<1>| t.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(host(p0), host(p1), "the policy does not read the critic's torso");
+        let (v0, v1) = (host1(v0), host1(v1));
+        assert!(v0.iter().zip(&v1).all(|(a, b)| (a - b).abs() > 1e-4), "{v0:?} vs {v1:?}");
     }
 
     #[test]

@@ -70,6 +70,10 @@ pub struct PpoConfig {
     /// step that produced each observation (standardised over the rollout), which the frames
     /// show: the torso gets a dense, low-noise target besides the returns. 0 = off (CleanRL).
     pub aux_reward_coef: f32,
+    /// Pixel policies: one CNN torso for actor and critic (CleanRL's `ppo_atari.py`, SB3's
+    /// default) or, with `false`, one each (twice the CNN cost). State policies always have
+    /// separate actor and critic MLPs.
+    pub share_features_extractor: bool,
 }
 
 impl Default for PpoConfig {
@@ -96,6 +100,7 @@ impl Default for PpoConfig {
             cnn: CnnArch::Nature,
             norm_reward: false,
             aux_reward_coef: 0.0,
+            share_features_extractor: true,
         }
     }
 }
@@ -470,11 +475,19 @@ impl Ppo {
                 ),
             ));
         }
-        let mut model =
-            ActorCritic::seeded(seed, env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), pixels, &device);
-        if cfg.aux_reward_coef > 0.0 {
-            model = model.with_aux_head(&device);
-        }
+        let model = ActorCritic::seeded(
+            seed,
+            env.obs_dim(),
+            &cfg.hidden,
+            outputs,
+            !space.is_discrete(),
+            pixels,
+            &device,
+            |m| {
+                let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(&device) } else { m };
+                if cfg.share_features_extractor { m } else { m.with_critic_torso(&device) }
+            },
+        );
         let optim = AdamConfig::new().with_epsilon(1e-5).init();
         // Frames stay on the device when the batch's frame ring and the learner's tensors
         // live on the same wgpu device.
