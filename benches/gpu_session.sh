@@ -28,6 +28,8 @@ for l in sys.stdin:
   echo "$tests" | while read -r name path; do cp "$path" ".gpu/test_$name"; done
   cp "$bench" .gpu/bench_env_step
   strip .gpu/* && xz -T0 -3 .gpu/*
+  # The test binaries read configs/ through the compile-time CARGO_MANIFEST_DIR.
+  pwd >.gpu/manifest_dir
   du -sh .gpu
 }
 
@@ -37,6 +39,11 @@ run() {
   ldconfig || true
   mkdir -p /tmp/gg && for f in .gpu/*.xz; do xz -dc "$f" >"/tmp/gg/$(basename "$f" .xz)"; done
   chmod +x /tmp/gg/*
+  local manifest
+  manifest=$(cat .gpu/manifest_dir)
+  if [ "$manifest" != "$PWD" ] && [ ! -e "$manifest" ]; then
+    mkdir -p "$(dirname "$manifest")" && ln -s "$PWD" "$manifest"
+  fi
   export GPUGYM_REQUIRE_GPU=1
   local log="$OUT/session.log"
   {
