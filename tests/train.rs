@@ -242,7 +242,9 @@ fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
     // The same weights compute the same policy on both backends.
-    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, 4, &[8], 2, false, None, &device(), |m| m);
+    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, &device(), |d| {
+        gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, None, d)
+    });
     let record = cpu_model.clone().into_record();
     let gpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, None, &gpu).load_record(record);
     let obs: Vec<f32> = (0..3 * 4).map(|i| (i as f32 * 0.7).sin()).collect();

@@ -311,24 +311,16 @@ impl ActorCritic {
         self
     }
 
-    /// [`ActorCritic::new`] with the device's RNG seeded first. burn's RNG is per device and
-    /// process-wide, so the seeding and the initialisation hold one lock: another thread
-    /// building a network through this function cannot draw in between (the same seed gives
-    /// the same weights when several learners start at once, as the tests do).
-    pub fn seeded(
-        seed: u64,
-        obs_dim: usize,
-        hidden: &[usize],
-        outputs: usize,
-        continuous: bool,
-        pixels: Option<CnnArch>,
-        device: &Device,
-        extend: impl FnOnce(Self) -> Self,
-    ) -> Self {
+    /// `build` (e.g. [`ActorCritic::new`] and its `with_*` heads) with the device's RNG seeded
+    /// first. burn's RNG is per device and process-wide, so the seeding and the
+    /// initialisation hold one lock: another thread building a network through this
+    /// function cannot draw in between (the same seed gives the same weights when several
+    /// learners start at once, as the tests do).
+    pub fn seeded(seed: u64, device: &Device, build: impl FnOnce(&Device) -> Self) -> Self {
         static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _one_at_a_time = INIT.lock().unwrap_or_else(|p| p.into_inner());
         device.seed(seed);
-        extend(Self::new(obs_dim, hidden, outputs, continuous, pixels, device))
+        build(device)
     }
 
     /// Floats per observation of a state-observation agent.

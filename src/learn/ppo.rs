@@ -475,19 +475,11 @@ impl Ppo {
                 ),
             ));
         }
-        let model = ActorCritic::seeded(
-            seed,
-            env.obs_dim(),
-            &cfg.hidden,
-            outputs,
-            !space.is_discrete(),
-            pixels,
-            &device,
-            |m| {
-                let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(&device) } else { m };
-                if cfg.share_features_extractor { m } else { m.with_critic_torso(&device) }
-            },
-        );
+        let model = ActorCritic::seeded(seed, &device, |d| {
+            let m = ActorCritic::new(env.obs_dim(), &cfg.hidden, outputs, !space.is_discrete(), pixels, d);
+            let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(d) } else { m };
+            if cfg.share_features_extractor { m } else { m.with_critic_torso(d) }
+        });
         let optim = AdamConfig::new().with_epsilon(1e-5).init();
         // Frames stay on the device when the batch's frame ring and the learner's tensors
         // live on the same wgpu device.
