@@ -315,12 +315,23 @@ impl ActorCritic {
     /// first. burn's RNG is per device and process-wide, so the seeding and the
     /// initialisation hold one lock: another thread building a network through this
     /// function cannot draw in between (the same seed gives the same weights when several
-    /// learners start at once, as the tests do).
+    /// learners start at once, as the tests do). burn initialises parameters lazily, at
+    /// their first use; every parameter is forced here, under the lock, in the module's
+    /// field order (the order a first `valid()` would have used), so that no draw happens
+    /// later, beside another thread's.
     pub fn seeded(seed: u64, device: &Device, build: impl FnOnce(&Device) -> Self) -> Self {
+        struct Touch;
+        impl burn::module::ModuleVisitor for Touch {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let _ = param.val();
+            }
+        }
         static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _one_at_a_time = INIT.lock().unwrap_or_else(|p| p.into_inner());
         device.seed(seed);
-        build(device)
+        let model = build(device);
+        model.visit(&mut Touch);
+        model
     }
 
     /// Floats per observation of a state-observation agent.
