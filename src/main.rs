@@ -448,6 +448,11 @@ fn train(
     if ppo.observations_on_device() {
         eprintln!("observations: gathered from the simulator's frames into the learner's tensors on the GPU");
     }
+    if ppo.actions_on_device() {
+        eprintln!(
+            "actions: sampled on the GPU and copied into the simulator's action buffer; outputs read back once per rollout"
+        );
+    }
     let total = cfg.ppo.num_updates() as u64 * cfg.ppo.batch_size() as u64;
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     bar.set_style(

@@ -8,6 +8,8 @@ pub const RASTER: &str = include_str!("../shaders/render/raster.wgsl");
 pub const BATCH: &str = include_str!("../shaders/sim/batch.wgsl");
 /// Stand-alone module: frame stacks from a pixel batch's ring into a learner's tensor.
 pub const GATHER: &str = include_str!("../shaders/sim/gather.wgsl");
+/// Uniform noise for the learner's device samplers (composed after [`RNG`]).
+pub const NOISE: &str = include_str!("../shaders/sim/noise.wgsl");
 
 pub const CARTPOLE: &str = include_str!("../shaders/envs/cartpole.wgsl");
 pub const MOON: &str = include_str!("../shaders/envs/moon.wgsl");

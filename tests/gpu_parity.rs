@@ -250,3 +250,64 @@ fn gpu_reset_matches_cpu_reset_exactly_for_discrete_draws() {
         assert!(close(*g, *c), "{g} vs {c}");
     }
 }
+
+#[test]
+fn deferred_outputs_and_device_actions_equal_per_step_readback() {
+    // Two batches from the same reset and the same actions: one reads every step back from
+    // host actions; the other takes its actions from a device buffer and logs its outputs on
+    // the device until one readback at the end. Same device: everything equal, exactly.
+    let Some(ctx) = common::gpu_context() else { return };
+    let cfg = config("moon", &["moon_radius=120", "min_spawn_dist=100", "max_episode_steps=40"], ObsMode::State);
+    let (n, steps) = (24, 90);
+    let (mut host, _) = gpugym::sim::make(&cfg, n, 4, gpugym::Backend::Gpu, Some(ctx.clone())).unwrap();
+    let (mut dev, _) = gpugym::sim::make(&cfg, n, 4, gpugym::Backend::Gpu, Some(ctx.clone())).unwrap();
+    let ad = host.action_space().dim();
+    let offset = 16u64; // not at the buffer's start
+    let src = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("test actions"),
+        size: offset + (n * ad * 4) as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+    assert!(dev.begin_deferred(steps).unwrap());
+    let mut want = Vec::new();
+    for _ in 0..steps {
+        let a = actions(host.as_ref(), &mut rng);
+        host.step(&a).unwrap();
+        want.push(host.outputs().clone());
+        ctx.queue.write_buffer(&src, offset, bytemuck::cast_slice(&a));
+        assert!(dev.step_device_actions(&src, offset).unwrap());
+    }
+    // One step over what was asked for is refused, naming it.
+    let over = dev.step_device_actions(&src, offset).unwrap_err().to_string();
+    assert!(over.contains("deferred steps"), "{over}");
+    let got = dev.end_deferred().unwrap();
+    assert_eq!(got.len(), steps);
+    let mut ends = 0;
+    for (t, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert_eq!(g.rewards, w.rewards, "rewards at step {t}");
+        assert_eq!(g.obs, w.obs, "obs at step {t}");
+        assert_eq!((&g.terminated, &g.truncated), (&w.terminated, &w.truncated), "flags at step {t}");
+        assert_eq!(g.episodes(), w.episodes(), "episodes (return, length, metric) at step {t}");
+        for i in (0..n).filter(|&i| w.done(i)) {
+            assert_eq!(g.final_obs(i), w.final_obs(i), "final obs of {i} at step {t}");
+            ends += 1;
+        }
+    }
+    assert!(ends >= n, "episodes ended inside the log ({ends})");
+    assert!(want.iter().any(|w| w.episodes().iter().any(|e| e.metric > 0.0)), "some episode touched the moon");
+    // After the log, the getters hold the last step's outputs and per-step readback is back.
+    assert_eq!(dev.rewards(), want[steps - 1].rewards.as_slice());
+    let a = actions(host.as_ref(), &mut rng);
+    host.step(&a).unwrap();
+    dev.step(&a).unwrap();
+    assert_eq!(dev.rewards(), host.rewards());
+    // A misaligned or short source is refused before anything is copied.
+    let bad = dev.step_device_actions(&src, 18).unwrap_err().to_string();
+    assert!(bad.contains("device actions") && bad.contains("offset 18"), "{bad}");
+    let cpu = gpugym::sim::make(&cfg, n, 4, gpugym::Backend::Cpu, None).unwrap().0;
+    let mut cpu = cpu;
+    assert!(!cpu.step_device_actions(&src, offset).unwrap(), "the CPU batch takes no device actions");
+    assert!(!cpu.begin_deferred(4).unwrap());
+}

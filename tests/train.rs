@@ -305,7 +305,7 @@ fn frame_stacks_reach_the_learners_tensor_on_the_device_as_the_host_path_reads_t
         let got = got.into_data().try_to_vec::<f32>().unwrap();
         let mut want = vec![0u8; n * gpugym::learn::nets::PIXEL_OBS];
         env.pixels_into(&mut want).unwrap();
-        assert!(want.iter().any(|&p| p == 255) && want.iter().any(|&p| p == 128), "rocket and moon drawn");
+        assert!(want.contains(&255) && want.contains(&128), "rocket and moon drawn");
         assert!(got.iter().zip(&want).all(|(g, w)| *g == *w as f32), "step {step}: the stacks differ");
         let done: Vec<usize> = (0..n).filter(|&i| env.truncated()[i] != 0 || env.terminated()[i] != 0).collect();
         if !done.is_empty() {
@@ -321,6 +321,21 @@ fn frame_stacks_reach_the_learners_tensor_on_the_device_as_the_host_path_reads_t
         }
     }
     assert!(finished >= n, "every instance finished an episode ({finished})");
+}
+
+#[test]
+fn the_device_samplers_noise_is_the_host_rngs() {
+    // The noise kernel draws the simulator's counter-based RNG on the GPU: the same floats as
+    // `rng::open_uniform` on the host, all inside (0, 1).
+    let Some(ctx) = common::gpu_context() else { return };
+    let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
+    let fill = gpugym::learn::device::NoiseFill::new(ctx).unwrap();
+    for (key, rows, cols) in [(11u32, 3usize, 12usize), (0xDEAD_BEEF, 70, 4)] {
+        let got = fill.noise(key, rows, cols, &gpu).unwrap().into_data().try_to_vec::<f32>().unwrap();
+        let want = gpugym::learn::device::host_noise(key, rows, cols, &device().without_autodiff());
+        assert_eq!(got, want.into_data().try_to_vec::<f32>().unwrap(), "key {key:#x}");
+        assert!(got.iter().all(|&u| u > 0.0 && u < 1.0));
+    }
 }
 
 #[test]
@@ -344,6 +359,9 @@ fn a_pixel_update_with_frames_kept_on_the_device_equals_one_through_the_host() {
         let run = RunDir::create(Some(tmp(&format!("device-obs-{device_obs}"))), &cfg).unwrap();
         let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();
         assert!(ppo.observations_on_device(), "the default on a shared GPU device");
+        assert!(ppo.actions_on_device(), "the default on a shared GPU device");
+        // Host sampling on both sides: the same draws, so the updates must agree.
+        ppo.set_device_actions(false).unwrap();
         ppo.set_device_observations(device_obs).unwrap();
         assert_eq!(ppo.observations_on_device(), device_obs);
         let m = ppo.iterate().unwrap();
@@ -355,5 +373,81 @@ fn a_pixel_update_with_frames_kept_on_the_device_equals_one_through_the_host() {
     assert!(dev.iter().all(|v| v.is_finite()) && dev[0] > 0.0, "{dev:?}");
     for (d, h) in dev.iter().zip(&host) {
         assert!((d - h).abs() <= 1e-5 * (1.0 + h.abs()), "device path {dev:?} vs host path {host:?}");
+    }
+}
+
+#[test]
+fn a_rollout_with_actions_sampled_and_stepped_on_the_device_replays_on_the_cpu() {
+    // The whole rollout on the device (frames gathered, actions sampled by burn on the GPU and
+    // copied into the batch, outputs logged there): its actions, replayed through the CPU
+    // reference from the same seed, give the rewards and episode ends it recorded.
+    let Some(ctx) = common::gpu_context() else { return };
+    let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
+    let cfg = config(
+        "ppo_pixel_lander.toml",
+        &[
+            "ppo.num_envs=3",
+            "ppo.num_steps=6",
+            "ppo.num_minibatches=1",
+            "ppo.update_epochs=1",
+            "ppo.total_timesteps=18",
+            "env.params.max_episode_steps=12", // truncations after 3 decisions (repeat 4)
+        ],
+    );
+    let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
+    let run = RunDir::create(Some(tmp("device-actions")), &cfg).unwrap();
+    let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();
+    assert!(ppo.actions_on_device());
+    let m = ppo.iterate().unwrap();
+    std::fs::remove_dir_all(&run.path).ok();
+    for k in ["losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/aux_reward_loss"] {
+        assert!(m.get(k).is_some_and(|v| v.is_finite()), "{k}: {:?}", m.get(k));
+    }
+    assert_eq!(m.get("charts/episodes"), Some(6.0), "two truncations per instance");
+    let log = ppo.last_rollout().clone();
+    let (n, steps) = (3, 6);
+    assert_eq!((log.actions.len(), log.rewards.len()), (n * steps, n * steps));
+    let distinct: std::collections::BTreeSet<u32> = log.actions.iter().map(|a| *a as u32).collect();
+    assert!(distinct.len() >= 4, "a fresh policy's samples vary: {:?}", log.actions);
+    let mut cpu = gpugym::sim::make_cpu(&cfg.env, n, cfg.run.seed as u32).unwrap();
+    for t in 0..steps {
+        cpu.step(&log.actions[t * n..(t + 1) * n]).unwrap();
+        for i in 0..n {
+            let (want, got) = (cpu.rewards()[i], log.rewards[t * n + i]);
+            assert!(
+                (want - got).abs() <= 1e-4 * (want.abs() + 1.0),
+                "step {t} instance {i}: reward {got} vs cpu {want}"
+            );
+            assert_eq!(log.dones[t * n + i], (cpu.terminated()[i] | cpu.truncated()[i]), "step {t} instance {i}");
+        }
+    }
+    assert!(log.dones.iter().filter(|&&d| d != 0).count() == 2 * n);
+}
+
+#[test]
+fn learners_started_at_once_in_one_process_train_alike_from_the_same_seed() {
+    // burn's RNG is process-wide and its parameters initialise lazily: learners built on
+    // several threads at once must still draw their weights from their own seeds only.
+    let cfg = config("ppo_cartpole.toml", &["ppo.total_timesteps=2048", "ppo.num_envs=4", "ppo.num_steps=128"]);
+    let run = |seed: u64| {
+        let cfg = cfg.clone();
+        std::thread::spawn(move || {
+            let env = gpugym::sim::make_cpu(&cfg.env, cfg.ppo.num_envs, 1).unwrap();
+            let mut ppo = gpugym::learn::ppo::Ppo::new(cfg.ppo.clone(), env, device(), seed).unwrap();
+            (0..4)
+                .map(|_| {
+                    let m = ppo.iterate().unwrap();
+                    ["losses/value_loss", "losses/policy_loss", "losses/approx_kl"].map(|k| m.get(k).unwrap())
+                })
+                .collect::<Vec<_>>()
+        })
+    };
+    for _ in 0..3 {
+        let threads: Vec<_> = [7, 7, 8, 7, 8].into_iter().map(run).collect();
+        let out: Vec<_> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+        assert_eq!(out[0], out[1], "seed 7 on two threads");
+        assert_eq!(out[0], out[3], "seed 7 on a third thread");
+        assert_eq!(out[2], out[4], "seed 8 on two threads");
+        assert_ne!(out[0], out[2], "seeds 7 and 8 differ");
     }
 }

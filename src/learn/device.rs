@@ -1,7 +1,9 @@
-//! Observations that never leave the GPU: a pixel batch's frame stacks are gathered from the
-//! simulator's frame ring straight into the buffer of a burn tensor on the same device (one
-//! WGSL dispatch, `shaders/sim/gather.wgsl`), instead of a ring download, a host gather and
-//! a tensor upload (16 KiB per instance per step, each way).
+//! A rollout that never waits for the host: a pixel batch's frame stacks are gathered from
+//! the simulator's frame ring straight into the buffer of a burn tensor on the same device
+//! (one WGSL dispatch, `shaders/sim/gather.wgsl`), instead of a ring download, a host gather
+//! and a tensor upload (16 KiB per instance per step, each way); actions are sampled from the
+//! policy's outputs on the device ([`sample`], with noise from [`NoiseFill`]) and copied
+//! from their tensor into the batch's action buffer ([`step_with_tensor`]).
 //!
 //! This needs the learner on burn's wgpu backend registered on the simulator's own
 //! `GpuContext` ([`super::wgpu_learner_device`]) and burn without `fusion` (with it, a
@@ -14,6 +16,7 @@
 
 use crate::error::{Error, Result};
 use crate::learn::nets::PIXEL_OBS;
+use crate::learn::ppo::LN_2PI;
 use crate::sim::DeviceFrames;
 use crate::sim::gpu::GpuContext;
 use burn::backend::Wgpu;
@@ -21,57 +24,127 @@ use burn::prelude::*;
 use cubecl::wgpu::{AutoCompiler, WgpuServer};
 use std::sync::Arc;
 
-/// The gather pipeline, built once per learner.
-pub struct FrameGather {
-    ctx: Arc<GpuContext>,
+/// One compute pipeline of ours that writes into a learner tensor: a 16-byte uniform at
+/// binding 0, `inputs` read-only storage buffers at 1.., the output tensor's storage last.
+struct Kernel {
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::ComputePipeline,
     uniform: wgpu::Buffer,
+    inputs: u32,
 }
 
 const WORKGROUP: u32 = 64;
+
+impl Kernel {
+    fn new(ctx: &GpuContext, label: &str, source: String, entry_point: &str, inputs: u32) -> Result<Self> {
+        let dev = &ctx.device;
+        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let entry = crate::sim::gpu::context::buffer_entry;
+        let mut entries = vec![entry(0, wgpu::BufferBindingType::Uniform)];
+        entries.extend((1..=inputs).map(|b| entry(b, wgpu::BufferBindingType::Storage { read_only: true })));
+        entries.push(entry(inputs + 1, wgpu::BufferBindingType::Storage { read_only: false }));
+        let layout =
+            dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries });
+        let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry_point),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some(entry_point),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let uniform = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: 16,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.wait().map_err(|e| Error::Gpu(format!("building the {label} pipeline: {e}")))?;
+        Ok(Self { layout, pipeline, uniform, inputs })
+    }
+
+    /// Split `invocations` over a 2-D grid of 64-wide workgroups: (x groups, y groups).
+    fn grid(ctx: &GpuContext, invocations: u64, what: &str) -> Result<(u32, u32)> {
+        let groups = invocations.div_ceil(WORKGROUP as u64);
+        let max = ctx.device.limits().max_compute_workgroups_per_dimension as u64;
+        let x = groups.clamp(1, max);
+        let y = groups.div_ceil(x).max(1);
+        if y > max {
+            return Err(Error::invalid(
+                "num_envs",
+                format!("{invocations} invocations exceed the {what} dispatch limit"),
+            ));
+        }
+        Ok((x as u32, y as u32))
+    }
+
+    /// One dispatch of `grid` with `uniform` (its third word is overwritten with the
+    /// invocations per grid row), `inputs` and the output range, in its own submission.
+    fn run(
+        &self,
+        ctx: &GpuContext,
+        mut uniform: [u32; 4],
+        grid: (u32, u32),
+        inputs: &[&wgpu::Buffer],
+        out: (&wgpu::Buffer, u64, u64),
+    ) -> Result<()> {
+        debug_assert_eq!(inputs.len(), self.inputs as usize);
+        uniform[2] = grid.0 * WORKGROUP;
+        ctx.queue.write_buffer(&self.uniform, 0, bytemuck::cast_slice(&uniform));
+        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: self.uniform.as_entire_binding() }];
+        entries.extend(
+            inputs
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32 + 1, resource: b.as_entire_binding() }),
+        );
+        let (buffer, offset, bytes) = out;
+        entries.push(wgpu::BindGroupEntry {
+            binding: self.inputs + 1,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer,
+                offset,
+                size: std::num::NonZeroU64::new(bytes),
+            }),
+        });
+        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.layout,
+            entries: &entries,
+        });
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(grid.0, grid.1, 1);
+        }
+        ctx.queue.submit([enc.finish()]);
+        ctx.check()
+    }
+}
+
+/// The gather pipeline, built once per learner.
+pub struct FrameGather {
+    ctx: Arc<GpuContext>,
+    kernel: Kernel,
+}
+
 /// Ring words read per instance: 4 frames of 1024 words.
 const WORDS_PER_STACK: u64 = (PIXEL_OBS / 4) as u64;
 
 impl FrameGather {
     pub fn new(ctx: Arc<GpuContext>) -> Result<Self> {
-        let dev = &ctx.device;
-        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("gather"),
-            source: wgpu::ShaderSource::Wgsl(crate::shaders::GATHER.into()),
-        });
-        let entry = crate::sim::gpu::context::buffer_entry;
-        let ro = wgpu::BufferBindingType::Storage { read_only: true };
-        let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("gather"),
-            entries: &[
-                entry(0, wgpu::BufferBindingType::Uniform),
-                entry(1, ro),
-                entry(2, ro),
-                entry(3, wgpu::BufferBindingType::Storage { read_only: false }),
-            ],
-        });
-        let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("gather"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("gather_main"),
-            layout: Some(&pl),
-            module: &module,
-            entry_point: Some("gather_main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
-        let uniform = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gather uniform"),
-            size: 16,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        ctx.wait().map_err(|e| Error::Gpu(format!("building the frame-gather pipeline: {e}")))?;
-        Ok(Self { ctx, layout, pipeline, uniform })
+        let kernel = Kernel::new(&ctx, "frame-gather", crate::shaders::GATHER.into(), "gather_main", 2)?;
+        Ok(Self { ctx, kernel })
     }
 
     /// Whether `device` is burn's (non-fusion) wgpu backend, the only one this can write to.
@@ -88,61 +161,240 @@ impl FrameGather {
             return Err(Error::Gpu("the frame batch runs on another GPU context than the learner".into()));
         }
         let n = frames.num_envs;
-        let inner = device.clone().without_autodiff();
-        let t = Tensor::<2>::zeros([n, PIXEL_OBS], &inner);
-        let prim = t.try_into_primitive::<Wgpu>().map_err(|e| {
-            Error::Gpu(format!("on-device observations need the learner on burn's wgpu backend: {e:?}"))
+        let grid = Kernel::grid(&self.ctx, n as u64 * WORDS_PER_STACK, "frame-gather")?;
+        let t = Tensor::<2>::zeros([n, PIXEL_OBS], &device.clone().without_autodiff());
+        let (t, ()) = with_storage(t, "observation", |buffer, offset, bytes| {
+            let uniform = [n as u32, final_stacks as u32, 0, 0];
+            self.kernel.run(&self.ctx, uniform, grid, &[frames.meta, frames.ring], (buffer, offset, bytes))
         })?;
-        let res = prim
-            .client
-            .get_resource::<WgpuServer<AutoCompiler>>(prim.handle.clone())
-            .map_err(|e| Error::Gpu(format!("the observation tensor's buffer: {e:?}")))?;
-        let out = res.resource();
-        let bytes = (n * PIXEL_OBS * 4) as u64;
-        if out.size < bytes {
-            return Err(Error::Gpu(format!(
-                "the observation tensor's buffer holds {} bytes, {bytes} needed",
-                out.size
-            )));
-        }
-        let dev = &self.ctx.device;
-        let invocations = n as u64 * WORDS_PER_STACK;
-        let groups = invocations.div_ceil(WORKGROUP as u64);
-        let max = dev.limits().max_compute_workgroups_per_dimension as u64;
-        let x = groups.clamp(1, max);
-        let y = groups.div_ceil(x).max(1);
-        if y > max {
-            return Err(Error::invalid("num_envs", format!("{n} instances exceed the frame-gather dispatch limit")));
-        }
-        let uniform = [n as u32, final_stacks as u32, (x * WORKGROUP as u64) as u32, 0];
-        self.ctx.queue.write_buffer(&self.uniform, 0, bytemuck::cast_slice(&uniform));
-        let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("gather"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: self.uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: frames.meta.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: frames.ring.as_entire_binding() },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                        buffer: &out.buffer,
-                        offset: out.offset,
-                        size: std::num::NonZeroU64::new(bytes),
-                    }),
-                },
-            ],
+        Ok(t)
+    }
+}
+
+/// Uniform noise in (0, 1) for [`sample`], drawn on the GPU from the simulator's
+/// counter-based RNG (`rng::open_uniform`, `shaders/sim/noise.wgsl`): a rollout's samples
+/// depend on its key only, not on burn's global RNG or on other learners in the process.
+pub struct NoiseFill {
+    ctx: Arc<GpuContext>,
+    kernel: Kernel,
+}
+
+impl NoiseFill {
+    pub fn new(ctx: Arc<GpuContext>) -> Result<Self> {
+        let source = [crate::shaders::RNG, crate::shaders::NOISE].join("\n");
+        let kernel = Kernel::new(&ctx, "noise", source, "noise_main", 0)?;
+        Ok(Self { ctx, kernel })
+    }
+
+    /// `[rows, cols]` noise keyed `key`: element `(r, c)` is `open_uniform(key, r * cols + c)`.
+    pub fn noise(&self, key: u32, rows: usize, cols: usize, device: &Device) -> Result<Tensor<2>> {
+        let count = rows * cols;
+        let grid = Kernel::grid(&self.ctx, count as u64, "noise")?;
+        let t = Tensor::<2>::zeros([rows, cols], &device.clone().without_autodiff());
+        let (t, ()) = with_storage(t, "noise", |buffer, offset, bytes| {
+            self.kernel.run(&self.ctx, [count as u32, key, 0, 0], grid, &[], (buffer, offset, bytes))
+        })?;
+        Ok(t)
+    }
+}
+
+/// The same noise on the host, as a tensor on `device` (CPU learners and tests).
+pub fn host_noise(key: u32, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    let data: Vec<f32> = (0..(rows * cols) as u32).map(|k| crate::rng::open_uniform(key, k)).collect();
+    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+}
+
+/// Run `f(buffer, offset, bytes)` on the wgpu storage of `t` (an f32, contiguous tensor on
+/// burn's wgpu backend) and hand the tensor back. `get_resource` flushes burn's pending work
+/// on the queue first, so `f`'s submissions see the tensor's values and later burn work sees
+/// `f`'s writes.
+fn with_storage<const D: usize, R>(
+    t: Tensor<D>,
+    what: &str,
+    f: impl FnOnce(&wgpu::Buffer, u64, u64) -> Result<R>,
+) -> Result<(Tensor<D>, R)> {
+    let bytes = (t.shape().num_elements() * 4) as u64;
+    let prim = t
+        .try_into_primitive::<Wgpu>()
+        .map_err(|e| Error::Gpu(format!("on-device {what}s need the learner on burn's wgpu backend: {e:?}")))?;
+    if prim.dtype != burn::tensor::DType::F32 || !prim.is_contiguous() {
+        return Err(Error::Gpu(format!(
+            "the {what} tensor must be contiguous f32 (it is {:?}, contiguous: {})",
+            prim.dtype,
+            prim.is_contiguous()
+        )));
+    }
+    let res = prim
+        .client
+        .get_resource::<WgpuServer<AutoCompiler>>(prim.handle.clone())
+        .map_err(|e| Error::Gpu(format!("the {what} tensor's buffer: {e:?}")))?;
+    let r = res.resource();
+    if r.size < bytes {
+        return Err(Error::Gpu(format!("the {what} tensor's buffer holds {} bytes, {bytes} needed", r.size)));
+    }
+    let out = f(&r.buffer, r.offset, bytes)?;
+    drop(res);
+    Ok((Tensor::from_primitive::<Wgpu>(prim), out))
+}
+
+/// Step `env` (a GPU batch on the learner's device) with `actions`, `[N, action_dim]` on
+/// burn's wgpu backend, copied on the GPU into the batch's action buffer: they never reach
+/// the host. They must be valid actions (the samplers below make them so).
+pub fn step_with_tensor(env: &mut dyn crate::sim::VecEnv, actions: Tensor<2>) -> Result<()> {
+    let want = [env.num_envs(), env.action_space().dim()];
+    if actions.dims() != want {
+        return Err(Error::Shape {
+            what: "device actions".into(),
+            expected: format!("{want:?}"),
+            got: format!("{:?}", actions.dims()),
         });
-        let mut enc = dev.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &bind, &[]);
-            pass.dispatch_workgroups(x as u32, y as u32, 1);
+    }
+    if env.gpu_context().is_none() {
+        return Err(Error::Gpu(format!("{} runs on the CPU: it takes host actions", env.describe())));
+    }
+    let (_, stepped) = with_storage(actions, "action", |buffer, offset, _| env.step_device_actions(buffer, offset))?;
+    if !stepped {
+        return Err(Error::Gpu(format!("{} takes no device actions", env.describe())));
+    }
+    Ok(())
+}
+
+/// Actions sampled on the learner's device from a batch of policy outputs (the device
+/// counterpart of `ppo::act`, which samples on the host).
+pub struct DeviceActing {
+    /// `[n, action_dim]` actions to store (continuous: unclipped samples).
+    pub raw: Tensor<2>,
+    /// `[n, action_dim]` actions for the env (continuous: clipped to the Box).
+    pub env: Tensor<2>,
+    /// `[n]` log-probabilities of `raw`.
+    pub logprob: Tensor<1>,
+}
+
+/// Noise columns [`sample`] takes per row: one uniform per logit, two per Gaussian component.
+pub fn noise_cols(space: &crate::envs::ActionSpace) -> usize {
+    match space {
+        crate::envs::ActionSpace::Discrete(k) => *k as usize,
+        crate::envs::ActionSpace::Box { low, .. } => 2 * low.len(),
+    }
+}
+
+/// Sample actions from policy outputs `out` `[n, k]` (without autodiff) on their device, with
+/// `noise` `[n, noise_cols]` uniforms in (0, 1): categorical by Gumbel-max
+/// (`argmax(logits - ln(-ln u))`, exactly a draw from `softmax(logits)`), or a diagonal
+/// Gaussian `mean + exp(log_std) * eps` with `eps` by Box-Muller.
+pub fn sample(
+    space: &crate::envs::ActionSpace,
+    out: Tensor<2>,
+    log_std: Option<Tensor<1>>,
+    noise: Tensor<2>,
+) -> Result<DeviceActing> {
+    use burn::tensor::activation::log_softmax;
+    let device = out.device();
+    let [n, k] = out.dims();
+    if noise.dims() != [n, noise_cols(space)] {
+        return Err(Error::Shape {
+            what: "sampler noise".into(),
+            expected: format!("[{n}, {}]", noise_cols(space)),
+            got: format!("{:?}", noise.dims()),
+        });
+    }
+    Ok(match space {
+        crate::envs::ActionSpace::Discrete(_) => {
+            let gumbel = -(-noise.log()).log();
+            let a = (out.clone() + gumbel).argmax(1); // [n, 1]
+            let logprob = log_softmax(out, 1).gather(1, a.clone()).flatten(0, 1);
+            let raw = a.float();
+            DeviceActing { env: raw.clone(), raw, logprob }
         }
-        self.ctx.queue.submit([enc.finish()]);
-        self.ctx.check()?;
-        drop(res);
-        Ok(Tensor::from_primitive::<Wgpu>(prim))
+        crate::envs::ActionSpace::Box { low, high } => {
+            let log_std: Tensor<2> =
+                log_std.ok_or_else(|| Error::invalid("log_std", "missing; continuous policies have one"))?.unsqueeze(); // [1, k]
+            let (u1, u2) = (noise.clone().slice([0..n, 0..k]), noise.slice([0..n, k..2 * k]));
+            let eps = u1.log().mul_scalar(-2.0).sqrt() * u2.mul_scalar(std::f32::consts::TAU).cos(); // [n, k]
+            let raw = out + log_std.clone().exp() * eps.clone();
+            let logprob =
+                (eps.powf_scalar(2.0).mul_scalar(-0.5) - log_std).sub_scalar(0.5 * LN_2PI).sum_dim(1).flatten(0, 1);
+            let row = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [1, k]), &device).expand([n, k]);
+            let env = raw.clone().max_pair(row(low)).min_pair(row(high));
+            DeviceActing { raw, env, logprob }
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::ActionSpace;
+
+    fn rows(row: &[f32], n: usize, device: &Device) -> Tensor<2> {
+        let data: Vec<f32> = (0..n).flat_map(|_| row.iter().copied()).collect();
+        Tensor::from_data(TensorData::new(data, [n, row.len()]), device)
+    }
+
+    #[test]
+    fn device_samples_follow_the_policy_distribution() {
+        let device = Device::flex();
+        let n = 20_000;
+        // Categorical: Gumbel-max frequencies are softmax(logits), log-probs are log_softmax.
+        let logits = [0.0f32, 1.0, -1.0, 2.0];
+        let z: f32 = logits.iter().map(|l| l.exp()).sum();
+        let a =
+            sample(&ActionSpace::Discrete(4), rows(&logits, n, &device), None, host_noise(5, n, 4, &device)).unwrap();
+        let (raw, env, lp) = (
+            a.raw.into_data().try_to_vec::<f32>().unwrap(),
+            a.env.into_data().try_to_vec::<f32>().unwrap(),
+            a.logprob.into_data().try_to_vec::<f32>().unwrap(),
+        );
+        assert_eq!(raw, env);
+        let mut counts = [0usize; 4];
+        for (&x, &l) in raw.iter().zip(&lp) {
+            assert!(x == x.round() && (0.0..4.0).contains(&x), "{x}");
+            counts[x as usize] += 1;
+            assert!((l - (logits[x as usize] - z.ln())).abs() < 1e-5, "log-prob {l} of action {x}");
+        }
+        for (j, &c) in counts.iter().enumerate() {
+            let p = logits[j].exp() / z;
+            let sd = (p * (1.0 - p) / n as f32).sqrt();
+            let f = c as f32 / n as f32;
+            assert!((f - p).abs() < 4.0 * sd, "action {j}: frequency {f} vs probability {p}");
+        }
+        // Another key, other draws.
+        let other = sample(&ActionSpace::Discrete(4), rows(&logits, n, &device), None, host_noise(6, n, 4, &device));
+        assert_ne!(other.unwrap().raw.into_data().try_to_vec::<f32>().unwrap(), raw);
+
+        // Diagonal Gaussian: moments of the samples, the log-density, clipping to the Box.
+        let (mean, log_std) = ([0.5f32, -0.2], [-1.0f32, 0.3]);
+        let space = ActionSpace::Box { low: vec![-1.0, -1.0], high: vec![1.0, 1.0] };
+        let ls = Tensor::<1>::from_data(TensorData::new(log_std.to_vec(), [2]), &device);
+        let a = sample(&space, rows(&mean, n, &device), Some(ls), host_noise(7, n, 4, &device)).unwrap();
+        let (raw, env, lp) = (
+            a.raw.into_data().try_to_vec::<f32>().unwrap(),
+            a.env.into_data().try_to_vec::<f32>().unwrap(),
+            a.logprob.into_data().try_to_vec::<f32>().unwrap(),
+        );
+        for j in 0..2 {
+            let xs: Vec<f32> = raw.iter().skip(j).step_by(2).copied().collect();
+            let m = xs.iter().sum::<f32>() / n as f32;
+            let sd = (xs.iter().map(|x| (x - m).powi(2)).sum::<f32>() / n as f32).sqrt();
+            let want_sd = log_std[j].exp();
+            assert!((m - mean[j]).abs() < 4.0 * want_sd / (n as f32).sqrt(), "dim {j}: mean {m}");
+            assert!((sd / want_sd - 1.0).abs() < 0.03, "dim {j}: std {sd} vs {want_sd}");
+        }
+        let mut clipped = 0;
+        for i in 0..n {
+            let mut want = 0.0;
+            for j in 0..2 {
+                let x = raw[i * 2 + j];
+                let eps = (x - mean[j]) / log_std[j].exp();
+                want += -0.5 * eps * eps - log_std[j] - 0.5 * LN_2PI;
+                assert_eq!(env[i * 2 + j], x.clamp(-1.0, 1.0));
+                clipped += (x.abs() > 1.0) as usize;
+            }
+            assert!((lp[i] - want).abs() < 1e-3 * (1.0 + want.abs()), "row {i}: log-density {} vs {want}", lp[i]);
+        }
+        assert!(clipped > 0, "the second dimension's std 1.35 leaves the Box sometimes");
+        // Noise of the wrong shape is refused.
+        let e = sample(&space, rows(&mean, 3, &device), None, host_noise(7, 3, 2, &device)).err().unwrap().to_string();
+        assert!(e.contains("sampler noise") && e.contains("[3, 4]"), "{e}");
     }
 }

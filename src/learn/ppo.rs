@@ -10,14 +10,21 @@
 //! - gradient clipping is by the *global* norm over all parameters (PyTorch's
 //!   `clip_grad_norm_`), not burn's per-tensor clipping.
 //!
-//! Action sampling happens on the host from the network's outputs (the batches here are a
-//! few dozen instances: a host round trip costs less than a device sampler).
+//! Two rollout paths, the same algorithm. On the host (the CPU learner, state policies):
+//! actions are sampled from the network's outputs with a host RNG and stepped from host
+//! memory. On a GPU pixel batch with the learner on burn's wgpu backend (the same device):
+//! frames are gathered into tensors, actions are sampled on the device (`learn::device`,
+//! noise from the simulator's counter-based RNG keyed by seed, update and step) and copied
+//! into the batch's action buffer, and the batch's outputs are logged on the device, so the
+//! rollout queues without waiting for the host; actions, log-probabilities, values, rewards
+//! and done flags come back once per rollout (a few floats per step per instance) for GAE
+//! and the metrics.
 
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
-use crate::learn::device::FrameGather;
+use crate::learn::device::{FrameGather, NoiseFill};
 use crate::learn::nets::{ActorCritic, CnnArch, HostMlp, PIXEL_OBS};
-use crate::sim::VecEnv;
+use crate::sim::{StepOutputs, VecEnv};
 use burn::module::{ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
@@ -193,7 +200,7 @@ pub struct Acting {
     pub logprob: Vec<f32>,
 }
 
-const LN_2PI: f32 = 1.837_877_1;
+pub(crate) const LN_2PI: f32 = 1.837_877_1;
 
 /// Turn network outputs `[n, k]` into actions: categorical over logits or diagonal Gaussian
 /// around means with `log_std`.
@@ -328,7 +335,48 @@ pub struct Ppo {
     /// GPU pixel batch and the learner share the device: frames never cross the host.
     obs_dev: Option<Tensor<2>>,
     gather: Option<FrameGather>,
+    /// Sample actions on the device and copy them into the batch's action buffer (with
+    /// device observations on a GPU batch): the rollout never waits for the host.
+    device_actions: bool,
+    /// The device samplers' noise pipeline (with device actions).
+    noise: Option<NoiseFill>,
     done: Vec<f32>,
+    last_rollout: RolloutLog,
+}
+
+/// What the last rollout did, for inspection and replay: `[steps, envs, action_dim]` stored
+/// actions (continuous: before clipping), `[steps, envs]` env rewards (before any
+/// normalisation) and done flags.
+#[derive(Clone, Debug, Default)]
+pub struct RolloutLog {
+    pub actions: Vec<f32>,
+    pub rewards: Vec<f32>,
+    pub dones: Vec<u8>,
+}
+
+/// Rollout storage, `[steps, envs, ...]` (CleanRL's layout).
+struct Rollout {
+    /// Host observations (empty when they stay on the device)...
+    obs_b: Vec<f32>,
+    /// ... or per step a device tensor `[n, od]`.
+    obs_steps: Vec<Tensor<2>>,
+    act_b: Vec<f32>,
+    logp_b: Vec<f32>,
+    rew_b: Vec<f32>,
+    done_b: Vec<f32>,
+    val_b: Vec<f32>,
+    /// The reward that led to each observation (auxiliary target; masked at episode starts).
+    prev_rew_b: Vec<f32>,
+    ep_returns: Vec<f64>,
+    ep_lengths: Vec<f64>,
+    ep_metrics: Vec<f64>,
+    /// Values of the observations after the last step.
+    next_value: Vec<f32>,
+}
+
+/// Instances that were truncated (not terminated) in a step: their rewards are bootstrapped.
+fn truncations(out: &StepOutputs) -> Vec<usize> {
+    (0..out.rewards.len()).filter(|&i| out.truncated[i] != 0 && out.terminated[i] == 0).collect()
 }
 
 /// Running mean and variance over batches (Chan et al.'s parallel update, as SB3's and
@@ -496,6 +544,11 @@ impl Ppo {
             }
         };
         let n = cfg.num_envs;
+        let noise = match env.gpu_context() {
+            Some(ctx) if gather.is_some() => Some(NoiseFill::new(ctx.clone())?),
+            _ => None,
+        };
+        let device_actions = noise.is_some();
         Ok(Self {
             cfg,
             device,
@@ -511,6 +564,9 @@ impl Ppo {
             obs,
             obs_dev,
             gather,
+            device_actions,
+            noise,
+            last_rollout: RolloutLog::default(),
             // The first observations start episodes (GAE never reads this first row; the
             // auxiliary loss masks it).
             done: vec![1.0; n],
@@ -520,7 +576,7 @@ impl Ppo {
     /// `norm_reward`: update the discounted returns and their moments with this step's
     /// rewards, scale the rewards by the return's std and clip them to +-10; an instance
     /// whose episode ended starts its discounted return again (SB3's `VecNormalize`).
-    fn normalize_rewards(&mut self, r: &mut [f32]) {
+    fn normalize_rewards(&mut self, r: &mut [f32], out: &StepOutputs) {
         let gamma = self.cfg.gamma as f64;
         for (g, &x) in self.disc_return.iter_mut().zip(r.iter()) {
             *g = *g * gamma + x as f64;
@@ -530,9 +586,8 @@ impl Ppo {
         for x in r.iter_mut() {
             *x = ((*x as f64 * scale).clamp(-10.0, 10.0)) as f32;
         }
-        let (term, trunc) = (self.env.terminated(), self.env.truncated());
         for (i, g) in self.disc_return.iter_mut().enumerate() {
-            if term[i] != 0 || trunc[i] != 0 {
+            if out.done(i) {
                 *g = 0.0;
             }
         }
@@ -561,8 +616,36 @@ impl Ppo {
         } else {
             self.gather = None;
             self.obs_dev = None;
+            self.device_actions = false;
         }
         self.observe()
+    }
+
+    /// Whether rollout actions are sampled on the device and copied into the batch's action
+    /// buffer (the default with device observations on a GPU batch).
+    pub fn actions_on_device(&self) -> bool {
+        self.device_actions
+    }
+
+    /// Sample actions on the device (needs device observations) or on the host.
+    pub fn set_device_actions(&mut self, on: bool) -> Result<()> {
+        if on && self.gather.is_none() {
+            return Err(Error::invalid(
+                "device actions",
+                "need device observations (a GPU pixel batch and the learner on burn's wgpu backend)",
+            ));
+        }
+        if on && self.noise.is_none() {
+            let ctx = self.env.gpu_context().ok_or_else(|| Error::invalid("device actions", "need a GPU batch"))?;
+            self.noise = Some(NoiseFill::new(ctx.clone())?);
+        }
+        self.device_actions = on;
+        Ok(())
+    }
+
+    /// What the last rollout did (empty before the first).
+    pub fn last_rollout(&self) -> &RolloutLog {
+        &self.last_rollout
     }
 
     /// Read the batch's current observations, on the device or the host.
@@ -599,6 +682,173 @@ impl Ppo {
         model.log_std.as_ref().map(|p| host1(p.val()))
     }
 
+    fn empty_rollout(&self, on_device: bool) -> Rollout {
+        let (n, t_max) = (self.cfg.num_envs, self.cfg.num_steps);
+        let od = obs_len(self.env.as_ref());
+        let ad = self.env.action_space().dim();
+        Rollout {
+            obs_b: vec![0.0; if on_device { 0 } else { t_max * n * od }],
+            obs_steps: Vec::with_capacity(if on_device { t_max } else { 0 }),
+            act_b: vec![0.0; t_max * n * ad],
+            logp_b: vec![0.0; t_max * n],
+            rew_b: vec![0.0; t_max * n],
+            done_b: vec![0.0; t_max * n],
+            val_b: vec![0.0; t_max * n],
+            prev_rew_b: vec![0.0; t_max * n],
+            ep_returns: Vec::new(),
+            ep_lengths: Vec::new(),
+            ep_metrics: Vec::new(),
+            next_value: Vec::new(),
+        }
+    }
+
+    /// Record step `t`'s env outputs into the rollout: rewards (normalised with
+    /// `norm_reward`; the truncated instances `trunc` bootstrapped with `trunc_values`, the
+    /// values of their final observations), done flags, finished episodes.
+    fn record_step(&mut self, t: usize, out: &StepOutputs, trunc: &[usize], trunc_values: &[f32], ro: &mut Rollout) {
+        let n = self.cfg.num_envs;
+        let row = t * n..(t + 1) * n;
+        ro.done_b[row.clone()].copy_from_slice(&self.done);
+        ro.prev_rew_b[row.clone()].copy_from_slice(&self.last_reward);
+        self.last_rollout.rewards[row.clone()].copy_from_slice(&out.rewards);
+        let mut r = out.rewards.clone();
+        if self.cfg.norm_reward {
+            self.normalize_rewards(&mut r, out);
+        }
+        self.last_reward.copy_from_slice(&r);
+        for (&i, &v) in trunc.iter().zip(trunc_values) {
+            r[i] += self.cfg.gamma * v;
+        }
+        ro.rew_b[row.clone()].copy_from_slice(&r);
+        for i in 0..n {
+            self.done[i] = out.done(i) as u8 as f32;
+            self.last_rollout.dones[t * n + i] = out.done(i) as u8;
+        }
+        for ep in out.episodes() {
+            ro.ep_returns.push(ep.ret as f64);
+            ro.ep_lengths.push(ep.length as f64);
+            ro.ep_metrics.push(ep.metric as f64);
+        }
+    }
+
+    fn reset_log(&mut self) {
+        let (n, t_max) = (self.cfg.num_envs, self.cfg.num_steps);
+        let ad = self.env.action_space().dim();
+        self.last_rollout =
+            RolloutLog { actions: vec![0.0; t_max * n * ad], rewards: vec![0.0; t_max * n], dones: vec![0; t_max * n] };
+    }
+
+    /// A rollout with actions sampled on the host (`rng`) and stepped from host memory.
+    fn rollout_host(&mut self, policy: &Infer, rng: &mut StdRng) -> Result<Rollout> {
+        let (n, t_max) = (self.cfg.num_envs, self.cfg.num_steps);
+        let od = obs_len(self.env.as_ref());
+        let space = self.env.action_space().clone();
+        let ad = space.dim();
+        let mut ro = self.empty_rollout(self.obs_dev.is_some());
+        self.reset_log();
+        let log_std = Self::log_std(&self.model);
+        for t in 0..t_max {
+            let (out, value) = match &self.obs_dev {
+                Some(x) => {
+                    ro.obs_steps.push(x.clone());
+                    policy.forward_tensor(x.clone())
+                }
+                None => {
+                    ro.obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(&self.obs);
+                    policy.forward(&self.obs, n, od, &self.device)
+                }
+            };
+            let a = act(&space, &out, log_std.as_deref(), n, Policy::Sample(rng));
+            ro.val_b[t * n..(t + 1) * n].copy_from_slice(&value);
+            ro.act_b[t * n * ad..(t + 1) * n * ad].copy_from_slice(&a.raw);
+            ro.logp_b[t * n..(t + 1) * n].copy_from_slice(&a.logprob);
+            self.env.step(&a.env)?;
+            let out = self.env.outputs().clone();
+            let trunc = if self.cfg.bootstrap_truncated { truncations(&out) } else { Vec::new() };
+            let v = if trunc.is_empty() { Vec::new() } else { self.final_values(policy, &trunc)? };
+            self.record_step(t, &out, &trunc, &v, &mut ro);
+            self.observe()?;
+        }
+        ro.next_value = match &self.obs_dev {
+            Some(x) => policy.forward_tensor(x.clone()).1,
+            None => policy.forward(&self.obs, n, od, &self.device).1,
+        };
+        self.last_rollout.actions.copy_from_slice(&ro.act_b);
+        Ok(ro)
+    }
+
+    /// A rollout that stays on the GPU: observations gathered from the simulator's frames,
+    /// actions sampled on the device (burn's RNG seeded from `(seed, update)`) and copied into
+    /// the batch's action buffer, the batch's outputs logged on the device; nothing waits for
+    /// the host until the end, when the stored actions, log-probabilities, values and the
+    /// outputs of all steps come back in one transfer each. Truncated episodes are
+    /// bootstrapped from their final stacks (gathered every step, evaluated at the end).
+    fn rollout_device(&mut self, policy: &Infer) -> Result<Rollout> {
+        let (n, t_max) = (self.cfg.num_envs, self.cfg.num_steps);
+        let space = self.env.action_space().clone();
+        let mut ro = self.empty_rollout(true);
+        self.reset_log();
+        let Infer::Burn(model) = policy else {
+            return Err(Error::Gpu("device actions need the CNN policy on burn's wgpu backend".into()));
+        };
+        let gather =
+            self.gather.as_ref().ok_or_else(|| Error::Gpu("device actions need device observations".into()))?;
+        if !self.env.begin_deferred(t_max)? {
+            return Err(Error::Gpu(format!("{} cannot defer its outputs", self.env.describe())));
+        }
+        let log_std = model.log_std.as_ref().map(|p| p.val());
+        let (mut raw, mut logp, mut val, mut fin) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let noise = self.noise.as_ref().ok_or_else(|| Error::Gpu("device actions need the noise pipeline".into()))?;
+        let cols = super::device::noise_cols(&space);
+        // Each (seed, update, step) keys its own noise: a resumed run draws the same.
+        let seed = (self.seed ^ (self.seed >> 32)) as u32;
+        for t in 0..t_max {
+            let x = self.obs_dev.clone().ok_or_else(|| Error::Gpu("no device observations".into()))?;
+            ro.obs_steps.push(x.clone());
+            let (out, value) = model.policy_value(x);
+            let key = crate::rng::episode_key(seed, self.update as u32, t as u32);
+            let u = noise.noise(key, n, cols, &self.device)?;
+            let a = super::device::sample(&space, out, log_std.clone(), u)?;
+            raw.push(a.raw);
+            logp.push(a.logprob);
+            val.push(value);
+            super::device::step_with_tensor(self.env.as_mut(), a.env)?;
+            let frames =
+                self.env.device_frames().ok_or_else(|| Error::Gpu("the batch lost its device frames".into()))?;
+            if self.cfg.bootstrap_truncated {
+                fin.push(gather.gather(&frames, &self.device, true)?);
+            }
+            self.obs_dev = Some(gather.gather(&frames, &self.device, false)?);
+        }
+        let outs = self.env.end_deferred()?;
+        ro.act_b = host(Tensor::cat(raw, 0));
+        ro.logp_b = host1(Tensor::cat(logp, 0));
+        ro.val_b = host1(Tensor::cat(val, 0));
+        // The final stacks of every truncation in the rollout through the critic at once.
+        let truncs: Vec<Vec<usize>> =
+            outs.iter().map(|o| if self.cfg.bootstrap_truncated { truncations(o) } else { Vec::new() }).collect();
+        let rows: Vec<Tensor<2>> = truncs
+            .iter()
+            .zip(&fin)
+            .filter(|(idx, _)| !idx.is_empty())
+            .map(|(idx, f)| {
+                let rows: Vec<i64> = idx.iter().map(|&i| i as i64).collect();
+                f.clone().select(0, Tensor::<1, Int>::from_data(TensorData::new(rows, [idx.len()]), &f.device()))
+            })
+            .collect();
+        let fin_values = if rows.is_empty() { Vec::new() } else { policy.forward_tensor(Tensor::cat(rows, 0)).1 };
+        let mut used = 0;
+        for (t, out) in outs.iter().enumerate() {
+            let k = truncs[t].len();
+            self.record_step(t, out, &truncs[t], &fin_values[used..used + k], &mut ro);
+            used += k;
+        }
+        let x = self.obs_dev.clone().ok_or_else(|| Error::Gpu("no device observations".into()))?;
+        ro.next_value = policy.forward_tensor(x).1;
+        self.last_rollout.actions.copy_from_slice(&ro.act_b);
+        Ok(ro)
+    }
+
     /// One PPO iteration: a rollout of `num_steps` steps, GAE, `update_epochs` epochs.
     pub fn iterate(&mut self) -> Result<Metrics> {
         let c = self.cfg.clone();
@@ -617,71 +867,33 @@ impl Ppo {
         let mut rng = StdRng::seed_from_u64(self.seed ^ (self.update as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let start = Instant::now();
 
-        // Rollout storage, [steps, envs, ...] (CleanRL's layout).
-        // Observations: host floats, or per step a device tensor `[n, od]`.
-        let on_device = self.obs_dev.is_some();
-        let mut obs_b = vec![0.0f32; if on_device { 0 } else { t_max * n * od }];
-        let mut obs_steps: Vec<Tensor<2>> = Vec::with_capacity(if on_device { t_max } else { 0 });
-        let mut act_b = vec![0.0f32; t_max * n * ad];
-        let mut logp_b = vec![0.0f32; t_max * n];
-        let mut rew_b = vec![0.0f32; t_max * n];
-        let mut done_b = vec![0.0f32; t_max * n];
-        let mut val_b = vec![0.0f32; t_max * n];
-        // The reward that led to each observation (auxiliary target; masked at episode starts).
-        let mut prev_rew_b = vec![0.0f32; t_max * n];
-        let (mut ep_returns, mut ep_lengths, mut ep_metrics) = (Vec::new(), Vec::new(), Vec::new());
-
         let policy = Infer::new(&self.model);
-        let log_std = Self::log_std(&self.model);
-        for t in 0..t_max {
-            done_b[t * n..(t + 1) * n].copy_from_slice(&self.done);
-            prev_rew_b[t * n..(t + 1) * n].copy_from_slice(&self.last_reward);
-            let (out, value) = match &self.obs_dev {
-                Some(x) => {
-                    obs_steps.push(x.clone());
-                    policy.forward_tensor(x.clone())
-                }
-                None => {
-                    obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(&self.obs);
-                    policy.forward(&self.obs, n, od, &self.device)
-                }
-            };
-            let a = act(&space, &out, log_std.as_deref(), n, Policy::Sample(&mut rng));
-            val_b[t * n..(t + 1) * n].copy_from_slice(&value);
-            act_b[t * n * ad..(t + 1) * n * ad].copy_from_slice(&a.raw);
-            logp_b[t * n..(t + 1) * n].copy_from_slice(&a.logprob);
-            self.env.step(&a.env)?;
-            let mut r = self.env.rewards().to_vec();
-            if c.norm_reward {
-                self.normalize_rewards(&mut r);
+        let ro = if self.device_actions {
+            let r = self.rollout_device(&policy);
+            if r.is_err() {
+                self.env.end_deferred().ok();
             }
-            self.last_reward.copy_from_slice(&r);
-            let trunc: Vec<usize> =
-                (0..n).filter(|&i| self.env.truncated()[i] != 0 && self.env.terminated()[i] == 0).collect();
-            if c.bootstrap_truncated && !trunc.is_empty() {
-                let v = self.final_values(&policy, &trunc)?;
-                for (j, &i) in trunc.iter().enumerate() {
-                    r[i] += c.gamma * v[j];
-                }
-            }
-            rew_b[t * n..(t + 1) * n].copy_from_slice(&r);
-            for i in 0..n {
-                self.done[i] = (self.env.terminated()[i] | self.env.truncated()[i]) as f32;
-            }
-            for ep in self.env.episodes() {
-                ep_returns.push(ep.ret as f64);
-                ep_lengths.push(ep.length as f64);
-                ep_metrics.push(ep.metric as f64);
-            }
-            self.observe()?;
-        }
+            r?
+        } else {
+            self.rollout_host(&policy, &mut rng)?
+        };
         self.global_step += (n * t_max) as u64;
+        let Rollout {
+            obs_b,
+            obs_steps,
+            act_b,
+            logp_b,
+            rew_b,
+            done_b,
+            val_b,
+            mut prev_rew_b,
+            ep_returns,
+            ep_lengths,
+            ep_metrics,
+            next_value,
+        } = ro;
 
         // GAE (Schulman et al. 2016), the reversed loop of CleanRL.
-        let (_, next_value) = match &self.obs_dev {
-            Some(x) => policy.forward_tensor(x.clone()),
-            None => policy.forward(&self.obs, n, od, &self.device),
-        };
         let mut adv_b = vec![0.0f32; t_max * n];
         for i in 0..n {
             let mut lastgaelam = 0.0;

@@ -253,6 +253,30 @@ pub trait VecEnv: Send {
     fn device_frames(&self) -> Option<DeviceFrames<'_>> {
         None
     }
+    /// The GPU context a batch runs on (`None` on the CPU).
+    fn gpu_context(&self) -> Option<&Arc<GpuContext>> {
+        None
+    }
+    /// Step with actions that are already on the device: `[N, action_dim]` f32 at `offset`
+    /// bytes into `src`, a buffer of this batch's [`GpuContext`] (a learner's tensor, see
+    /// `learn::device::step_with_tensor`); the copy into the batch's action buffer and the
+    /// step go in one submission. The actions are not checked (they never reach the host):
+    /// the caller guarantees they are in range, as the learner's device samplers do.
+    /// Returns false, doing nothing, where the backend has no device buffers.
+    fn step_device_actions(&mut self, _src: &wgpu::Buffer, _offset: u64) -> Result<bool> {
+        Ok(false)
+    }
+    /// Keep the outputs of the next `steps` steps on the device (no readback, no wait per
+    /// step) until [`VecEnv::end_deferred`] reads them all back at once. Returns false where
+    /// the backend has nothing to defer (the CPU).
+    fn begin_deferred(&mut self, _steps: usize) -> Result<bool> {
+        Ok(false)
+    }
+    /// The outputs of every step since `begin_deferred`, in order, read back in one
+    /// transfer; the getters then return the last step's.
+    fn end_deferred(&mut self) -> Result<Vec<StepOutputs>> {
+        Err(Error::Gpu("end_deferred without begin_deferred on a device batch".into()))
+    }
     /// Wait until all submitted work has finished (a no-op on the CPU).
     fn sync(&mut self) -> Result<()> {
         Ok(())

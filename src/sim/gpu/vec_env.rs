@@ -52,6 +52,21 @@ struct Buffers {
     ring: wgpu::Buffer,
 }
 
+/// Per-step copies of a step's outputs, `capacity` steps long, read back in one transfer
+/// (`begin_deferred` / `end_deferred`).
+struct Deferred {
+    /// Between `begin_deferred` and `end_deferred` (the buffers are kept for the next).
+    active: bool,
+    capacity: usize,
+    steps: usize,
+    rewards: wgpu::Buffer,
+    flags: wgpu::Buffer,
+    final_meta: wgpu::Buffer,
+    final_states: wgpu::Buffer,
+    obs: wgpu::Buffer,
+    final_obs: wgpu::Buffer,
+}
+
 struct Pipelines {
     reset: wgpu::ComputePipeline,
     step: wgpu::ComputePipeline,
@@ -73,6 +88,7 @@ pub struct GpuVecEnv<E: Env> {
     out: StepOutputs,
     flags: Vec<u32>,
     final_states: Vec<E::State>,
+    deferred: Option<Deferred>,
 }
 
 /// Split `groups` workgroups over x and y so that neither exceeds `max`.
@@ -257,6 +273,7 @@ impl<E: Env> GpuVecEnv<E> {
             out: StepOutputs::new(n, od as usize),
             flags: vec![0; n],
             final_states: vec![E::State::zeroed(); n],
+            deferred: None,
         };
         env.reset()?;
         Ok(env)
@@ -367,6 +384,43 @@ impl<E: Env> GpuVecEnv<E> {
         Ok((ring, meta))
     }
 
+    /// Bytes per step of each deferred output, in [`Deferred`]'s field order.
+    fn output_bytes(&self) -> [u64; 6] {
+        let n = self.n() as u64;
+        let od = self.out.obs.len() as u64 / n.max(1);
+        let state = std::mem::size_of::<E::State>() as u64;
+        let meta = std::mem::size_of::<Meta>() as u64;
+        [n * 4, n * 4, n * meta, n * state, n * od * 4, n * od * 4]
+    }
+
+    /// Submit a step encoded into `enc`: its outputs are logged on the device (deferred),
+    /// read back (readback on) or left where they are.
+    fn submit_step(&mut self, mut enc: wgpu::CommandEncoder) -> Result<()> {
+        self.encode_step(&mut enc, false);
+        if let Some(d) = self.deferred.as_ref().filter(|d| d.active) {
+            if d.steps == d.capacity {
+                return Err(Error::invalid(
+                    "deferred steps",
+                    format!("more than the {} steps begin_deferred was given", d.capacity),
+                ));
+            }
+            let b = &self.buf;
+            let srcs = [&b.rewards, &b.flags, &b.final_meta, &b.final_states, &b.obs, &b.final_obs];
+            let dsts = [&d.rewards, &d.flags, &d.final_meta, &d.final_states, &d.obs, &d.final_obs];
+            for ((src, dst), bytes) in srcs.iter().zip(dsts).zip(self.output_bytes()) {
+                if bytes > 0 {
+                    enc.copy_buffer_to_buffer(src, 0, dst, d.steps as u64 * bytes, bytes);
+                }
+            }
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        if let Some(d) = self.deferred.as_mut().filter(|d| d.active) {
+            d.steps += 1;
+            return self.ctx.check();
+        }
+        if self.readback { self.read_outputs() } else { self.ctx.check() }
+    }
+
     fn read_outputs(&mut self) -> Result<()> {
         let Self { ctx, buf, out, flags, final_states, .. } = self;
         ctx.read_many(&mut [
@@ -410,10 +464,120 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
     fn step(&mut self, actions: &[f32]) -> Result<()> {
         check_actions(&self.spec.space, self.spec.batch.num_envs, actions)?;
         self.ctx.queue.write_buffer(&self.buf.actions, 0, bytemuck::cast_slice(actions));
+        let enc = self.ctx.device.create_command_encoder(&Default::default());
+        self.submit_step(enc)
+    }
+
+    fn gpu_context(&self) -> Option<&Arc<GpuContext>> {
+        Some(&self.ctx)
+    }
+
+    fn step_device_actions(&mut self, src: &wgpu::Buffer, offset: u64) -> Result<bool> {
+        let bytes = (self.n() * self.spec.space.dim() * 4) as u64;
+        if !offset.is_multiple_of(4) || offset + bytes > src.size() {
+            return Err(Error::Shape {
+                what: "device actions".into(),
+                expected: format!(
+                    "{bytes} bytes ([{}, {}] f32) at a 4-byte aligned offset",
+                    self.n(),
+                    self.spec.space.dim()
+                ),
+                got: format!("offset {offset} into a {}-byte buffer", src.size()),
+            });
+        }
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        self.encode_step(&mut enc, false);
-        self.ctx.queue.submit([enc.finish()]);
-        if self.readback { self.read_outputs() } else { self.ctx.check() }
+        enc.copy_buffer_to_buffer(src, offset, &self.buf.actions, 0, bytes);
+        self.submit_step(enc)?;
+        Ok(true)
+    }
+
+    fn begin_deferred(&mut self, steps: usize) -> Result<bool> {
+        if steps == 0 {
+            return Err(Error::invalid("deferred steps", "0; expected >= 1"));
+        }
+        let per = self.output_bytes();
+        let max = self.ctx.device.limits().max_buffer_size;
+        if let Some(bytes) = per.iter().map(|b| b * steps as u64).find(|&b| b > max) {
+            return Err(Error::invalid(
+                "deferred steps",
+                format!("{steps} steps of outputs need a {bytes}-byte buffer, over this device's {max}"),
+            ));
+        }
+        match &mut self.deferred {
+            Some(d) if d.capacity == steps => {
+                d.steps = 0;
+                d.active = true;
+            }
+            _ => {
+                let make = |label: &str, bytes: u64| {
+                    self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some(label),
+                        size: align4((bytes * steps as u64).max(4)),
+                        usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+                        mapped_at_creation: false,
+                    })
+                };
+                self.deferred = Some(Deferred {
+                    active: true,
+                    capacity: steps,
+                    steps: 0,
+                    rewards: make("deferred rewards", per[0]),
+                    flags: make("deferred flags", per[1]),
+                    final_meta: make("deferred final_meta", per[2]),
+                    final_states: make("deferred final_states", per[3]),
+                    obs: make("deferred obs", per[4]),
+                    final_obs: make("deferred final_obs", per[5]),
+                });
+            }
+        }
+        Ok(true)
+    }
+
+    fn end_deferred(&mut self) -> Result<Vec<StepOutputs>> {
+        let Some(d) = self.deferred.as_mut().filter(|d| d.active) else {
+            return Err(Error::Gpu("end_deferred without begin_deferred".into()));
+        };
+        d.active = false;
+        let d = self.deferred.as_ref().expect("checked above");
+        let (n, steps) = (self.n(), d.steps);
+        let od = self.out.obs.len() / n.max(1);
+        let mut rewards = vec![0f32; steps * n];
+        let mut flags = vec![0u32; steps * n];
+        let mut final_meta = vec![Meta::default(); steps * n];
+        let mut final_states = vec![E::State::zeroed(); steps * n];
+        let mut obs = vec![0f32; steps * n * od];
+        let mut final_obs = vec![0f32; steps * n * od];
+        self.ctx.read_many(&mut [
+            (&d.rewards, 0, bytemuck::cast_slice_mut(&mut rewards[..])),
+            (&d.flags, 0, bytemuck::cast_slice_mut(&mut flags[..])),
+            (&d.final_meta, 0, bytemuck::cast_slice_mut(&mut final_meta[..])),
+            (&d.final_states, 0, bytemuck::cast_slice_mut(&mut final_states[..])),
+            (&d.obs, 0, bytemuck::cast_slice_mut(&mut obs[..])),
+            (&d.final_obs, 0, bytemuck::cast_slice_mut(&mut final_obs[..])),
+        ])?;
+        let mut all = Vec::with_capacity(steps);
+        for t in 0..steps {
+            let mut out = StepOutputs::new(n, od);
+            out.rewards.copy_from_slice(&rewards[t * n..(t + 1) * n]);
+            out.obs.copy_from_slice(&obs[t * n * od..(t + 1) * n * od]);
+            out.final_obs.copy_from_slice(&final_obs[t * n * od..(t + 1) * n * od]);
+            out.final_meta.copy_from_slice(&final_meta[t * n..(t + 1) * n]);
+            for i in 0..n {
+                let f = flags[t * n + i];
+                out.terminated[i] = (f & 1) as u8;
+                out.truncated[i] = ((f >> 1) & 1) as u8;
+                if f & 3 != 0 {
+                    out.final_metric[i] = E::metric(&final_states[t * n + i]);
+                }
+            }
+            all.push(out);
+        }
+        if steps > 0 {
+            self.out = all[steps - 1].clone();
+            self.flags.copy_from_slice(&flags[(steps - 1) * n..]);
+            self.final_states.copy_from_slice(&final_states[(steps - 1) * n..]);
+        }
+        Ok(all)
     }
 
     fn step_device_random(&mut self, steps: usize) -> Result<bool> {
