@@ -55,9 +55,17 @@ run() {
     /tmp/gg/gpugym bench --backend gpu --obs pixels --num-envs 65536 --steps 50 --json
     echo "== criterion env_step"
     /tmp/gg/bench_env_step --bench 2>&1 | grep -E 'time:|thrpt:|^[a-z_]+/' | head -80
-    echo "== pixel lander, sim + learner on the GPU (run.gpu_set), 240 s"
-    timeout 240 /tmp/gg/gpugym train --config configs/ppo_pixel_lander.toml --out /tmp/pl --quiet || true
+    # charts/SPS per update in each metrics.csv: the device loop against host sampling
+    # with per-step readback, and against the CPU learner, on the same GPU simulator.
+    echo "== pixel lander, sim + learner on the GPU (run.gpu_set), device loop, 150 s"
+    timeout 150 /tmp/gg/gpugym train --config configs/ppo_pixel_lander.toml --out /tmp/pl --quiet || true
     cp /tmp/pl/metrics.csv "$OUT/pixel_lander_metrics.csv" 2>/dev/null || true
+    echo "== the same with --host-actions, 45 s"
+    timeout 45 /tmp/gg/gpugym train --config configs/ppo_pixel_lander.toml --out /tmp/plh --quiet --host-actions || true
+    cp /tmp/plh/metrics.csv "$OUT/pixel_lander_host_actions_metrics.csv" 2>/dev/null || true
+    echo "== the same with --learner cpu (burn flex on 16 cores), 45 s"
+    timeout 45 /tmp/gg/gpugym train --config configs/ppo_pixel_lander.toml --out /tmp/plc --quiet --learner cpu || true
+    cp /tmp/plc/metrics.csv "$OUT/pixel_lander_cpu_learner_metrics.csv" 2>/dev/null || true
   } 2>&1 | tee "$log"
 }
 

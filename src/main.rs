@@ -36,31 +36,7 @@ enum Cmd {
         backend: Backend,
     },
     /// Train an agent with PPO (configs/ppo_<env>.toml); writes a run directory.
-    Train {
-        /// A run config (see configs/ppo_cartpole.toml).
-        #[arg(long, required_unless_present = "resume")]
-        config: Option<PathBuf>,
-        /// Where the simulator runs.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// Where the networks run: `cpu` = burn's flex backend; `gpu` = burn's wgpu backend
-        /// on the simulator's GPU device (any adapter, lavapipe included); `auto` = the GPU
-        /// when the simulator runs on a hardware GPU, else the CPU.
-        #[arg(long, value_enum, default_value = "auto")]
-        learner: Backend,
-        /// Run directory (default: runs/<env>-<unix time>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override a config value: `ppo.learning_rate=1e-3`, `env.params.gravity=9.81`, `run.seed=2`.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        sets: Vec<String>,
-        /// Continue the run in this directory from its last checkpoint.
-        #[arg(long, conflicts_with_all = ["config", "out"])]
-        resume: Option<PathBuf>,
-        /// No progress bar (one line per update on stderr instead).
-        #[arg(long)]
-        quiet: bool,
-    },
+    Train(TrainArgs),
     /// Evaluate a run's deterministic policy (or with --sample its stochastic one).
     Eval {
         #[arg(long)]
@@ -134,6 +110,37 @@ impl EnvArgs {
         }
         Ok(cfg)
     }
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// A run config (see configs/ppo_cartpole.toml).
+    #[arg(long, required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// Where the simulator runs.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: Backend,
+    /// Where the networks run: `cpu` = burn's flex backend; `gpu` = burn's wgpu backend
+    /// on the simulator's GPU device (any adapter, lavapipe included); `auto` = the GPU
+    /// when the simulator runs on a hardware GPU, else the CPU.
+    #[arg(long, value_enum, default_value = "auto")]
+    learner: Backend,
+    /// Run directory (default: runs/<env>-<unix time>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Override a config value: `ppo.learning_rate=1e-3`, `env.params.gravity=9.81`, `run.seed=2`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Continue the run in this directory from its last checkpoint.
+    #[arg(long, conflicts_with_all = ["config", "out"])]
+    resume: Option<PathBuf>,
+    /// No progress bar (one line per update on stderr instead).
+    #[arg(long)]
+    quiet: bool,
+    /// Sample actions on the host and read every step back, even where the rollout could
+    /// stay on the GPU (to compare the two loops).
+    #[arg(long)]
+    host_actions: bool,
 }
 
 #[derive(Args)]
@@ -215,9 +222,7 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Envs { json } => envs(json),
         Cmd::Bench(a) => bench(a),
         Cmd::Step { env, backend } => step(env.resolve()?, backend),
-        Cmd::Train { config, backend, learner, out, sets, resume, quiet } => {
-            train(config, backend, learner, out, sets, resume, quiet)
-        }
+        Cmd::Train(a) => train(a),
         Cmd::Eval { run, episodes, backend, json, gif, gif_episodes, sample } => {
             eval(&run, episodes, backend, json, gif.map(|g| (g, gif_episodes)), sample)
         }
@@ -415,15 +420,8 @@ fn sim_backend(backend: Backend) -> Result<gpugym::learn::SimBackend> {
     Ok(gpugym::learn::SimBackend { backend: if ctx.is_some() { Backend::Gpu } else { Backend::Cpu }, ctx })
 }
 
-fn train(
-    config: Option<PathBuf>,
-    backend: Backend,
-    learner: Backend,
-    out: Option<PathBuf>,
-    sets: Vec<String>,
-    resume: Option<PathBuf>,
-    quiet: bool,
-) -> Result<()> {
+fn train(a: TrainArgs) -> Result<()> {
+    let TrainArgs { config, backend, learner, out, sets, resume, quiet, host_actions } = a;
     use gpugym::learn::run::{RunDir, TrainConfig};
     let (mut run, cfg, resuming, sim) = match (&resume, &config) {
         (Some(dir), _) => {
@@ -445,6 +443,9 @@ fn train(
     let (device, what) = learner_device(learner, &sim)?;
     eprintln!("learner: {what}; run directory: {}", run.path.display());
     let mut ppo = gpugym::learn::learner(&cfg, &run, &device, &sim, resuming)?;
+    if host_actions {
+        ppo.set_device_actions(false)?;
+    }
     if ppo.observations_on_device() {
         eprintln!("observations: gathered from the simulator's frames into the learner's tensors on the GPU");
     }

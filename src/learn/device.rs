@@ -8,7 +8,7 @@
 //! This needs the learner on burn's wgpu backend registered on the simulator's own
 //! `GpuContext` ([`super::wgpu_learner_device`]) and burn without `fusion` (with it, a
 //! tensor's primitive is a fusion handle, not the cubecl buffer written here). The tensor is
-//! allocated by burn (`zeros`), its storage is reached through
+//! allocated by burn (`empty`: the kernels write every element), its storage is reached through
 //! `Tensor::try_into_primitive::<Wgpu>` and the cubecl client's `get_resource`, written by
 //! our pass on the shared queue, and handed back with `Tensor::from_primitive`. cubecl
 //! flushes its pending work in `get_resource`, and every later burn submission goes to the
@@ -162,7 +162,8 @@ impl FrameGather {
         }
         let n = frames.num_envs;
         let grid = Kernel::grid(&self.ctx, n as u64 * WORDS_PER_STACK, "frame-gather")?;
-        let t = Tensor::<2>::zeros([n, PIXEL_OBS], &device.clone().without_autodiff());
+        // Every element is written by the kernel: no zero fill.
+        let t = Tensor::<2>::empty([n, PIXEL_OBS], &device.clone().without_autodiff());
         let (t, ()) = with_storage(t, "observation", |buffer, offset, bytes| {
             let uniform = [n as u32, final_stacks as u32, 0, 0];
             self.kernel.run(&self.ctx, uniform, grid, &[frames.meta, frames.ring], (buffer, offset, bytes))
@@ -190,7 +191,7 @@ impl NoiseFill {
     pub fn noise(&self, key: u32, rows: usize, cols: usize, device: &Device) -> Result<Tensor<2>> {
         let count = rows * cols;
         let grid = Kernel::grid(&self.ctx, count as u64, "noise")?;
-        let t = Tensor::<2>::zeros([rows, cols], &device.clone().without_autodiff());
+        let t = Tensor::<2>::empty([rows, cols], &device.clone().without_autodiff());
         let (t, ()) = with_storage(t, "noise", |buffer, offset, bytes| {
             self.kernel.run(&self.ctx, [count as u32, key, 0, 0], grid, &[], (buffer, offset, bytes))
         })?;
