@@ -261,38 +261,43 @@ pub fn act(space: &ActionSpace, out: &[f32], log_std: Option<&[f32]>, n: usize, 
     }
 }
 
-/// Sum of squares of every gradient, then each scaled by `max / norm` when the global norm
-/// exceeds `max` (PyTorch's `clip_grad_norm_`). Returns the norm before clipping.
-fn clip_global_norm(model: &ActorCritic, grads: &mut GradientsParams, max: f32) -> f32 {
+/// Sum of squares of every gradient, then each scaled by `min(1, max / (norm + 1e-6))`
+/// (PyTorch's `clip_grad_norm_`). All on the gradients' device, without a readback (a host
+/// scalar per parameter tensor was a GPU sync each). Returns the norm before clipping, `[1]`.
+fn clip_global_norm(model: &ActorCritic, grads: &mut GradientsParams, max: f32) -> Option<Tensor<1>> {
     struct SumSq<'a> {
         grads: &'a GradientsParams,
-        total: f32,
+        total: Option<Tensor<1>>,
     }
     impl ModuleVisitor for SumSq<'_> {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
             if let Some(g) = self.grads.get::<D>(param.id) {
-                self.total += g.powf_scalar(2.0).sum().into_scalar::<f32>();
+                let sq = g.powf_scalar(2.0).sum();
+                self.total = Some(match self.total.take() {
+                    Some(t) => t + sq,
+                    None => sq,
+                });
             }
         }
     }
     struct Scale<'a> {
         grads: &'a mut GradientsParams,
-        k: f32,
+        k: Tensor<1>,
     }
     impl ModuleVisitor for Scale<'_> {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
             if let Some(g) = self.grads.remove::<D>(param.id) {
-                self.grads.register::<D>(param.id, g.mul_scalar(self.k));
+                let k: Tensor<D> = self.k.clone().reshape([1; D]);
+                self.grads.register::<D>(param.id, g * k);
             }
         }
     }
-    let mut s = SumSq { grads, total: 0.0 };
+    let mut s = SumSq { grads, total: None };
     model.visit(&mut s);
-    let norm = s.total.sqrt();
-    if norm > max {
-        model.visit(&mut Scale { grads, k: max / (norm + 1e-6) });
-    }
-    norm
+    let norm = s.total?.sqrt();
+    let k = (Tensor::<1>::full([1], max, &norm.device()) / norm.clone().add_scalar(1e-6)).clamp_max(1.0);
+    model.visit(&mut Scale { grads, k });
+    Some(norm)
 }
 
 fn tensor2(data: Vec<f32>, shape: [usize; 2], device: &Device) -> Tensor<2> {
@@ -925,8 +930,9 @@ impl Ppo {
         let mut inds: Vec<usize> = (0..batch).collect();
         // Device observations `[steps * envs, od]`, row `t * n + i` as on the host.
         let obs_all = (!obs_steps.is_empty()).then(|| Tensor::cat(obs_steps, 0));
-        let (mut pg_l, mut v_l, mut ent_l, mut kl, mut clipfracs) = (0.0, 0.0, 0.0, 0.0, Vec::new());
-        let mut aux_l = f32::NAN;
+        // The last minibatch's losses and approx_kl, every minibatch's clipfrac (`[1]` each).
+        let (mut pg_l, mut v_l, mut ent_l, mut kl, mut aux_l) = (None, None, None, None, None);
+        let mut clipfracs: Vec<Tensor<1>> = Vec::new();
         'epochs: for _ in 0..c.update_epochs {
             for i in (1..batch).rev() {
                 inds.swap(i, rng.random_range(0..=i));
@@ -975,11 +981,12 @@ impl Ppo {
                 };
                 let logratio = newlogprob - tensor1(take(&logp_b, 1), d);
                 let ratio = logratio.clone().exp();
+                // Diagnostics as device tensors, read once after the update (CleanRL's
+                // approx_kl = mean((r - 1) - log r), clipfrac = share of |r - 1| > clip).
                 {
-                    let (lr_h, r_h) = (host1(logratio.clone()), host1(ratio.clone()));
-                    kl = lr_h.iter().zip(&r_h).map(|(l, r)| (r - 1.0) - l).sum::<f32>() / r_h.len() as f32;
-                    clipfracs
-                        .push(r_h.iter().filter(|r| (*r - 1.0).abs() > c.clip_coef).count() as f32 / r_h.len() as f32);
+                    let (lr_d, r_d) = (logratio.clone().detach(), ratio.clone().detach());
+                    kl = Some((r_d.clone().sub_scalar(1.0) - lr_d).mean());
+                    clipfracs.push(r_d.sub_scalar(1.0).abs().greater_elem(c.clip_coef).float().mean());
                 }
                 let adv_t = tensor1(adv, d);
                 let pg_loss1 = -adv_t.clone() * ratio.clone();
@@ -995,9 +1002,9 @@ impl Ppo {
                     (newvalue - returns).powf_scalar(2.0).mean().mul_scalar(0.5)
                 };
                 let entropy_loss = entropy.mean();
-                pg_l = pg_loss.clone().into_scalar::<f32>();
-                v_l = v_loss.clone().into_scalar::<f32>();
-                ent_l = entropy_loss.clone().into_scalar::<f32>();
+                pg_l = Some(pg_loss.clone().detach());
+                v_l = Some(v_loss.clone().detach());
+                ent_l = Some(entropy_loss.clone().detach());
                 let mut loss = pg_loss - entropy_loss.mul_scalar(c.ent_coef) + v_loss.mul_scalar(c.vf_coef);
                 if let Some(pred) = aux {
                     // Observations that start an episode follow no step of theirs: masked.
@@ -1006,17 +1013,21 @@ impl Ppo {
                     let target = tensor1(take(&prev_rew_b, 1), d);
                     let se = (pred - target).powf_scalar(2.0) * tensor1(mask, d);
                     let aux_loss = se.sum().mul_scalar(0.5 / count);
-                    aux_l = aux_loss.clone().into_scalar::<f32>();
+                    aux_l = Some(aux_loss.clone().detach());
                     loss = loss + aux_loss.mul_scalar(c.aux_reward_coef);
                 }
                 let mut grads = GradientsParams::from_grads(loss.backward(), &self.model);
                 clip_global_norm(&self.model, &mut grads, c.max_grad_norm);
                 self.model = self.optim.step(lr, self.model.clone(), grads);
             }
-            if c.target_kl > 0.0 && kl > c.target_kl {
+            // Early stop reads the epoch's last approx_kl: one readback per epoch, only then.
+            if c.target_kl > 0.0 && kl.clone().map_or(0.0, |t| t.into_scalar::<f32>()) > c.target_kl {
                 break 'epochs;
             }
         }
+        let scalar = |t: Option<Tensor<1>>| t.map_or(f32::NAN, |t| t.into_scalar::<f32>());
+        let clipfrac = if clipfracs.is_empty() { 0.0 } else { scalar(Some(Tensor::cat(clipfracs, 0).mean())) };
+        let (pg_l, v_l, ent_l, kl, aux_l) = (scalar(pg_l), scalar(v_l), scalar(ent_l), scalar(kl), scalar(aux_l));
         let var = |v: &[f32]| {
             let m = v.iter().sum::<f32>() / v.len() as f32;
             v.iter().map(|x| (x - m).powi(2)).sum::<f32>() / v.len() as f32
@@ -1041,7 +1052,7 @@ impl Ppo {
                 ("losses/policy_loss", pg_l as f64),
                 ("losses/entropy", ent_l as f64),
                 ("losses/approx_kl", kl as f64),
-                ("losses/clipfrac", clipfracs.iter().sum::<f32>() as f64 / clipfracs.len().max(1) as f64),
+                ("losses/clipfrac", clipfrac as f64),
                 ("losses/explained_variance", explained_var as f64),
                 // NaN without `aux_reward_coef`.
                 ("losses/aux_reward_loss", aux_l as f64),
@@ -1091,6 +1102,55 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every gradient of the model, flattened, in visiting order.
+    fn all_grads(model: &ActorCritic, grads: &GradientsParams) -> Vec<f32> {
+        struct Collect<'a>(&'a GradientsParams, Vec<f32>);
+        impl ModuleVisitor for Collect<'_> {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                if let Some(g) = self.0.get::<D>(param.id) {
+                    self.1.extend(g.into_data().try_to_vec::<f32>().unwrap());
+                }
+            }
+        }
+        let mut c = Collect(grads, Vec::new());
+        model.visit(&mut c);
+        c.1
+    }
+
+    /// The clip is by the norm over all parameters together (PyTorch's `clip_grad_norm_`):
+    /// above `max` every gradient is scaled by the same factor, to a global norm of `max`;
+    /// below it nothing changes.
+    #[test]
+    fn gradients_are_clipped_by_their_global_norm() {
+        let device = Device::flex().autodiff();
+        let model = ActorCritic::seeded(2, &device, |d| ActorCritic::new(3, &[8, 8], 2, false, None, d));
+        let fresh = || {
+            let x = Tensor::<2>::from_data(
+                TensorData::new((0..12).map(|i| i as f32 * 0.3 - 1.0).collect::<Vec<_>>(), [4, 3]),
+                &device,
+            );
+            let (p, v) = model.policy_value(x);
+            GradientsParams::from_grads((p.powf_scalar(2.0).sum() + v.mul_scalar(3.0).sum()).backward(), &model)
+        };
+        let before = all_grads(&model, &fresh());
+        let norm = before.iter().map(|g| g * g).sum::<f32>().sqrt();
+        assert!(norm > 0.1, "{norm}");
+        // Per-tensor clipping would scale each tensor by its own factor: the ratios differ.
+        let mut g = fresh();
+        let got = clip_global_norm(&model, &mut g, norm / 4.0).unwrap().into_scalar::<f32>();
+        assert!((got - norm).abs() <= 1e-5 * norm, "returned norm {got} vs {norm}");
+        let after = all_grads(&model, &g);
+        let k = (norm / 4.0) / (norm + 1e-6);
+        for (a, b) in after.iter().zip(&before) {
+            assert!((a - b * k).abs() <= 1e-6 * (1.0 + b.abs()), "{a} vs {b} * {k}");
+        }
+        let n_after = after.iter().map(|g| g * g).sum::<f32>().sqrt();
+        assert!((n_after - norm / 4.0).abs() <= 1e-4 * norm, "{n_after}");
+        let mut g = fresh();
+        clip_global_norm(&model, &mut g, norm * 2.0);
+        assert_eq!(all_grads(&model, &g), before, "under the limit nothing changes");
+    }
 
     /// Batched updates give the moments of everything seen, as one pass would.
     #[test]
