@@ -54,3 +54,29 @@ fn no_adapter_is_an_error_and_auto_falls_back_to_the_cpu() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("backend: cpu"), "auto says which backend it chose: {err}");
 }
+
+#[test]
+fn device_actions_and_deferred_outputs_refuse_bad_use() {
+    use burn::prelude::*;
+    use gpugym::learn::device::step_with_tensor;
+    let Some(ctx) = common::gpu_context() else { return };
+    let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap().without_autodiff();
+    let flex = Device::flex();
+    let batch = BatchConfig { num_envs: 8, seed: 0, obs: ObsMode::State, action_repeat: 1 };
+    let mut env = GpuVecEnv::<CartPole>::new(ctx, "cartpole", CartPoleParams::default(), batch).unwrap();
+    let before = env.obs().to_vec();
+    let m = step_with_tensor(&mut env, Tensor::<2>::ones([3, 1], &gpu)).unwrap_err().to_string();
+    assert!(m.contains("device actions") && m.contains("[8, 1]") && m.contains("[3, 1]"), "{m}");
+    let m = step_with_tensor(&mut env, Tensor::<2>::ones([8, 1], &flex)).unwrap_err().to_string();
+    assert!(m.contains("wgpu backend"), "{m}");
+    let mut cpu = gpugym::sim::make_cpu(&gpugym::EnvConfig::new("cartpole").unwrap(), 8, 0).unwrap();
+    let m = step_with_tensor(cpu.as_mut(), Tensor::<2>::ones([8, 1], &flex)).unwrap_err().to_string();
+    assert!(m.contains("runs on the CPU") && m.contains("host actions"), "{m}");
+    assert_eq!(env.obs(), before.as_slice(), "nothing was stepped");
+    step_with_tensor(&mut env, Tensor::<2>::ones([8, 1], &gpu)).unwrap();
+    assert_ne!(env.obs(), before.as_slice(), "a good tensor steps the batch");
+    let m = env.begin_deferred(0).unwrap_err().to_string();
+    assert!(m.contains("deferred steps") && m.contains("expected >= 1"), "{m}");
+    let m = env.end_deferred().unwrap_err().to_string();
+    assert!(m.contains("without begin_deferred"), "{m}");
+}

@@ -167,6 +167,15 @@ fn train_config_errors_name_the_key() {
     let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_env=64\"]"]);
     let e = cfg.apply_gpu_set().expect_err("unknown key").to_string();
     assert!(e.contains("gpu_set") && e.contains("num_env"), "{e}");
+    // The device loop needs a GPU pixel batch and the wgpu learner: asking a CPU one fails.
+    let cfg = config("ppo_cartpole.toml", &[]);
+    let run = RunDir::create(Some(tmp("device-actions-cpu")), &cfg).unwrap();
+    let mut ppo = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
+    assert!(!ppo.actions_on_device() && !ppo.observations_on_device());
+    let e = ppo.set_device_actions(true).expect_err("no device loop on the CPU").to_string();
+    assert!(e.contains("device actions") && e.contains("device observations"), "{e}");
+    ppo.set_device_actions(false).unwrap();
+    std::fs::remove_dir_all(&run.path).ok();
 }
 
 #[test]
