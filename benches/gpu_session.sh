@@ -46,15 +46,14 @@ run() {
   fi
   export GPUGYM_REQUIRE_GPU=1
   local log="$OUT/session.log"
+  # Sections in order of value, each under its own timeout: the whole fits the device
+  # tool's 600 s per call (run it with timeout_s 600).
   {
     nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv || true
-    for t in /tmp/gg/test_*; do echo "== $t"; "$t" --test-threads 1 2>&1 | tail -5; done
     echo "== gpugym bench, state, 1M instances"
-    /tmp/gg/gpugym bench --backend gpu --obs state --num-envs 1048576 --steps 200 --json
+    timeout 30 /tmp/gg/gpugym bench --backend gpu --obs state --num-envs 1048576 --steps 200 --json || true
     echo "== gpugym bench, pixels, 65536 instances"
-    /tmp/gg/gpugym bench --backend gpu --obs pixels --num-envs 65536 --steps 50 --json
-    echo "== criterion env_step"
-    /tmp/gg/bench_env_step --bench 2>&1 | grep -E 'time:|thrpt:|^[a-z_]+/' | head -80
+    timeout 30 /tmp/gg/gpugym bench --backend gpu --obs pixels --num-envs 65536 --steps 50 --json || true
     # charts/SPS per update in each metrics.csv: the device loop against host sampling
     # with per-step readback, and against the CPU learner, on the same GPU simulator.
     echo "== pixel lander, sim + learner on the GPU (run.gpu_set), device loop, 150 s"
@@ -66,6 +65,13 @@ run() {
     echo "== the same with --learner cpu (burn flex on 16 cores), 45 s"
     timeout 45 /tmp/gg/gpugym train --config configs/ppo_pixel_lander.toml --out /tmp/plc --quiet --learner cpu || true
     cp /tmp/plc/metrics.csv "$OUT/pixel_lander_cpu_learner_metrics.csv" 2>/dev/null || true
+    for t in /tmp/gg/test_gpu_parity /tmp/gg/test_gpu_errors /tmp/gg/test_train; do
+      echo "== $t"
+      timeout 60 "$t" 2>&1 | grep -E "^test |test result" | tail -20 || true
+    done
+    echo "== criterion env_step (short measurement)"
+    timeout 60 /tmp/gg/bench_env_step --bench --warm-up-time 0.5 --measurement-time 1 2>&1 |
+      grep -E 'time:|thrpt:|^[a-z_]+/' | head -80 || true
   } 2>&1 | tee "$log"
 }
 
