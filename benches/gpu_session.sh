@@ -65,12 +65,14 @@ run() {
     echo "== the same with --learner cpu (burn flex on 16 cores), 45 s"
     timeout 45 /tmp/gg/gpugym train --config configs/ppo_pixel_lander.toml --out /tmp/plc --quiet --learner cpu || true
     cp /tmp/plc/metrics.csv "$OUT/pixel_lander_cpu_learner_metrics.csv" 2>/dev/null || true
-    for t in /tmp/gg/test_gpu_parity /tmp/gg/test_gpu_errors /tmp/gg/test_train; do
+    # The GPU tests only (train's CPU training tests are CI's): each binary's filters.
+    for t in "test_gpu_parity" "test_gpu_errors" "test_train device wgpu frame_stacks"; do
       echo "== $t"
-      timeout 60 "$t" 2>&1 | grep -E "^test |test result" | tail -20 || true
+      # shellcheck disable=SC2086
+      timeout 60 /tmp/gg/$t 2>&1 | grep -E "^test |test result" | tail -20 || true
     done
-    echo "== criterion env_step (short measurement)"
-    timeout 60 /tmp/gg/bench_env_step --bench --warm-up-time 0.5 --measurement-time 1 2>&1 |
+    echo "== criterion env_step, GPU groups (short measurement)"
+    timeout 60 /tmp/gg/bench_env_step --bench gpu_ --warm-up-time 0.5 --measurement-time 1 2>&1 |
       grep -E 'time:|thrpt:|^[a-z_]+/' | head -80 || true
   } 2>&1 | tee "$log"
 }
