@@ -347,22 +347,26 @@ fn the_device_samplers_noise_is_the_host_rngs() {
     }
 }
 
+/// The pixel-lander config cut to one update of `envs` x `steps` (lavapipe-sized), with
+/// episodes truncated after 3 decisions (12 physics steps at repeat 4).
+fn tiny_pixel_config(envs: usize, steps: usize, minibatches: usize) -> TrainConfig {
+    let sets = [
+        format!("ppo.num_envs={envs}"),
+        format!("ppo.num_steps={steps}"),
+        format!("ppo.num_minibatches={minibatches}"),
+        "ppo.update_epochs=1".into(),
+        format!("ppo.total_timesteps={}", envs * steps),
+        "env.params.max_episode_steps=12".into(),
+    ];
+    config("ppo_pixel_lander.toml", &sets.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
 #[test]
 fn a_pixel_update_with_frames_kept_on_the_device_equals_one_through_the_host() {
     // lavapipe in CI: two instances, four steps, the CNN on burn's wgpu backend.
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
-    let cfg = config(
-        "ppo_pixel_lander.toml",
-        &[
-            "ppo.num_envs=2",
-            "ppo.num_steps=4",
-            "ppo.num_minibatches=2",
-            "ppo.update_epochs=1",
-            "ppo.total_timesteps=8",
-            "env.params.max_episode_steps=12", // a truncation inside the rollout (repeat 4)
-        ],
-    );
+    let cfg = tiny_pixel_config(2, 4, 2);
     let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
     let run_one = |device_obs: bool| {
         let run = RunDir::create(Some(tmp(&format!("device-obs-{device_obs}"))), &cfg).unwrap();
@@ -387,22 +391,12 @@ fn a_pixel_update_with_frames_kept_on_the_device_equals_one_through_the_host() {
 
 #[test]
 fn a_rollout_with_actions_sampled_and_stepped_on_the_device_replays_on_the_cpu() {
-    // The whole rollout on the device (frames gathered, actions sampled by burn on the GPU and
+    // The whole rollout on the device (frames gathered, actions sampled on the GPU and
     // copied into the batch, outputs logged there): its actions, replayed through the CPU
     // reference from the same seed, give the rewards and episode ends it recorded.
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
-    let cfg = config(
-        "ppo_pixel_lander.toml",
-        &[
-            "ppo.num_envs=3",
-            "ppo.num_steps=6",
-            "ppo.num_minibatches=1",
-            "ppo.update_epochs=1",
-            "ppo.total_timesteps=18",
-            "env.params.max_episode_steps=12", // truncations after 3 decisions (repeat 4)
-        ],
-    );
+    let cfg = tiny_pixel_config(3, 6, 1);
     let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
     let run = RunDir::create(Some(tmp("device-actions")), &cfg).unwrap();
     let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();

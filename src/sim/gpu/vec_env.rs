@@ -91,6 +91,18 @@ pub struct GpuVecEnv<E: Env> {
     deferred: Option<Deferred>,
 }
 
+/// The shader's per-instance flags (bit 0 terminated, bit 1 truncated) into `out`, with the
+/// env metric of each instance that finished (from its final state).
+fn unpack_flags<E: Env>(out: &mut StepOutputs, flags: &[u32], final_states: &[E::State]) {
+    for (i, f) in flags.iter().enumerate() {
+        out.terminated[i] = (f & 1) as u8;
+        out.truncated[i] = ((f >> 1) & 1) as u8;
+        if f & 3 != 0 {
+            out.final_metric[i] = E::metric(&final_states[i]);
+        }
+    }
+}
+
 /// Split `groups` workgroups over x and y so that neither exceeds `max`.
 fn dispatch_dims(groups: u32, max: u32) -> (u32, u32) {
     let x = groups.clamp(1, max);
@@ -431,13 +443,7 @@ impl<E: Env> GpuVecEnv<E> {
             (&buf.final_meta, 0, bytemuck::cast_slice_mut(&mut out.final_meta[..])),
             (&buf.final_states, 0, bytemuck::cast_slice_mut(&mut final_states[..])),
         ])?;
-        for (i, f) in flags.iter().enumerate() {
-            out.terminated[i] = (f & 1) as u8;
-            out.truncated[i] = ((f >> 1) & 1) as u8;
-            if f & 3 != 0 {
-                out.final_metric[i] = E::metric(&final_states[i]);
-            }
-        }
+        unpack_flags::<E>(out, flags, final_states);
         Ok(())
     }
 }
@@ -562,14 +568,8 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
             out.obs.copy_from_slice(&obs[t * n * od..(t + 1) * n * od]);
             out.final_obs.copy_from_slice(&final_obs[t * n * od..(t + 1) * n * od]);
             out.final_meta.copy_from_slice(&final_meta[t * n..(t + 1) * n]);
-            for i in 0..n {
-                let f = flags[t * n + i];
-                out.terminated[i] = (f & 1) as u8;
-                out.truncated[i] = ((f >> 1) & 1) as u8;
-                if f & 3 != 0 {
-                    out.final_metric[i] = E::metric(&final_states[t * n + i]);
-                }
-            }
+            let row = t * n..(t + 1) * n;
+            unpack_flags::<E>(&mut out, &flags[row.clone()], &final_states[row]);
             all.push(out);
         }
         if steps > 0 {
