@@ -59,15 +59,16 @@ fn gpu_env_step(c: &mut Criterion) {
                     eprintln!("{} N={n}: over this device's limits, skipped", info.name);
                     continue;
                 };
-                env.set_readback(false);
+                let dev = env.device_mut().expect("a GPU batch");
+                dev.set_readback(false);
                 group.throughput(Throughput::Elements((n * K) as u64));
                 group.bench_function(BenchmarkId::new(format!("{}/device_actions", info.name), n), |b| {
                     b.iter(|| {
-                        env.step_device_random(K).unwrap();
-                        env.sync().unwrap();
+                        dev.step_random(K).unwrap();
+                        dev.sync().unwrap();
                     })
                 });
-                env.set_readback(true);
+                dev.set_readback(true);
                 let sets = random_action_sets(env.as_ref(), 0);
                 let mut k = 0;
                 group.throughput(Throughput::Elements(n as u64));

@@ -65,32 +65,50 @@ pub fn run(
     seed: u64,
     mode: BenchMode,
 ) -> Result<BenchResult> {
-    let sets = random_action_sets(env, seed);
-    env.set_readback(mode.readback);
     let k = mode.device_steps_per_submit;
-    let device = !mode.readback && k > 0 && env.step_device_random(0)?;
+    let device = !mode.readback && k > 0 && env.device().is_some();
+    let sets = if device {
+        Vec::new()
+    } else {
+        let floats = env.num_envs() as u128 * env.action_space().dim() as u128;
+        crate::memory::check_host_bytes(
+            "num_envs",
+            "the benchmark's action buffers",
+            floats * 4 * ACTION_SETS as u128,
+        )?;
+        random_action_sets(env, seed)
+    };
+    if let Some(d) = env.device_mut() {
+        d.set_readback(mode.readback);
+    }
     let go = |n: usize, env: &mut dyn VecEnv| -> Result<()> {
-        if device {
-            let mut left = n;
-            while left > 0 {
-                let chunk = left.min(k);
-                env.step_device_random(chunk)?;
-                left -= chunk;
+        match env.device_mut() {
+            Some(d) if device => {
+                let mut left = n;
+                while left > 0 {
+                    let chunk = left.min(k);
+                    d.step_random(chunk)?;
+                    left -= chunk;
+                }
             }
-        } else {
-            for i in 0..n {
-                env.step(&sets[i % ACTION_SETS])?;
+            _ => {
+                for i in 0..n {
+                    env.step(&sets[i % ACTION_SETS])?;
+                }
             }
         }
         Ok(())
     };
+    let sync = |env: &mut dyn VecEnv| env.device_mut().map_or(Ok(()), |d| d.sync());
     go(warmup, env)?;
-    env.sync()?;
+    sync(env)?;
     let start = Instant::now();
     go(steps, env)?;
-    env.sync()?;
+    sync(env)?;
     let seconds = start.elapsed().as_secs_f64().max(1e-9);
-    env.set_readback(true);
+    if let Some(d) = env.device_mut() {
+        d.set_readback(true);
+    }
     let steps_per_sec = (env.num_envs() * steps) as f64 / seconds;
     let pixels = env.obs_mode() == ObsMode::Pixels;
     let bytes = if pixels { FRAME_PIXELS } else { 0 };

@@ -29,8 +29,10 @@ pub enum Error {
     #[error("gpu: {0}")]
     Gpu(String),
 
-    #[error("io error on {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    /// A file that could not be read or written; the OS error is part of the message (it is
+    /// not a `source` as well, which would print it twice in an error chain).
+    #[error("{path}: {error}")]
+    Io { path: String, error: std::io::Error },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -38,5 +40,9 @@ pub type Result<T> = std::result::Result<T, Error>;
 impl Error {
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Error::InvalidValue { field: field.into(), message: message.into() }
+    }
+
+    pub fn io(path: &std::path::Path, error: std::io::Error) -> Self {
+        Error::Io { path: path.display().to_string(), error }
     }
 }

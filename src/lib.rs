@@ -1,7 +1,8 @@
 //! gpugym: thousands of small RL environments stepped and rendered at once.
 //!
 //! Data flows one way: [`envs`] (pure specifications) -> [`render`] (64x64 frames and the
-//! frame stack) -> [`sim`] (the batch layer, CPU reference and GPU backends) -> the CLI.
+//! frame stack) -> [`sim`] (the batch layer, CPU reference and GPU backends) -> [`learn`]
+//! (the learners on burn) -> the CLI.
 //! See `ARCHITECTURE.md`.
 
 /// See the `mimalloc` feature in `Cargo.toml`: +25 % Nature-CNN training throughput on flex.
@@ -15,6 +16,7 @@ pub mod envs;
 pub mod error;
 pub mod learn;
 pub mod math;
+pub mod memory;
 pub mod oracle;
 pub mod render;
 pub mod rng;

@@ -5,8 +5,10 @@ pub const RNG: &str = include_str!("../shaders/common/rng.wgsl");
 pub const MATH: &str = include_str!("../shaders/common/math.wgsl");
 pub const ROCKET: &str = include_str!("../shaders/common/rocket.wgsl");
 pub const RASTER: &str = include_str!("../shaders/render/raster.wgsl");
+/// Bookkeeping and the frame ring's packing, shared by the batch and the gather kernels.
+pub const RING: &str = include_str!("../shaders/sim/ring.wgsl");
 pub const BATCH: &str = include_str!("../shaders/sim/batch.wgsl");
-/// Stand-alone module: frame stacks from a pixel batch's ring into a learner's tensor.
+/// Frame stacks from a pixel batch's ring into a learner's tensor (composed after [`RING`]).
 pub const GATHER: &str = include_str!("../shaders/sim/gather.wgsl");
 /// Uniform noise for the learner's device samplers (composed after [`RNG`]).
 pub const NOISE: &str = include_str!("../shaders/sim/noise.wgsl");
@@ -21,6 +23,7 @@ pub const DINO: &str = include_str!("../shaders/envs/dino.wgsl");
 pub fn compose(env: &[&str]) -> String {
     let mut parts = vec![RNG, MATH, RASTER];
     parts.extend_from_slice(env);
+    parts.push(RING);
     parts.push(BATCH);
     parts.join("\n")
 }

@@ -312,3 +312,23 @@ fn same_seed_same_training_other_seed_other_training() {
     assert_eq!(a, run("5", "b"), "same seed, same metrics");
     assert_ne!(a, run("6", "c"), "another seed, other metrics");
 }
+
+#[test]
+fn bad_input_is_refused_with_a_message_that_names_it() {
+    // A batch that cannot fit in memory is refused before anything is allocated, with the
+    // bytes it needs and the memory available (it used to allocate until the OOM killer).
+    for obs in ["pixels", "state"] {
+        let args = ["bench", "--env", "pixel_lander", "--obs", obs, "--backend", "cpu", "--num-envs", "100000000000"];
+        let (code, _, err) = gpugym(&args, "");
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("num_envs") && err.contains("GiB of host memory") && err.contains("available"), "{err}");
+    }
+    // A missing file is named once, with the OS's reason once.
+    let (code, _, err) = gpugym(&["train", "--config", "configs/no_such.toml"], "");
+    assert_eq!(code, 2);
+    assert!(err.contains("configs/no_such.toml"), "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    let (code, _, err) = gpugym(&["eval", "--run", "runs/no-such-run"], "");
+    assert_eq!(code, 2);
+    assert!(err.contains("runs/no-such-run") && err.contains("no such run directory"), "{err}");
+}

@@ -5,7 +5,7 @@ mod common;
 use gpugym::ObsMode;
 use gpugym::envs::cartpole::{CartPole, CartPoleParams};
 use gpugym::envs::moon::{Moon, MoonParams};
-use gpugym::sim::gpu::GpuVecEnv;
+use gpugym::sim::gpu::{DeviceBatch, GpuVecEnv};
 use gpugym::sim::{BatchConfig, VecEnv};
 use std::process::Command;
 
@@ -70,8 +70,7 @@ fn device_actions_and_deferred_outputs_refuse_bad_use() {
     let m = step_with_tensor(&mut env, Tensor::<2>::ones([8, 1], &flex)).unwrap_err().to_string();
     assert!(m.contains("wgpu backend"), "{m}");
     let mut cpu = gpugym::sim::make_cpu(&gpugym::EnvConfig::new("cartpole").unwrap(), 8, 0).unwrap();
-    let m = step_with_tensor(cpu.as_mut(), Tensor::<2>::ones([8, 1], &flex)).unwrap_err().to_string();
-    assert!(m.contains("runs on the CPU") && m.contains("host actions"), "{m}");
+    assert!(cpu.device_mut().is_none(), "a CPU batch has no device side to take device actions");
     assert_eq!(env.obs(), before.as_slice(), "nothing was stepped");
     step_with_tensor(&mut env, Tensor::<2>::ones([8, 1], &gpu)).unwrap();
     assert_ne!(env.obs(), before.as_slice(), "a good tensor steps the batch");

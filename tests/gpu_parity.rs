@@ -270,19 +270,19 @@ fn deferred_outputs_and_device_actions_equal_per_step_readback() {
         mapped_at_creation: false,
     });
     let mut rng = rand::rngs::StdRng::seed_from_u64(8);
-    assert!(dev.begin_deferred(steps).unwrap());
+    dev.device_mut().expect("a GPU batch has a device side").begin_deferred(steps).unwrap();
     let mut want = Vec::new();
     for _ in 0..steps {
         let a = actions(host.as_ref(), &mut rng);
         host.step(&a).unwrap();
         want.push(host.outputs().clone());
         ctx.queue.write_buffer(&src, offset, bytemuck::cast_slice(&a));
-        assert!(dev.step_device_actions(&src, offset).unwrap());
+        dev.device_mut().unwrap().step_device_actions(&src, offset).unwrap();
     }
     // One step over what was asked for is refused, naming it.
-    let over = dev.step_device_actions(&src, offset).unwrap_err().to_string();
+    let over = dev.device_mut().unwrap().step_device_actions(&src, offset).unwrap_err().to_string();
     assert!(over.contains("deferred steps"), "{over}");
-    let got = dev.end_deferred().unwrap();
+    let got = dev.device_mut().unwrap().end_deferred().unwrap();
     assert_eq!(got.len(), steps);
     let mut ends = 0;
     for (t, (g, w)) in got.iter().zip(&want).enumerate() {
@@ -304,10 +304,8 @@ fn deferred_outputs_and_device_actions_equal_per_step_readback() {
     dev.step(&a).unwrap();
     assert_eq!(dev.rewards(), host.rewards());
     // A misaligned or short source is refused before anything is copied.
-    let bad = dev.step_device_actions(&src, 18).unwrap_err().to_string();
+    let bad = dev.device_mut().unwrap().step_device_actions(&src, 18).unwrap_err().to_string();
     assert!(bad.contains("device actions") && bad.contains("offset 18"), "{bad}");
-    let cpu = gpugym::sim::make(&cfg, n, 4, gpugym::Backend::Cpu, None).unwrap().0;
-    let mut cpu = cpu;
-    assert!(!cpu.step_device_actions(&src, offset).unwrap(), "the CPU batch takes no device actions");
-    assert!(!cpu.begin_deferred(4).unwrap());
+    let mut cpu = gpugym::sim::make(&cfg, n, 4, gpugym::Backend::Cpu, None).unwrap().0;
+    assert!(cpu.device_mut().is_none(), "the CPU batch takes no device actions and defers nothing");
 }

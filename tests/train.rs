@@ -4,8 +4,19 @@
 mod common;
 
 use burn::prelude::*;
-use gpugym::learn::run::{RunDir, TrainConfig};
-use gpugym::learn::{SimBackend, evaluate, learner, save_checkpoint, train};
+use gpugym::learn::config::TrainConfig;
+use gpugym::learn::ppo::{Ppo, RolloutMode};
+use gpugym::learn::run::RunDir;
+use gpugym::learn::{SimBackend, Trainer, evaluate, save_checkpoint, train};
+
+fn learner(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, resume: bool) -> gpugym::Result<Ppo> {
+    Ppo::open_run(cfg, run, device, sim, resume)
+}
+
+/// The deterministic evaluation of a trainer's policy.
+fn eval(t: &dyn Trainer, cfg: &TrainConfig, sim: &SimBackend, episodes: usize) -> gpugym::learn::EvalReport {
+    evaluate(t.policy().as_ref(), cfg, sim, episodes, false).unwrap()
+}
 
 fn device() -> Device {
     Device::flex().autodiff()
@@ -24,13 +35,13 @@ fn tmp(name: &str) -> std::path::PathBuf {
 
 /// Train a shipped config to its budget on the CPU; the learner, its config and the 100-episode
 /// evaluation. The run directory is removed.
-fn train_shipped(name: &str) -> (gpugym::learn::ppo::Ppo, TrainConfig, gpugym::learn::EvalReport) {
+fn train_shipped(name: &str) -> (Ppo, TrainConfig, gpugym::learn::EvalReport) {
     let cfg = config(name, &[]);
     let mut run = RunDir::create(Some(tmp(name.trim_end_matches(".toml"))), &cfg).unwrap();
     let sim = SimBackend::cpu();
     let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
     train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
-    let report = evaluate(&ppo, &cfg, &sim, 100).unwrap();
+    let report = eval(&ppo, &cfg, &sim, 100);
     std::fs::remove_dir_all(&run.path).ok();
     (ppo, cfg, report)
 }
@@ -53,7 +64,7 @@ fn ppo_solves_cartpole_with_the_shipped_config() {
 
 #[test]
 fn ppo_runs_dino_to_the_step_limit_with_the_shipped_config() {
-    // Issue 4: >= 90 % of evaluation episodes reach the 10,000-step limit.
+    // The target: >= 90 % of evaluation episodes reach the 10,000-step limit.
     let (_, _, report) = train_shipped("ppo_dino.toml");
     eprintln!("dino: {:.0} % of 100 episodes reach the limit", 100.0 * report.full_length_rate);
     assert!(report.full_length_rate >= 0.9, "only {:.0} % reach the limit", 100.0 * report.full_length_rate);
@@ -98,7 +109,7 @@ fn checkpoints_restore_weights_optimizer_and_counters() {
         let m = a.iterate().unwrap();
         run.log(&m).unwrap();
     }
-    save_checkpoint(&a, &run).unwrap();
+    save_checkpoint(&a, &cfg, &run).unwrap();
     assert!(!run.checkpoint_path().with_extension("tmp").exists(), "the temp file is renamed away");
     let b = learner(&cfg, &run, &device(), &sim, true).unwrap();
     assert_eq!((b.update, b.global_step), (a.update, a.global_step));
@@ -107,7 +118,7 @@ fn checkpoints_restore_weights_optimizer_and_counters() {
     assert_eq!(pa, pb, "weights restored");
     // The optimizer's state (Adam moments, step count) came back too: the same gradient
     // moves both models to the same place (a fresh Adam would take a different first step).
-    let step = |p: &mut gpugym::learn::ppo::Ppo| {
+    let step = |p: &mut Ppo| {
         let x = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, 0.1, -0.2, 0.5], [1, 4]), &p.device);
         let loss = p.model.policy(x.clone()).sum() + p.model.value(x).sum();
         let grads = burn::optim::GradientsParams::from_grads(loss.backward(), &p.model);
@@ -124,9 +135,10 @@ fn checkpoints_restore_weights_optimizer_and_counters() {
     // Finishing the resumed run reaches the configured budget and appends metrics.
     let mut run2 = RunDir::open(&run.path).unwrap().0;
     train(&mut b2, &cfg, &mut run2, |_| {}).unwrap();
-    assert_eq!(b2.update, cfg.ppo.num_updates());
+    let updates = cfg.algo.ppo().unwrap().num_updates();
+    assert_eq!(b2.update, updates);
     let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + cfg.ppo.num_updates(), "header + one row per update");
+    assert_eq!(csv.lines().count(), 1 + updates, "header + one row per update");
     assert!(csv.lines().next().unwrap().contains("charts/episodic_return,") && csv.contains("losses/approx_kl"));
     // A damaged checkpoint is an error naming the file, not a panic.
     let path = run.checkpoint_path();
@@ -134,6 +146,19 @@ fn checkpoints_restore_weights_optimizer_and_counters() {
     std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
     let e = learner(&cfg, &run, &device(), &sim, true).err().expect("a truncated checkpoint is refused");
     assert!(e.to_string().contains("checkpoint.bin"), "{e}");
+    // One flipped byte in the middle (the weights) is caught by the checksum.
+    let mut flipped = bytes.clone();
+    flipped[bytes.len() / 2] ^= 0x01;
+    std::fs::write(&path, &flipped).unwrap();
+    let e = learner(&cfg, &run, &device(), &sim, true).err().expect("a damaged checkpoint is refused").to_string();
+    assert!(e.contains("checkpoint.bin") && e.contains("checksum"), "{e}");
+    // Another algorithm's checkpoint is refused, naming both.
+    let mut ck = gpugym::learn::checkpoint::Checkpoint::from_bytes(&bytes, &path).unwrap();
+    assert_eq!((ck.algorithm.as_str(), ck.config.contains("[ppo]")), ("ppo", true), "it records what wrote it");
+    ck.algorithm = "sac".into();
+    ck.write(&path).unwrap();
+    let e = learner(&cfg, &run, &device(), &sim, true).err().expect("a foreign checkpoint is refused").to_string();
+    assert!(e.contains("`sac`") && e.contains("`ppo`"), "{e}");
     std::fs::remove_dir_all(&run.path).ok();
 }
 
@@ -161,9 +186,9 @@ fn train_config_errors_name_the_key() {
     std::fs::remove_dir_all(&run.path).ok();
     // GPU-only overrides apply once, into the resolved config, and name a bad key.
     let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_envs=64\", \"run.seed=9\"]"]);
-    assert_eq!(cfg.ppo.num_envs, 8);
+    assert_eq!(cfg.algo.num_envs(), 8);
     cfg.apply_gpu_set().unwrap();
-    assert_eq!((cfg.ppo.num_envs, cfg.run.seed, cfg.run.gpu_set.len()), (64, 9, 0));
+    assert_eq!((cfg.algo.num_envs(), cfg.run.seed, cfg.run.gpu_set.len()), (64, 9, 0));
     let mut cfg = config("ppo_cartpole.toml", &["run.gpu_set=[\"ppo.num_env=64\"]"]);
     let e = cfg.apply_gpu_set().expect_err("unknown key").to_string();
     assert!(e.contains("gpu_set") && e.contains("num_env"), "{e}");
@@ -171,10 +196,16 @@ fn train_config_errors_name_the_key() {
     let cfg = config("ppo_cartpole.toml", &[]);
     let run = RunDir::create(Some(tmp("device-actions-cpu")), &cfg).unwrap();
     let mut ppo = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
-    assert!(!ppo.actions_on_device() && !ppo.observations_on_device());
-    let e = ppo.set_device_actions(true).expect_err("no device loop on the CPU").to_string();
-    assert!(e.contains("device actions") && e.contains("device observations"), "{e}");
-    ppo.set_device_actions(false).unwrap();
+    assert_eq!(ppo.mode(), RolloutMode::Host);
+    for mode in [RolloutMode::Device, RolloutMode::DeviceObservations] {
+        let e = ppo.set_mode(mode).expect_err("no device loop on the CPU").to_string();
+        assert!(e.contains("rollout mode") && e.contains("GPU batch"), "{e}");
+    }
+    ppo.set_mode(RolloutMode::Host).unwrap();
+    // Two algorithm tables, or none, are refused.
+    assert!(msg(&["sac.x=1"]).contains("sac"));
+    let e = TrainConfig::from_toml("[env]\nenv = \"cartpole\"\n", &[]).unwrap_err().to_string();
+    assert!(e.contains("no algorithm table") && e.contains("[ppo]"), "{e}");
     std::fs::remove_dir_all(&run.path).ok();
 }
 
@@ -218,9 +249,9 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
         let aux = header.iter().position(|h| *h == "losses/aux_reward_loss").expect("an aux loss column");
         assert!(row[aux].is_finite() && row[aux] > 0.0, "{cnn}: aux loss {}", row[aux]);
         assert!(ppo.return_rms.count > 16.0, "{cnn}: the return moments saw every step");
-        let report = evaluate(&ppo, &cfg, &sim, 2).unwrap();
+        let report = eval(&ppo, &cfg, &sim, 2);
         assert_eq!((report.episodes, report.mean_length), (2, 5.0));
-        save_checkpoint(&ppo, &run).unwrap();
+        save_checkpoint(&ppo, &cfg, &run).unwrap();
         let resumed = learner(&cfg, &run, &device(), &sim, true).unwrap();
         assert_eq!(resumed.return_rms, ppo.return_rms, "{cnn}: the checkpoint keeps the reward moments");
         std::fs::remove_dir_all(&run.path).ok();
@@ -235,7 +266,8 @@ fn every_shipped_run_config_loads() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let mut cfg = TrainConfig::load(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            gpugym::sim::make_cpu(&cfg.env, cfg.ppo.num_envs, 0).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            gpugym::sim::make_cpu(&cfg.env, cfg.algo.num_envs(), 0)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             // The GPU-sized variant is a valid config too.
             cfg.apply_gpu_set().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             n += 1;
@@ -308,7 +340,7 @@ fn frame_stacks_reach_the_learners_tensor_on_the_device_as_the_host_path_reads_t
     for step in 0..8u32 {
         let actions: Vec<f32> = (0..n as u32).map(|i| ((i * 5 + step * 7) % 12) as f32).collect();
         env.step(&actions).unwrap();
-        let frames = env.device_frames().expect("a GPU pixel batch exposes its frames");
+        let frames = env.device().and_then(|d| d.frames()).expect("a GPU pixel batch exposes its frames");
         let got = gather.gather(&frames, &gpu, false).unwrap();
         assert_eq!(got.dims(), [n, gpugym::learn::nets::PIXEL_OBS]);
         let got = got.into_data().try_to_vec::<f32>().unwrap();
@@ -318,7 +350,7 @@ fn frame_stacks_reach_the_learners_tensor_on_the_device_as_the_host_path_reads_t
         assert!(got.iter().zip(&want).all(|(g, w)| *g == *w as f32), "step {step}: the stacks differ");
         let done: Vec<usize> = (0..n).filter(|&i| env.truncated()[i] != 0 || env.terminated()[i] != 0).collect();
         if !done.is_empty() {
-            let fin = gather.gather(&env.device_frames().unwrap(), &gpu, true).unwrap();
+            let fin = gather.gather(&env.device().unwrap().frames().unwrap(), &gpu, true).unwrap();
             let fin = fin.into_data().try_to_vec::<f32>().unwrap();
             let mut want = vec![0u8; gpugym::learn::nets::PIXEL_OBS];
             for &i in &done {
@@ -371,12 +403,11 @@ fn a_pixel_update_with_frames_kept_on_the_device_equals_one_through_the_host() {
     let run_one = |device_obs: bool| {
         let run = RunDir::create(Some(tmp(&format!("device-obs-{device_obs}"))), &cfg).unwrap();
         let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();
-        assert!(ppo.observations_on_device(), "the default on a shared GPU device");
-        assert!(ppo.actions_on_device(), "the default on a shared GPU device");
+        assert_eq!(ppo.mode(), RolloutMode::Device, "the default on a shared GPU device");
         // Host sampling on both sides: the same draws, so the updates must agree.
-        ppo.set_device_actions(false).unwrap();
-        ppo.set_device_observations(device_obs).unwrap();
-        assert_eq!(ppo.observations_on_device(), device_obs);
+        let mode = if device_obs { RolloutMode::DeviceObservations } else { RolloutMode::Host };
+        ppo.set_mode(mode).unwrap();
+        assert_eq!(ppo.mode(), mode);
         let m = ppo.iterate().unwrap();
         std::fs::remove_dir_all(&run.path).ok();
         ["losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/approx_kl"]
@@ -400,7 +431,7 @@ fn a_rollout_with_actions_sampled_and_stepped_on_the_device_replays_on_the_cpu()
     let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
     let run = RunDir::create(Some(tmp("device-actions")), &cfg).unwrap();
     let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();
-    assert!(ppo.actions_on_device());
+    assert_eq!(ppo.mode(), RolloutMode::Device);
     let m = ppo.iterate().unwrap();
     std::fs::remove_dir_all(&run.path).ok();
     for k in ["losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/aux_reward_loss"] {
@@ -435,8 +466,8 @@ fn learners_started_at_once_in_one_process_train_alike_from_the_same_seed() {
     let run = |seed: u64| {
         let cfg = cfg.clone();
         std::thread::spawn(move || {
-            let env = gpugym::sim::make_cpu(&cfg.env, cfg.ppo.num_envs, 1).unwrap();
-            let mut ppo = gpugym::learn::ppo::Ppo::new(cfg.ppo.clone(), env, device(), seed).unwrap();
+            let env = gpugym::sim::make_cpu(&cfg.env, cfg.algo.num_envs(), 1).unwrap();
+            let mut ppo = Ppo::new(cfg.algo.ppo().unwrap().clone(), env, device(), seed).unwrap();
             (0..4)
                 .map(|_| {
                     let m = ppo.iterate().unwrap();

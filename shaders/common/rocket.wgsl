@@ -1,5 +1,5 @@
 // Rocket helpers shared by moon and lander, mirror of the same functions in
-// src/envs/moon.rs.
+// src/envs/rocket.rs.
 
 // Nose direction at `angle` degrees (y down, 0 = up, + = left).
 fn nose(angle: f32) -> vec2<f32> {

@@ -1,7 +1,8 @@
 // The batch layer on the GPU, mirror of src/sim/cpu.rs: one invocation per instance steps,
 // auto-resets and observes (`step_main`); one workgroup per instance rasterises its frame
 // into the 5-slot ring (`render_main`). Composed after the env's file, which defines
-// Params, State, reset, step, observe (-> Obs) and draw (-> Scene).
+// Params, State, reset, step, observe (-> Obs) and draw (-> Scene), and after ring.wgsl
+// (Meta, the ring's packing).
 
 struct Batch {
     num_envs: u32,
@@ -19,14 +20,6 @@ struct Batch {
     index_base: u32,
     // Physics steps per step, same action, rewards summed, stop at the first end.
     action_repeat: u32,
-}
-
-// Mirror of sim::Meta (16 bytes).
-struct Meta {
-    episode: u32,
-    t: u32,
-    ep_return: f32,
-    stack: u32,
 }
 
 struct StepOut {
@@ -53,19 +46,6 @@ struct Obs {
 @group(0) @binding(10) var<storage, read_write> final_meta: array<Meta>;
 // [N, 5, 64, 64] u8 frames, four pixels per word (little-endian)
 @group(0) @binding(11) var<storage, read_write> ring: array<u32>;
-
-// Frame ring position, mirror of render::StackView: head | len << 4 | final_len << 8.
-const STACK_START: u32 = 16u;
-
-fn stack_push(v: u32) -> u32 {
-    let head = (v & 15u) + 1u;
-    let len = min(((v >> 4u) & 15u) + 1u, 4u);
-    return (head % 5u) | (len << 4u) | (v & 0xF00u);
-}
-
-fn stack_restart(v: u32) -> u32 {
-    return (((v & 15u) + 1u) % 5u) | (1u << 4u) | (((v >> 4u) & 15u) << 8u);
-}
 
 fn instance_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.x + gid.y * nwg.x * 64u;
@@ -149,7 +129,7 @@ fn step_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
 }
 
 fn write_row(sc: ptr<function, Scene>, i: u32, slot: u32, row: u32) {
-    let base = (i * 5u + slot) * 1024u + row * 16u;
+    let base = (i * RING_SLOTS + slot) * FRAME_WORDS + row * 16u;
     for (var w = 0u; w < 16u; w = w + 1u) {
         var word = 0u;
         for (var b = 0u; b < 4u; b = b + 1u) {
@@ -170,7 +150,7 @@ fn render_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_i
     let head = metas[i].stack & 15u;
     if ((flags[i] & 3u) != 0u) {
         var fin = draw(final_states[i]);
-        write_row(&fin, i, (head + 4u) % 5u, lid.x);
+        write_row(&fin, i, (head + RING_SLOTS - 1u) % RING_SLOTS, lid.x);
     }
     var sc = draw(states[i]);
     write_row(&sc, i, head, lid.x);

@@ -1,7 +1,7 @@
 //! `cartpole`: Gymnasium's CartPole-v1, transition for transition.
 //!
 //! Source: Gymnasium `gymnasium/envs/classic_control/cartpole.py` (Barto, Sutton & Anderson
-//! 1983), used by seed 004. Its transitions are checked against Gymnasium's in
+//! 1983), which the quadcopter thesis also used. Its transitions are checked against Gymnasium's in
 //! `tests/cartpole_gymnasium.rs` (fixture made by `tests/fixtures/make_cartpole_fixture.py`).
 //!
 //! * Actions: `Discrete(2)`: 0 pushes the cart left, 1 right, with `force_mag`.

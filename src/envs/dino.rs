@@ -1,6 +1,7 @@
 //! `dino`: the offline-browser dinosaur runner.
 //!
-//! Source: seed 000, the NEAT Dino game (after Chrome's offline runner).
+//! Source: the NEAT dinosaur game of the rocket-games blog series (after Chrome's offline
+//! runner); see `docs/ENVS.md`.
 //!
 //! * World 600 x 150, y down, ground at `ground_y`; the player stands at `player_x`.
 //!   Heights below are measured *up* from the ground.

@@ -1,8 +1,9 @@
 //! `lander`: land the rocket on a platform; each landing respawns the rocket.
 //!
-//! Source: seed 000, "NEAT Rocket Version One". The Box2D-free counterpart of LunarLander.
+//! Source: the first rocket game of the blog series in `docs/ENVS.md` (land on a platform).
+//! The Box2D-free counterpart of LunarLander.
 //!
-//! * World 800 x 600, y down, the nose convention of [`super::moon`] (0 = up, + = left).
+//! * World 800 x 600, y down, the nose convention of [`super::rocket`] (0 = up, + = left).
 //! * Actions: `Discrete(8)` (default), three switches as bits — 1 rotate_left, 2
 //!   rotate_right, 4 thrust; or `action_mode = "continuous"`: `Box(-1, 1, (3,))`, switch `i`
 //!   on when its value is > 0 (order: rotate_left, rotate_right, thrust).
@@ -27,7 +28,7 @@
 //! * `source` preset: any touch lands (`max_landing_angle = 360`, `max_landing_speed = 10`).
 //!   Pixels: background 0, platform 128, rocket 255 (triangle).
 
-use super::moon::{draw_rocket, nose};
+use super::rocket::{draw_rocket, nose};
 use super::{ActionMode, ActionSpace, Env, StepOut, wrap180};
 use crate::error::{Error, Result};
 use crate::math;

@@ -2,7 +2,7 @@
 //! that maps a name to an env.
 //!
 //! An env is a *specification in code*: a params struct (constants, serde, `Default` = the
-//! values of `ENVS.md`), a `#[repr(C)]` state struct that WGSL mirrors, and pure
+//! values of `docs/ENVS.md`), a `#[repr(C)]` state struct that WGSL mirrors, and pure
 //! `reset` / `step` / `observe` / `draw` functions. Everything shared by all envs
 //! (batching, auto-reset, truncation, episode statistics, frame stacking) lives in
 //! [`crate::sim`], written once.
@@ -12,6 +12,7 @@ pub mod dino;
 pub mod lander;
 pub mod moon;
 pub mod quadcopter;
+pub mod rocket;
 
 use crate::error::{Error, Result};
 use crate::render::Scene;
@@ -104,12 +105,13 @@ pub trait Env: Sized + Send + Sync + 'static {
     /// The env's WGSL sources (`shaders/envs/<name>.wgsl`, after any shared file it uses),
     /// defining `Params`, `State`, `reset`, `step`, `observe` and `draw`.
     const WGSL: &'static [&'static str];
-    /// Constants; `Default` is the ENVS.md specification.
+    /// Constants; `Default` is the specification (`docs/ENVS.md`).
     type Params: Clone + Default + Debug + Serialize + DeserializeOwned + Send + Sync;
     /// Changing fields; `#[repr(C)]`, 4-byte fields only, mirrored in WGSL.
     type State: bytemuck::Pod + Debug + PartialEq + Serialize + DeserializeOwned + Send + Sync;
 
-    /// Named presets besides `default`: `source` where ENVS.md deviates from the source.
+    /// Named presets besides `default`: `source` where the specification deviates from the
+    /// original game.
     fn preset(name: &str) -> Option<Self::Params> {
         (name == "default").then(Self::Params::default)
     }
@@ -150,39 +152,62 @@ pub enum ObsMode {
     Pixels,
 }
 
+/// The env types, one per module; [`REGISTRY`] names them, [`crate::with_env!`] binds each
+/// to its type (the compiler checks that every kind has its arm).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EnvKind {
+    Moon,
+    Lander,
+    Quadcopter,
+    Dino,
+    CartPole,
+}
+
 /// One registry entry.
 pub struct EnvInfo {
     pub name: &'static str,
+    pub kind: EnvKind,
     pub summary: &'static str,
     /// The observation mode its config uses unless told otherwise.
     pub default_obs: ObsMode,
 }
 
-/// Every registered env, in ENVS.md order.
+/// Every registered env, in `docs/ENVS.md` order: the one list of names. Adding an env adds
+/// its entry here (and, for a new type, an [`EnvKind`] and its arm in [`crate::with_env!`]).
 pub const REGISTRY: &[EnvInfo] = &[
     EnvInfo {
         name: "moon",
+        kind: EnvKind::Moon,
         summary: "rocket chases the moon (800x600, continuous or 12 discrete actions)",
         default_obs: ObsMode::State,
     },
     EnvInfo {
         name: "pixel_lander",
+        kind: EnvKind::Moon,
         summary: "`moon` through 64x64 pixels, 3 gray levels: the headline",
         default_obs: ObsMode::Pixels,
     },
     EnvInfo {
         name: "lander",
+        kind: EnvKind::Lander,
         summary: "land the rocket on a platform (8 discrete switch actions)",
         default_obs: ObsMode::State,
     },
     EnvInfo {
         name: "quadcopter",
+        kind: EnvKind::Quadcopter,
         summary: "hover at a target height (1-D, discrete) or point (planar, continuous)",
         default_obs: ObsMode::State,
     },
-    EnvInfo { name: "dino", summary: "the offline-browser dinosaur runner (jump / duck)", default_obs: ObsMode::State },
+    EnvInfo {
+        name: "dino",
+        kind: EnvKind::Dino,
+        summary: "the offline-browser dinosaur runner (jump / duck)",
+        default_obs: ObsMode::State,
+    },
     EnvInfo {
         name: "cartpole",
+        kind: EnvKind::CartPole,
         summary: "Gymnasium CartPole-v1, transition for transition",
         default_obs: ObsMode::State,
     },
@@ -195,32 +220,33 @@ pub fn info(name: &str) -> Result<&'static EnvInfo> {
     })
 }
 
-/// Call `$body` with `$E` bound to the env type registered as `$name`.
+/// Call `$body` with `$E` bound to the env type registered as `$name`: `Ok(body)`, or the
+/// unknown-env error.
 #[macro_export]
 macro_rules! with_env {
     ($name:expr, $E:ident => $body:expr) => {{
-        match $name {
-            "moon" | "pixel_lander" => {
+        match $crate::envs::info($name).map(|i| i.kind) {
+            Ok($crate::envs::EnvKind::Moon) => {
                 type $E = $crate::envs::moon::Moon;
                 Ok($body)
             }
-            "lander" => {
+            Ok($crate::envs::EnvKind::Lander) => {
                 type $E = $crate::envs::lander::Lander;
                 Ok($body)
             }
-            "quadcopter" => {
+            Ok($crate::envs::EnvKind::Quadcopter) => {
                 type $E = $crate::envs::quadcopter::Quadcopter;
                 Ok($body)
             }
-            "dino" => {
+            Ok($crate::envs::EnvKind::Dino) => {
                 type $E = $crate::envs::dino::Dino;
                 Ok($body)
             }
-            "cartpole" => {
+            Ok($crate::envs::EnvKind::CartPole) => {
                 type $E = $crate::envs::cartpole::CartPole;
                 Ok($body)
             }
-            other => $crate::envs::info(other).map(|_| unreachable!("registered env without a type")),
+            Err(e) => Err::<_, $crate::Error>(e),
         }
     }};
 }

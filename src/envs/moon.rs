@@ -1,7 +1,8 @@
 //! `moon` (and `pixel_lander`): a rocket chases the moon; each touch moves the moon.
 //!
-//! Source: seed 000, "NEAT Rocket Version Two" and its PPO/SAC sections; `pixel_lander` is
-//! the same env observed through `pixels` ("Rocket Vision").
+//! Source: the second rocket game of the blog series in `docs/ENVS.md` (chase the moon),
+//! trained there with NEAT, PPO and SAC; `pixel_lander` is the same env observed through
+//! `pixels`, the series' 64x64 "Pixel Lander".
 //!
 //! * World 800 x 600, y down. The nose points along `(-sin a, -cos a)`: angle 0 is up,
 //!   positive angles turn left (counter-clockwise on screen).
@@ -31,10 +32,11 @@
 //!   pointing up; moon uniform, at least `min_spawn_dist` from the rocket (up to 8 draws).
 //! * Terminated: speed < 0.1 for more than 300 consecutive steps (-100, shaped only).
 //!   Truncated: 2000 steps. Metric: `hits` (moon touches per episode).
-//! * Differences from the source: ENVS.md's reading of the alignment formula; rewards scaled
+//! * Differences from the source: our reading of its alignment formula (`docs/ENVS.md`); rewards scaled
 //!   by 0.01 (`source` preset: 1.0). Pixels: background 0, moon 128, rocket 255 (a triangle
 //!   `rocket_draw_length` long, larger than its collision radius so that its heading shows).
 
+use super::rocket::{draw_rocket, heading_to, nose};
 use super::{ActionMode, ActionSpace, Env, StepOut, wrap180};
 use crate::error::{Error, Result};
 use crate::math;
@@ -124,19 +126,6 @@ pub struct MoonState {
 const _: () = assert!(std::mem::size_of::<MoonState>() == 48);
 
 pub struct Moon;
-
-/// Nose direction of a rocket at `angle` degrees (y down, 0 = up, + = left).
-#[inline(always)]
-pub fn nose(angle: f32) -> (f32, f32) {
-    let (s, c) = math::sin_cos(math::radians(angle));
-    (-s, -c)
-}
-
-/// The heading (degrees) at which the nose points from `(x, y)` to `(tx, ty)`.
-#[inline(always)]
-pub fn heading_to(x: f32, y: f32, tx: f32, ty: f32) -> f32 {
-    math::degrees(math::atan2(-(tx - x), -(ty - y)))
-}
 
 fn spawn_moon(s: &mut MoonState, rng: &mut Rng, p: &MoonParams) {
     let m = p.spawn_margin;
@@ -325,15 +314,4 @@ impl Env for Moon {
     fn metric(s: &MoonState) -> f32 {
         s.hits as f32
     }
-}
-
-/// The rocket as a triangle of length `len` pointing along its nose (shared with `lander`).
-pub fn draw_rocket(sc: &mut Scene, x: f32, y: f32, angle: f32, len: f32, level: u8) {
-    let (nx, ny) = nose(angle);
-    let (px, py) = (-ny, nx);
-    let (front, back, half) = (0.6 * len, 0.4 * len, len / 3.0);
-    let tip = [x + nx * front, y + ny * front];
-    let l = [x - nx * back + px * half, y - ny * back + py * half];
-    let r = [x - nx * back - px * half, y - ny * back - py * half];
-    sc.triangle(tip, l, r, level);
 }

@@ -1,6 +1,7 @@
 //! `quadcopter`: hover at a target height (1-D, the thesis's model) or point (planar).
 //!
-//! Source: seed 004 (master's thesis), chapters 4-5; planar mode is its stated future work.
+//! Source: a master's thesis on hovering a quadcopter with REINFORCE, A2C and PPO (its model
+//! and reward; `docs/ENVS.md`); planar mode is its stated future work.
 //!
 //! **1-D mode** (`mode = "one_d"`, default): height `y` (up) and velocity `v`, Euler step
 //! `v' = v + (a - g) dt`, `y' = y + v' dt`, dt = 0.1, g = 9.8.

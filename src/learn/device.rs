@@ -2,7 +2,7 @@
 //! the simulator's frame ring straight into the buffer of a burn tensor on the same device
 //! (one WGSL dispatch, `shaders/sim/gather.wgsl`), instead of a ring download, a host gather
 //! and a tensor upload (16 KiB per instance per step, each way); actions are sampled from the
-//! policy's outputs on the device ([`sample`], with noise from [`NoiseFill`]) and copied
+//! policy's outputs on the device (`learn::dist`, with noise from [`NoiseFill`]) and copied
 //! from their tensor into the batch's action buffer ([`step_with_tensor`]).
 //!
 //! This needs the learner on burn's wgpu backend registered on the simulator's own
@@ -16,9 +16,7 @@
 
 use crate::error::{Error, Result};
 use crate::learn::nets::PIXEL_OBS;
-use crate::learn::ppo::LN_2PI;
-use crate::sim::DeviceFrames;
-use crate::sim::gpu::GpuContext;
+use crate::sim::gpu::{DeviceBatch, DeviceFrames, GpuContext};
 use burn::backend::Wgpu;
 use burn::prelude::*;
 use cubecl::wgpu::{AutoCompiler, WgpuServer};
@@ -143,7 +141,13 @@ const WORDS_PER_STACK: u64 = (PIXEL_OBS / 4) as u64;
 
 impl FrameGather {
     pub fn new(ctx: Arc<GpuContext>) -> Result<Self> {
-        let kernel = Kernel::new(&ctx, "frame-gather", crate::shaders::GATHER.into(), "gather_main", 2)?;
+        let kernel = Kernel::new(
+            &ctx,
+            "frame-gather",
+            [crate::shaders::RING, crate::shaders::GATHER].join("\n"),
+            "gather_main",
+            2,
+        )?;
         Ok(Self { ctx, kernel })
     }
 
@@ -240,9 +244,9 @@ fn with_storage<const D: usize, R>(
 
 /// Step `env` (a GPU batch on the learner's device) with `actions`, `[N, action_dim]` on
 /// burn's wgpu backend, copied on the GPU into the batch's action buffer: they never reach
-/// the host. They must be valid actions (the samplers below make them so).
-pub fn step_with_tensor(env: &mut dyn crate::sim::VecEnv, actions: Tensor<2>) -> Result<()> {
-    let want = [env.num_envs(), env.action_space().dim()];
+/// the host. They must be valid actions (`learn::dist`'s device samplers make them so).
+pub fn step_with_tensor(env: &mut dyn DeviceBatch, actions: Tensor<2>) -> Result<()> {
+    let want = env.action_shape();
     if actions.dims() != want {
         return Err(Error::Shape {
             what: "device actions".into(),
@@ -250,152 +254,5 @@ pub fn step_with_tensor(env: &mut dyn crate::sim::VecEnv, actions: Tensor<2>) ->
             got: format!("{:?}", actions.dims()),
         });
     }
-    if env.gpu_context().is_none() {
-        return Err(Error::Gpu(format!("{} runs on the CPU: it takes host actions", env.describe())));
-    }
-    let (_, stepped) = with_storage(actions, "action", |buffer, offset, _| env.step_device_actions(buffer, offset))?;
-    if !stepped {
-        return Err(Error::Gpu(format!("{} takes no device actions", env.describe())));
-    }
-    Ok(())
-}
-
-/// Actions sampled on the learner's device from a batch of policy outputs (the device
-/// counterpart of `ppo::act`, which samples on the host).
-pub struct DeviceActing {
-    /// `[n, action_dim]` actions to store (continuous: unclipped samples).
-    pub raw: Tensor<2>,
-    /// `[n, action_dim]` actions for the env (continuous: clipped to the Box).
-    pub env: Tensor<2>,
-    /// `[n]` log-probabilities of `raw`.
-    pub logprob: Tensor<1>,
-}
-
-/// Noise columns [`sample`] takes per row: one uniform per logit, two per Gaussian component.
-pub fn noise_cols(space: &crate::envs::ActionSpace) -> usize {
-    match space {
-        crate::envs::ActionSpace::Discrete(k) => *k as usize,
-        crate::envs::ActionSpace::Box { low, .. } => 2 * low.len(),
-    }
-}
-
-/// Sample actions from policy outputs `out` `[n, k]` (without autodiff) on their device, with
-/// `noise` `[n, noise_cols]` uniforms in (0, 1): categorical by Gumbel-max
-/// (`argmax(logits - ln(-ln u))`, exactly a draw from `softmax(logits)`), or a diagonal
-/// Gaussian `mean + exp(log_std) * eps` with `eps` by Box-Muller.
-pub fn sample(
-    space: &crate::envs::ActionSpace,
-    out: Tensor<2>,
-    log_std: Option<Tensor<1>>,
-    noise: Tensor<2>,
-) -> Result<DeviceActing> {
-    use burn::tensor::activation::log_softmax;
-    let device = out.device();
-    let [n, k] = out.dims();
-    if noise.dims() != [n, noise_cols(space)] {
-        return Err(Error::Shape {
-            what: "sampler noise".into(),
-            expected: format!("[{n}, {}]", noise_cols(space)),
-            got: format!("{:?}", noise.dims()),
-        });
-    }
-    Ok(match space {
-        crate::envs::ActionSpace::Discrete(_) => {
-            let gumbel = -(-noise.log()).log();
-            let a = (out.clone() + gumbel).argmax(1); // [n, 1]
-            let logprob = log_softmax(out, 1).gather(1, a.clone()).flatten(0, 1);
-            let raw = a.float();
-            DeviceActing { env: raw.clone(), raw, logprob }
-        }
-        crate::envs::ActionSpace::Box { low, high } => {
-            let log_std: Tensor<2> =
-                log_std.ok_or_else(|| Error::invalid("log_std", "missing; continuous policies have one"))?.unsqueeze(); // [1, k]
-            let (u1, u2) = (noise.clone().slice([0..n, 0..k]), noise.slice([0..n, k..2 * k]));
-            let eps = u1.log().mul_scalar(-2.0).sqrt() * u2.mul_scalar(std::f32::consts::TAU).cos(); // [n, k]
-            let raw = out + log_std.clone().exp() * eps.clone();
-            let logprob =
-                (eps.powf_scalar(2.0).mul_scalar(-0.5) - log_std).sub_scalar(0.5 * LN_2PI).sum_dim(1).flatten(0, 1);
-            let row = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [1, k]), &device).expand([n, k]);
-            let env = raw.clone().max_pair(row(low)).min_pair(row(high));
-            DeviceActing { raw, env, logprob }
-        }
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::envs::ActionSpace;
-
-    fn rows(row: &[f32], n: usize, device: &Device) -> Tensor<2> {
-        let data: Vec<f32> = (0..n).flat_map(|_| row.iter().copied()).collect();
-        Tensor::from_data(TensorData::new(data, [n, row.len()]), device)
-    }
-
-    #[test]
-    fn device_samples_follow_the_policy_distribution() {
-        let device = Device::flex();
-        let n = 20_000;
-        // Categorical: Gumbel-max frequencies are softmax(logits), log-probs are log_softmax.
-        let logits = [0.0f32, 1.0, -1.0, 2.0];
-        let z: f32 = logits.iter().map(|l| l.exp()).sum();
-        let a =
-            sample(&ActionSpace::Discrete(4), rows(&logits, n, &device), None, host_noise(5, n, 4, &device)).unwrap();
-        let (raw, env, lp) = (
-            a.raw.into_data().try_to_vec::<f32>().unwrap(),
-            a.env.into_data().try_to_vec::<f32>().unwrap(),
-            a.logprob.into_data().try_to_vec::<f32>().unwrap(),
-        );
-        assert_eq!(raw, env);
-        let mut counts = [0usize; 4];
-        for (&x, &l) in raw.iter().zip(&lp) {
-            assert!(x == x.round() && (0.0..4.0).contains(&x), "{x}");
-            counts[x as usize] += 1;
-            assert!((l - (logits[x as usize] - z.ln())).abs() < 1e-5, "log-prob {l} of action {x}");
-        }
-        for (j, &c) in counts.iter().enumerate() {
-            let p = logits[j].exp() / z;
-            let sd = (p * (1.0 - p) / n as f32).sqrt();
-            let f = c as f32 / n as f32;
-            assert!((f - p).abs() < 4.0 * sd, "action {j}: frequency {f} vs probability {p}");
-        }
-        // Another key, other draws.
-        let other = sample(&ActionSpace::Discrete(4), rows(&logits, n, &device), None, host_noise(6, n, 4, &device));
-        assert_ne!(other.unwrap().raw.into_data().try_to_vec::<f32>().unwrap(), raw);
-
-        // Diagonal Gaussian: moments of the samples, the log-density, clipping to the Box.
-        let (mean, log_std) = ([0.5f32, -0.2], [-1.0f32, 0.3]);
-        let space = ActionSpace::Box { low: vec![-1.0, -1.0], high: vec![1.0, 1.0] };
-        let ls = Tensor::<1>::from_data(TensorData::new(log_std.to_vec(), [2]), &device);
-        let a = sample(&space, rows(&mean, n, &device), Some(ls), host_noise(7, n, 4, &device)).unwrap();
-        let (raw, env, lp) = (
-            a.raw.into_data().try_to_vec::<f32>().unwrap(),
-            a.env.into_data().try_to_vec::<f32>().unwrap(),
-            a.logprob.into_data().try_to_vec::<f32>().unwrap(),
-        );
-        for j in 0..2 {
-            let xs: Vec<f32> = raw.iter().skip(j).step_by(2).copied().collect();
-            let m = xs.iter().sum::<f32>() / n as f32;
-            let sd = (xs.iter().map(|x| (x - m).powi(2)).sum::<f32>() / n as f32).sqrt();
-            let want_sd = log_std[j].exp();
-            assert!((m - mean[j]).abs() < 4.0 * want_sd / (n as f32).sqrt(), "dim {j}: mean {m}");
-            assert!((sd / want_sd - 1.0).abs() < 0.03, "dim {j}: std {sd} vs {want_sd}");
-        }
-        let mut clipped = 0;
-        for i in 0..n {
-            let mut want = 0.0;
-            for j in 0..2 {
-                let x = raw[i * 2 + j];
-                let eps = (x - mean[j]) / log_std[j].exp();
-                want += -0.5 * eps * eps - log_std[j] - 0.5 * LN_2PI;
-                assert_eq!(env[i * 2 + j], x.clamp(-1.0, 1.0));
-                clipped += (x.abs() > 1.0) as usize;
-            }
-            assert!((lp[i] - want).abs() < 1e-3 * (1.0 + want.abs()), "row {i}: log-density {} vs {want}", lp[i]);
-        }
-        assert!(clipped > 0, "the second dimension's std 1.35 leaves the Box sometimes");
-        // Noise of the wrong shape is refused.
-        let e = sample(&space, rows(&mean, 3, &device), None, host_noise(7, 3, 2, &device)).err().unwrap().to_string();
-        assert!(e.contains("sampler noise") && e.contains("[3, 4]"), "{e}");
-    }
+    with_storage(actions, "action", |buffer, offset, _| env.step_device_actions(buffer, offset)).map(|_| ())
 }

@@ -1,178 +1,45 @@
-//! Run directories: the resolved config, `metrics.csv`, and one checkpoint file written
-//! atomically (a temp file, then a rename), so a run stopped at any moment keeps its last
-//! complete checkpoint.
+//! Run directories, for every algorithm: the resolved config, `metrics.csv`, the learning
+//! curve and the checkpoint.
 //!
 //! ```text
 //! runs/<env>-<unix time>/
 //!   config.toml      the resolved TrainConfig
-//!   metrics.csv      global_step, update, then one column per metric key
+//!   metrics.csv      global_step, update, then one column per metric key ever logged
 //!   curve.png        episodic return against steps, redrawn at every checkpoint
-//!   checkpoint.bin   "GPUGYMCK", then three length-prefixed parts: JSON state, model, optimizer
+//!   checkpoint.bin   see `learn::checkpoint`
+//!   eval.json        the final evaluation
 //! ```
 
-use super::ppo::{Metrics, PpoConfig};
-use crate::config::EnvConfig;
+use super::config::TrainConfig;
 use crate::error::{Error, Result};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Run-level settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RunConfig {
-    /// Seeds the env batch, the network init and the action sampler.
-    pub seed: u64,
-    /// Episodes of the deterministic evaluation at the end.
-    pub eval_episodes: usize,
-    /// Write a checkpoint every this many updates (and at the end).
-    pub checkpoint_every: usize,
-    /// Env overrides for evaluation (`params.crash_penalty=0`, `preset=source`): train on a
-    /// shaped or randomised task, measure on the reference one.
-    pub eval_set: Vec<String>,
-    /// Overrides (`ppo.num_envs=256`) applied when the simulator runs on a hardware GPU, so
-    /// that one config is sized for 2 CPU cores and scales up where a GPU is. The run
-    /// directory's `config.toml` holds the values after they were applied.
-    pub gpu_set: Vec<String>,
-}
-
-impl Default for RunConfig {
-    fn default() -> Self {
-        Self { seed: 1, eval_episodes: 100, checkpoint_every: 10, eval_set: Vec::new(), gpu_set: Vec::new() }
-    }
-}
-
-/// What `gpugym train --config` reads.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainConfig {
-    pub env: EnvConfig,
-    #[serde(default)]
-    pub ppo: PpoConfig,
-    #[serde(default)]
-    pub run: RunConfig,
-}
-
-impl TrainConfig {
-    /// Parse TOML, apply `key=value` overrides by dotted path (`ppo.learning_rate=1e-3`,
-    /// `env.params.gravity=9.81`, `run.seed=3`), and check every key.
-    pub fn from_toml(text: &str, sets: &[String]) -> Result<Self> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Config(e.message().to_string()))?;
-        for s in sets {
-            let (key, raw) = s.split_once('=').ok_or_else(|| Error::invalid(s, "expected key=value"))?;
-            let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {}", raw.trim()))
-                .ok()
-                .and_then(|mut t| t.remove("v"))
-                .unwrap_or_else(|| toml::Value::String(raw.trim().to_string()));
-            let parts: Vec<&str> = key.trim().split('.').collect();
-            let mut at = &mut table;
-            for p in &parts[..parts.len() - 1] {
-                at = at
-                    .entry(p.to_string())
-                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                    .as_table_mut()
-                    .ok_or_else(|| Error::invalid(key, format!("`{p}` is not a table")))?;
-            }
-            at.insert(parts[parts.len() - 1].to_string(), value);
-        }
-        let cfg: TrainConfig = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| Error::Config(e.message().to_string()))?;
-        crate::envs::info(&cfg.env.env)?;
-        cfg.ppo.validate()?;
-        if cfg.run.eval_episodes == 0 {
-            return Err(Error::invalid("run.eval_episodes", "0; expected >= 1"));
-        }
-        Ok(cfg)
-    }
-
-    /// Apply `run.gpu_set` (and empty it, so that a resumed run does not apply it twice).
-    pub fn apply_gpu_set(&mut self) -> Result<()> {
-        if self.run.gpu_set.is_empty() {
-            return Ok(());
-        }
-        let sets = std::mem::take(&mut self.run.gpu_set);
-        *self = Self::from_toml(&self.to_toml(), &sets).map_err(|e| Error::Config(format!("run.gpu_set: {e}")))?;
-        Ok(())
-    }
-
-    pub fn load(path: &Path, sets: &[String]) -> Result<Self> {
-        let text =
-            std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
-        Self::from_toml(&text, sets).map_err(|e| match e {
-            Error::Config(m) => Error::Config(format!("{}: {m}", path.display())),
-            other => other,
-        })
-    }
-
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).unwrap_or_default()
-    }
-}
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io { path: path.display().to_string(), source }
-}
-
-/// Write `bytes` to `path` atomically: a sibling temp file, fsync, rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-    f.write_all(bytes).map_err(io(&tmp))?;
-    f.sync_all().map_err(io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
-}
-
-/// The learner state a checkpoint restores besides the weights.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CheckpointState {
-    pub update: usize,
+/// One iteration's metrics, under CleanRL's keys (`charts/episodic_return`, `charts/SPS`,
+/// `losses/approx_kl`, ...).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Metrics {
     pub global_step: u64,
-    /// The per-update sampler RNG is derived from (seed, update): this is all of its state.
-    pub seed: u64,
-    /// Moments of the discounted return (`ppo.norm_reward`); absent in older checkpoints.
-    #[serde(default)]
-    pub return_rms: Option<crate::learn::ppo::RunningMeanStd>,
+    pub update: usize,
+    /// (key, value) in the order the algorithm logs them.
+    pub values: Vec<(&'static str, f64)>,
 }
 
-const MAGIC: &[u8; 8] = b"GPUGYMCK";
-
-/// Pack a checkpoint: magic, then (u64 length, bytes) for state JSON, model, optimizer.
-pub fn pack_checkpoint(state: &CheckpointState, model: &[u8], optim: &[u8]) -> Vec<u8> {
-    let json = serde_json::to_vec(state).unwrap_or_default();
-    let mut out = MAGIC.to_vec();
-    for part in [&json[..], model, optim] {
-        out.extend_from_slice(&(part.len() as u64).to_le_bytes());
-        out.extend_from_slice(part);
+impl Metrics {
+    pub fn get(&self, key: &str) -> Option<f64> {
+        self.values.iter().find(|(k, _)| *k == key).map(|(_, v)| *v)
     }
-    out
 }
 
-/// Unpack what [`pack_checkpoint`] wrote; a truncated or foreign file is an error.
-pub fn unpack_checkpoint(bytes: &[u8], path: &Path) -> Result<(CheckpointState, Vec<u8>, Vec<u8>)> {
-    let bad = |why: &str| Error::Config(format!("{}: not a gpugym checkpoint ({why})", path.display()));
-    if bytes.len() < 8 || &bytes[..8] != MAGIC {
-        return Err(bad("wrong magic"));
-    }
-    let mut at = 8;
-    let mut parts = Vec::new();
-    for _ in 0..3 {
-        let len = bytes.get(at..at + 8).ok_or_else(|| bad("truncated"))?;
-        let len = u64::from_le_bytes(len.try_into().unwrap_or([0; 8])) as usize;
-        at += 8;
-        parts.push(bytes.get(at..at + len).ok_or_else(|| bad("truncated"))?.to_vec());
-        at += len;
-    }
-    let state: CheckpointState = serde_json::from_slice(&parts[0]).map_err(|e| bad(&e.to_string()))?;
-    let optim = parts.pop().unwrap_or_default();
-    let model = parts.pop().unwrap_or_default();
-    Ok((state, model, optim))
-}
+const FIRST: &str = "global_step,update";
 
 /// A run directory being written.
 pub struct RunDir {
     pub path: PathBuf,
-    columns: Option<Vec<&'static str>>,
+    /// The metric columns of `metrics.csv` after its first two (read from the file on
+    /// resume).
+    columns: Option<Vec<String>>,
 }
 
 impl RunDir {
@@ -192,13 +59,16 @@ impl RunDir {
                 path.display()
             )));
         }
-        std::fs::create_dir_all(&path).map_err(io(&path))?;
-        write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
+        std::fs::create_dir_all(&path).map_err(|e| Error::io(&path, e))?;
+        super::checkpoint::write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
         Ok(Self { path, columns: None })
     }
 
-    /// Reopen an existing run (for `--resume`): metrics are appended.
+    /// Reopen an existing run (for `--resume` and `eval`): metrics are appended.
     pub fn open(path: &Path) -> Result<(Self, TrainConfig)> {
+        if !path.is_dir() {
+            return Err(Error::Config(format!("{}: no such run directory", path.display())));
+        }
         let cfg = TrainConfig::load(&path.join("config.toml"), &[])?;
         Ok((Self { path: path.to_path_buf(), columns: None }, cfg))
     }
@@ -207,144 +77,141 @@ impl RunDir {
         self.path.join("checkpoint.bin")
     }
 
-    /// Append one row to `metrics.csv` (header first when the file is new).
+    pub fn metrics_path(&self) -> PathBuf {
+        self.path.join("metrics.csv")
+    }
+
+    /// Append one row to `metrics.csv`. The columns are the union of every key logged so
+    /// far: a key seen for the first time adds a column (the file is rewritten with it, the
+    /// earlier rows left empty there); a key a row lacks is left empty in that row.
     pub fn log(&mut self, m: &Metrics) -> Result<()> {
-        let file = self.path.join("metrics.csv");
-        let new = !file.exists();
-        let cols = self.columns.get_or_insert_with(|| m.values.iter().map(|(k, _)| *k).collect());
-        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&file).map_err(io(&file))?;
-        let mut line = String::new();
-        if new {
-            line.push_str("global_step,update");
-            for c in cols.iter() {
-                line.push(',');
-                line.push_str(c);
-            }
-            line.push('\n');
+        let file = self.metrics_path();
+        let exists = file.exists();
+        if self.columns.is_none() {
+            self.columns = Some(if exists { read_metrics(&file)?.columns } else { Vec::new() });
         }
-        line.push_str(&format!("{},{}", m.global_step, m.update));
+        let cols = self.columns.as_mut().unwrap_or_else(|| unreachable!("columns set above"));
+        let fresh: Vec<String> = m.values.iter().map(|(k, _)| k.to_string()).filter(|k| !cols.contains(k)).collect();
+        let grown = !fresh.is_empty();
+        cols.extend(fresh);
+        let mut row = format!("{},{}", m.global_step, m.update);
         for c in cols.iter() {
-            line.push_str(&format!(",{}", m.get(c).unwrap_or(f64::NAN)));
-        }
-        line.push('\n');
-        f.write_all(line.as_bytes()).map_err(io(&file))
-    }
-}
-
-/// 3x5 bitmap glyphs for axis labels: digits, '-', '.', 'k', 'M', 'e'.
-fn glyph(c: char) -> [u8; 5] {
-    match c {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 7, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 1, 1],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '-' => [0, 0, 7, 0, 0],
-        '.' => [0, 0, 0, 0, 2],
-        'k' => [4, 5, 6, 5, 5],
-        'M' => [5, 7, 7, 5, 5],
-        _ => [0; 5],
-    }
-}
-
-/// A compact number for a label: 1.5M, 250k, -12.3.
-fn label(v: f64) -> String {
-    let a = v.abs();
-    if a >= 1e6 {
-        format!("{:.1}M", v / 1e6)
-    } else if a >= 1e4 {
-        format!("{:.0}k", v / 1e3)
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else {
-        format!("{v:.1}")
-    }
-}
-
-/// Write a learning curve (y against x) as a PNG: axes, the min and max of each axis as
-/// labels, the points joined by a line. Hand-drawn with the `png` crate: a plotting library
-/// would bring a font stack for four numbers.
-pub fn write_curve(path: &Path, points: &[(f64, f64)]) -> Result<()> {
-    const W: usize = 640;
-    const H: usize = 320;
-    const M: usize = 40;
-    let pts: Vec<(f64, f64)> = points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
-    let mut img = vec![255u8; W * H];
-    let put = |img: &mut Vec<u8>, x: usize, y: usize, v: u8| {
-        if x < W && y < H {
-            img[y * W + x] = v;
-        }
-    };
-    for x in M..W - 10 {
-        put(&mut img, x, H - M, 0);
-    }
-    for y in 10..H - M {
-        put(&mut img, M, y, 0);
-    }
-    if pts.len() >= 2 {
-        let (x0, x1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-        let (y0, y1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
-        let (xs, ys) = ((x1 - x0).max(1e-12), (y1 - y0).max(1e-12));
-        let to_px = |p: (f64, f64)| {
-            (M as f64 + (p.0 - x0) / xs * (W - M - 12) as f64, (H - M) as f64 - (p.1 - y0) / ys * (H - M - 12) as f64)
-        };
-        for w in pts.windows(2) {
-            let (a, b) = (to_px(w[0]), to_px(w[1]));
-            let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()) as usize).max(1);
-            for k in 0..=n {
-                let t = k as f64 / n as f64;
-                put(&mut img, (a.0 + t * (b.0 - a.0)) as usize, (a.1 + t * (b.1 - a.1)) as usize, 0);
+            row.push(',');
+            if let Some(v) = m.get(c) {
+                row.push_str(&v.to_string());
             }
         }
-        let text = |img: &mut Vec<u8>, s: &str, x: usize, y: usize| {
-            for (i, c) in s.chars().enumerate() {
-                for (r, bits) in glyph(c).iter().enumerate() {
-                    for col in 0..3 {
-                        if bits & (4 >> col) != 0 {
-                            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                                put(img, x + i * 8 + col * 2 + dx, y + r * 2 + dy, 0);
-                            }
-                        }
-                    }
-                }
+        row.push('\n');
+        let header = format!("{FIRST}{}\n", cols.iter().map(|c| format!(",{c}")).collect::<String>());
+        if !exists {
+            return super::checkpoint::write_atomic(&file, format!("{header}{row}").as_bytes());
+        }
+        if grown {
+            // Rewrite with the wider header; earlier rows get empty cells for the new keys.
+            let old = read_metrics(&file)?;
+            let pad = ",".repeat(cols.len() - old.columns.len());
+            let mut text = header;
+            for line in old.lines {
+                text.push_str(&line);
+                text.push_str(&pad);
+                text.push('\n');
             }
-        };
-        text(&mut img, &label(y1), 2, 10);
-        text(&mut img, &label(y0), 2, H - M - 10);
-        text(&mut img, &label(x0), M, H - M + 8);
-        let xl = label(x1);
-        text(&mut img, &xl, W - 12 - 8 * xl.len(), H - M + 8);
+            text.push_str(&row);
+            return super::checkpoint::write_atomic(&file, text.as_bytes());
+        }
+        let mut f = std::fs::OpenOptions::new().append(true).open(&file).map_err(|e| Error::io(&file, e))?;
+        f.write_all(row.as_bytes()).map_err(|e| Error::io(&file, e))
     }
-    let mut bytes = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut bytes, W as u32, H as u32);
-        enc.set_color(png::ColorType::Grayscale);
-        enc.set_depth(png::BitDepth::Eight);
-        let err = |e: png::EncodingError| Error::Config(format!("writing {}: {e}", path.display()));
-        enc.write_header().map_err(err)?.write_image_data(&img).map_err(err)?;
-    }
-    write_atomic(path, &bytes)
-}
 
-impl RunDir {
     /// Redraw `curve.png` (episodic return against steps) from `metrics.csv`.
     pub fn plot(&self) -> Result<()> {
-        let file = self.path.join("metrics.csv");
-        let text = std::fs::read_to_string(&file).map_err(io(&file))?;
-        let mut lines = text.lines();
-        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-        let col = header.iter().position(|h| *h == "charts/episodic_return").unwrap_or(usize::MAX);
-        let pts: Vec<(f64, f64)> = lines
-            .filter_map(|l| {
-                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
-                Some((*v.first()?, *v.get(col)?))
+        let m = read_metrics(&self.metrics_path())?;
+        let pts = m.series("global_step", "charts/episodic_return");
+        super::plot::write_curve(&self.path.join("curve.png"), &pts)
+    }
+}
+
+/// A `metrics.csv` read back and checked.
+pub struct MetricsFile {
+    /// Metric columns after `global_step,update`.
+    pub columns: Vec<String>,
+    /// Data rows as written.
+    pub lines: Vec<String>,
+}
+
+impl MetricsFile {
+    /// `(x, y)` of two columns (by name, `global_step` and `update` included), empty cells
+    /// as NaN.
+    pub fn series(&self, x: &str, y: &str) -> Vec<(f64, f64)> {
+        let all: Vec<&str> =
+            ["global_step", "update"].into_iter().chain(self.columns.iter().map(String::as_str)).collect();
+        let (Some(xi), Some(yi)) = (all.iter().position(|c| *c == x), all.iter().position(|c| *c == y)) else {
+            return Vec::new();
+        };
+        let cell = |v: &[&str], i: usize| v.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(f64::NAN);
+        self.lines
+            .iter()
+            .map(|l| {
+                let v: Vec<&str> = l.split(',').collect();
+                (cell(&v, xi), cell(&v, yi))
             })
-            .collect();
-        write_curve(&self.path.join("curve.png"), &pts)
+            .collect()
+    }
+}
+
+/// Read `metrics.csv`, checking its header and that every row has one cell per column and
+/// numbers (or nothing) in them; an error names the file and the line.
+pub fn read_metrics(path: &Path) -> Result<MetricsFile> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or("");
+    let bad = |line: usize, why: String| Error::Config(format!("{} line {line}: {why}", path.display()));
+    let Some(rest) = header.strip_prefix(FIRST) else {
+        return Err(bad(1, format!("expected a header starting with `{FIRST}`")));
+    };
+    let columns: Vec<String> = rest.split(',').skip(1).map(str::to_string).collect();
+    let mut rows = Vec::new();
+    for (i, l) in lines.enumerate() {
+        let cells: Vec<&str> = l.split(',').collect();
+        if cells.len() != columns.len() + 2 {
+            return Err(bad(i + 2, format!("{} cells, expected {}", cells.len(), columns.len() + 2)));
+        }
+        if let Some(c) = cells.iter().find(|c| !c.is_empty() && c.parse::<f64>().is_err()) {
+            return Err(bad(i + 2, format!("`{c}` is not a number")));
+        }
+        rows.push(l.to_string());
+    }
+    Ok(MetricsFile { columns, lines: rows })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metric_columns_are_the_union_of_every_key_logged() {
+        let dir = std::env::temp_dir().join(format!("gpugym-metrics-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut run = RunDir { path: dir.clone(), columns: None };
+        let row = |step, values: Vec<(&'static str, f64)>| Metrics { global_step: step, update: step as usize, values };
+        run.log(&row(1, vec![("a", 1.0), ("b", 2.0)])).unwrap();
+        run.log(&row(2, vec![("a", 3.0), ("c", 4.5)])).unwrap();
+        run.log(&row(3, vec![("b", 5.0)])).unwrap();
+        // Reopened (a resumed run), a new key still widens the file.
+        let mut again = RunDir { path: dir.clone(), columns: None };
+        again.log(&row(4, vec![("d", 6.0)])).unwrap();
+        let text = std::fs::read_to_string(run.metrics_path()).unwrap();
+        assert_eq!(text, "global_step,update,a,b,c,d\n1,1,1,2,,\n2,2,3,,4.5,\n3,3,,5,,\n4,4,,,,6\n");
+        let m = read_metrics(&run.metrics_path()).unwrap();
+        assert_eq!(m.series("update", "c")[1], (2.0, 4.5));
+        assert!(m.series("update", "c")[0].1.is_nan());
+        // A damaged file is an error naming the file and the line.
+        std::fs::write(run.metrics_path(), "global_step,update,a\n1,1,2\n2,2\n").unwrap();
+        let e = read_metrics(&run.metrics_path()).err().unwrap().to_string();
+        assert!(e.contains("metrics.csv line 3"), "{e}");
+        std::fs::write(run.metrics_path(), "global_step,update,a\n1,1,x2\n").unwrap();
+        assert!(read_metrics(&run.metrics_path()).err().unwrap().to_string().contains("`x2`"));
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

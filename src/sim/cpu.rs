@@ -1,7 +1,8 @@
 //! The CPU reference backend: the batch pipeline of [`crate::sim`] on plain Rust, split over
 //! all cores with `rayon::join` (contiguous chunks, so each core streams its own memory).
 
-use super::vec_env::{BatchConfig, BatchSpec, Meta, StepOutputs, VecEnv, check_actions};
+use super::outputs::{Meta, StepOutputs};
+use super::vec_env::{BatchConfig, BatchSpec, VecEnv, check_actions};
 use crate::envs::{Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
@@ -99,10 +100,9 @@ impl<E: Env> CpuVecEnv<E> {
         let n = batch.num_envs;
         let obs_dim = spec.obs_dim;
         let pixels = batch.obs == ObsMode::Pixels;
-        let ring_len = if pixels { n.checked_mul(RING_BYTES) } else { Some(0) };
-        let ring_len = ring_len
-            .filter(|&b| b <= isize::MAX as usize)
-            .ok_or_else(|| Error::invalid("num_envs", format!("{n} pixel instances do not fit in memory")))?;
+        let ring_len = if pixels { RING_BYTES as u128 * n as u128 } else { 0 };
+        crate::memory::check_host_bytes("num_envs", &format!("the frame rings of {n} pixel instances"), ring_len)?;
+        let ring_len = ring_len as usize;
         let mut env = Self {
             spec,
             params,

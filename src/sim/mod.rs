@@ -18,11 +18,12 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod make;
+pub mod outputs;
 #[allow(clippy::module_inception)]
 mod vec_env;
 
 pub use cpu::CpuVecEnv;
-pub use vec_env::{
-    Backend, BatchConfig, BatchSpec, DeviceFrames, EpisodeStat, Meta, StepOutputs, VecEnv, check_actions, make,
-    make_cpu,
-};
+pub use make::{Backend, choose_gpu, make, make_cpu};
+pub use outputs::{EpisodeStat, Meta, StepOutputs};
+pub use vec_env::{BatchConfig, BatchSpec, VecEnv, check_actions};

@@ -13,6 +13,9 @@ pub struct GpuContext {
     pub info: wgpu::AdapterInfo,
     /// The first uncaptured wgpu error (validation, out of memory) or device loss, if any.
     fault: Arc<Mutex<Option<String>>>,
+    /// The mappable buffer readbacks go through, kept between reads (and grown when a read
+    /// needs more); the lock also serialises readbacks on this context.
+    staging: Mutex<Option<wgpu::Buffer>>,
 }
 
 impl GpuContext {
@@ -55,7 +58,7 @@ impl GpuContext {
             let mut slot = f.lock().unwrap_or_else(|p| p.into_inner());
             slot.get_or_insert_with(|| format!("device lost ({reason:?}): {msg}"));
         });
-        Ok(Arc::new(Self { instance, adapter, device, queue, info, fault }))
+        Ok(Arc::new(Self { instance, adapter, device, queue, info, fault, staging: Mutex::new(None) }))
     }
 
     /// `name (backend, device type)`.
@@ -98,24 +101,28 @@ impl GpuContext {
         if total == 0 {
             return Ok(());
         }
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: total,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let mut slot = self.staging.lock().unwrap_or_else(|p| p.into_inner());
+        if slot.as_ref().is_none_or(|b| b.size() < total) {
+            *slot = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: total,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let staging = slot.as_ref().unwrap_or_else(|| unreachable!("created above"));
         let mut enc = self.device.create_command_encoder(&Default::default());
         let mut at = 0;
         for (src, offset, dst) in parts.iter() {
             let n = align4(dst.len() as u64);
             if n > 0 {
-                enc.copy_buffer_to_buffer(src, *offset, &staging, at, n);
+                enc.copy_buffer_to_buffer(src, *offset, staging, at, n);
             }
             at += n;
         }
         self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
-        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        staging.slice(..total).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
         self.wait()?;
@@ -124,7 +131,7 @@ impl GpuContext {
             .map_err(|e| Error::Gpu(format!("mapping a readback buffer: {e}")))?;
         {
             let data = staging
-                .slice(..)
+                .slice(..total)
                 .get_mapped_range()
                 .map_err(|e| Error::Gpu(format!("reading a readback buffer: {e}")))?;
             let mut at = 0usize;

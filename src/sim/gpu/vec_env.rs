@@ -4,10 +4,12 @@
 //! that the [`VecEnv`] getters behave exactly as on the CPU.
 
 use super::context::{GpuContext, align4};
+use super::device::{DeviceBatch, DeviceFrames};
 use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
-use crate::sim::vec_env::{BatchConfig, BatchSpec, DeviceFrames, Meta, StepOutputs, VecEnv, check_actions};
+use crate::sim::outputs::{Meta, StepOutputs};
+use crate::sim::vec_env::{BatchConfig, BatchSpec, VecEnv, check_actions};
 use bytemuck::{Pod, Zeroable};
 use std::sync::Arc;
 
@@ -291,17 +293,8 @@ impl<E: Env> GpuVecEnv<E> {
         Ok(env)
     }
 
-    pub fn context(&self) -> &Arc<GpuContext> {
-        &self.ctx
-    }
     pub fn params(&self) -> &E::Params {
         &self.params
-    }
-
-    /// Read the outputs back after every `step` (default on). Off, the getters keep their
-    /// last values and the batch stays on the device.
-    pub fn set_readback(&mut self, on: bool) {
-        self.readback = on;
     }
 
     /// Key the RNG as `(seed, index_base + i, episode)` from now on.
@@ -340,17 +333,6 @@ impl<E: Env> GpuVecEnv<E> {
         if self.spec.batch.obs == ObsMode::Pixels {
             self.pass(enc, &self.pipes.render, true);
         }
-    }
-
-    /// `k` steps with uniformly random actions drawn on the device, in one submission (the
-    /// benchmark mode; no readback).
-    pub fn step_random(&mut self, k: usize) -> Result<()> {
-        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        for _ in 0..k {
-            self.encode_step(&mut enc, true);
-        }
-        self.ctx.queue.submit([enc.finish()]);
-        self.ctx.check()
     }
 
     /// Read the instances' states and bookkeeping.
@@ -474,11 +456,71 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         self.submit_step(enc)
     }
 
-    fn gpu_context(&self) -> Option<&Arc<GpuContext>> {
-        Some(&self.ctx)
+    fn device(&self) -> Option<&dyn DeviceBatch> {
+        Some(self)
     }
 
-    fn step_device_actions(&mut self, src: &wgpu::Buffer, offset: u64) -> Result<bool> {
+    fn device_mut(&mut self) -> Option<&mut dyn DeviceBatch> {
+        Some(self)
+    }
+
+    fn outputs(&self) -> &StepOutputs {
+        &self.out
+    }
+
+    fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
+        let n = self.n();
+        let stack = STACK * FRAME_PIXELS;
+        if out.len() != n * stack {
+            return Err(Error::Shape {
+                what: "pixel buffer".into(),
+                expected: format!("[{n}, 4, 64, 64] = {} bytes", n * stack),
+                got: format!("{} bytes", out.len()),
+            });
+        }
+        let (ring, meta) = self.download_ring()?;
+        let rb = RING_SLOTS * FRAME_PIXELS;
+        for i in 0..n {
+            StackView(meta[i].stack).gather(&ring[i * rb..(i + 1) * rb], &mut out[i * stack..(i + 1) * stack]);
+        }
+        Ok(())
+    }
+
+    fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
+        if out.len() != STACK * FRAME_PIXELS || i >= self.n() {
+            return Err(Error::Shape {
+                what: "final pixel buffer".into(),
+                expected: format!("16384 bytes for an instance < {}", self.n()),
+                got: format!("{} bytes for instance {i}", out.len()),
+            });
+        }
+        if self.spec.batch.obs != ObsMode::Pixels {
+            return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
+        }
+        // Only this instance's ring slots and bookkeeping cross to the host.
+        let rb = RING_SLOTS * FRAME_PIXELS;
+        let mut ring = vec![0u8; rb];
+        let mut meta = [Meta::default()];
+        let meta_bytes = std::mem::size_of::<Meta>() as u64;
+        self.ctx.read_many(&mut [
+            (&self.buf.ring, (i * rb) as u64, &mut ring[..]),
+            (&self.buf.meta, i as u64 * meta_bytes, bytemuck::cast_slice_mut(&mut meta)),
+        ])?;
+        StackView(meta[0].stack).final_stack().gather(&ring, out);
+        Ok(())
+    }
+}
+
+impl<E: Env> DeviceBatch for GpuVecEnv<E> {
+    fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+
+    fn action_shape(&self) -> [usize; 2] {
+        [self.n(), self.spec.space.dim()]
+    }
+
+    fn step_device_actions(&mut self, src: &wgpu::Buffer, offset: u64) -> Result<()> {
         let bytes = (self.n() * self.spec.space.dim() * 4) as u64;
         if !offset.is_multiple_of(4) || offset + bytes > src.size() {
             return Err(Error::Shape {
@@ -493,11 +535,10 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         }
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(src, offset, &self.buf.actions, 0, bytes);
-        self.submit_step(enc)?;
-        Ok(true)
+        self.submit_step(enc)
     }
 
-    fn begin_deferred(&mut self, steps: usize) -> Result<bool> {
+    fn begin_deferred(&mut self, steps: usize) -> Result<()> {
         if steps == 0 {
             return Err(Error::invalid("deferred steps", "0; expected >= 1"));
         }
@@ -536,7 +577,7 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
                 });
             }
         }
-        Ok(true)
+        Ok(())
     }
 
     fn end_deferred(&mut self) -> Result<Vec<StepOutputs>> {
@@ -580,52 +621,20 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         Ok(all)
     }
 
-    fn step_device_random(&mut self, steps: usize) -> Result<bool> {
-        self.step_random(steps)?;
-        Ok(true)
+    fn step_random(&mut self, k: usize) -> Result<()> {
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        for _ in 0..k {
+            self.encode_step(&mut enc, true);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.check()
     }
 
     fn set_readback(&mut self, on: bool) {
         self.readback = on;
     }
 
-    fn outputs(&self) -> &StepOutputs {
-        &self.out
-    }
-
-    fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
-        let n = self.n();
-        let stack = STACK * FRAME_PIXELS;
-        if out.len() != n * stack {
-            return Err(Error::Shape {
-                what: "pixel buffer".into(),
-                expected: format!("[{n}, 4, 64, 64] = {} bytes", n * stack),
-                got: format!("{} bytes", out.len()),
-            });
-        }
-        let (ring, meta) = self.download_ring()?;
-        let rb = RING_SLOTS * FRAME_PIXELS;
-        for i in 0..n {
-            StackView(meta[i].stack).gather(&ring[i * rb..(i + 1) * rb], &mut out[i * stack..(i + 1) * stack]);
-        }
-        Ok(())
-    }
-
-    fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
-        if out.len() != STACK * FRAME_PIXELS || i >= self.n() {
-            return Err(Error::Shape {
-                what: "final pixel buffer".into(),
-                expected: format!("16384 bytes for an instance < {}", self.n()),
-                got: format!("{} bytes for instance {i}", out.len()),
-            });
-        }
-        let (ring, meta) = self.download_ring()?;
-        let rb = RING_SLOTS * FRAME_PIXELS;
-        StackView(meta[i].stack).final_stack().gather(&ring[i * rb..(i + 1) * rb], out);
-        Ok(())
-    }
-
-    fn device_frames(&self) -> Option<DeviceFrames<'_>> {
+    fn frames(&self) -> Option<DeviceFrames<'_>> {
         (self.spec.batch.obs == ObsMode::Pixels).then(|| DeviceFrames {
             ctx: &self.ctx,
             ring: &self.buf.ring,

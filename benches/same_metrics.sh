@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# A refactor shows it changed nothing: train the same configs with two gpugym binaries (an
+# older build and this one) on the CPU (simulator and burn flex) and compare their
+# metrics.csv column by column, every column but the wall-clock one (charts/SPS).
+#
+#   cargo build --release && cp target/release/gpugym /tmp/gpugym-before   # on the old commit
+#   cargo build --release                                                   # on the new one
+#   benches/same_metrics.sh /tmp/gpugym-before target/release/gpugym
+#
+# Runs CartPole (500k steps), moon (state, 100k steps) and the pixel lander (3,000
+# decisions: two updates of its 1,024-decision batch). About 1 minute on 2 cores. Exits
+# non-zero, naming the run and the column, where the two differ.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+before=${1:?usage: same_metrics.sh OLD_GPUGYM NEW_GPUGYM}
+after=${2:?usage: same_metrics.sh OLD_GPUGYM NEW_GPUGYM}
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+runs=(
+  "cartpole configs/ppo_cartpole.toml ppo.total_timesteps=500000"
+  "moon configs/ppo_moon.toml ppo.total_timesteps=100000"
+  "pixel_lander configs/ppo_pixel_lander.toml ppo.total_timesteps=3000"
+)
+status=0
+for r in "${runs[@]}"; do
+  read -r name config budget <<<"$r"
+  for side in before after; do
+    bin=${!side}
+    "$bin" train --config "$config" --backend cpu --learner cpu --quiet --out "$work/$name-$side" \
+      --set "$budget" --set run.eval_episodes=1 >/dev/null 2>"$work/$name-$side.log" ||
+      { echo "$name: $side failed:"; tail -5 "$work/$name-$side.log"; exit 1; }
+  done
+  if python3 - "$work/$name-before/metrics.csv" "$work/$name-after/metrics.csv" "$name" <<'PY'; then
+import csv, sys
+a, b, name = sys.argv[1:]
+ra, rb = list(csv.DictReader(open(a))), list(csv.DictReader(open(b)))
+if len(ra) != len(rb):
+    sys.exit(f"{name}: {len(ra)} rows before, {len(rb)} after")
+keys = [k for k in ra[0] if k != "charts/SPS"]
+missing = [k for k in keys if k not in rb[0]]
+if missing:
+    sys.exit(f"{name}: columns gone: {missing}")
+for i, (x, y) in enumerate(zip(ra, rb)):
+    for k in keys:
+        if x[k] != y[k]:
+            sys.exit(f"{name}: row {i + 1} column {k}: {x[k]} before, {y[k]} after")
+print(f"{name}: {len(ra)} rows, {len(keys)} columns equal (charts/SPS left out)")
+PY
+  :
+  else status=1; fi
+done
+exit $status

@@ -1,0 +1,195 @@
+//! What `gpugym train --config` reads: an `[env]` table, one algorithm table (`[ppo]`) that
+//! picks the trainer, and a `[run]` table.
+
+use super::ppo::config::PpoConfig;
+use crate::config::EnvConfig;
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Run-level settings, the same for every algorithm.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Seeds the env batch, the network init and the action sampler.
+    pub seed: u64,
+    /// Episodes of the deterministic evaluation at the end.
+    pub eval_episodes: usize,
+    /// Write a checkpoint every this many iterations (and at the end).
+    pub checkpoint_every: usize,
+    /// Env overrides for evaluation (`params.crash_penalty=0`, `preset=source`): train on a
+    /// shaped or randomised task, measure on the reference one.
+    pub eval_set: Vec<String>,
+    /// Overrides (`ppo.num_envs=256`) applied when the simulator runs on a hardware GPU, so
+    /// that one config is sized for 2 CPU cores and scales up where a GPU is. The run
+    /// directory's `config.toml` holds the values after they were applied.
+    pub gpu_set: Vec<String>,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self { seed: 1, eval_episodes: 100, checkpoint_every: 10, eval_set: Vec::new(), gpu_set: Vec::new() }
+    }
+}
+
+/// The algorithm a config trains with: its table's name and its hyperparameters. Adding an
+/// algorithm adds a variant here, its name to [`ALGORITHMS`], and its trainer to
+/// `learn::open_trainer`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum AlgoConfig {
+    Ppo(PpoConfig),
+}
+
+/// Every algorithm table a config may hold (exactly one of them).
+pub const ALGORITHMS: &[&str] = &["ppo"];
+
+impl AlgoConfig {
+    /// The table's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            AlgoConfig::Ppo(_) => "ppo",
+        }
+    }
+
+    fn from_table(name: &str, value: toml::Value) -> Result<Self> {
+        let err = |e: toml::de::Error| Error::Config(format!("[{name}]: {}", e.message()));
+        let cfg = match name {
+            "ppo" => AlgoConfig::Ppo(value.try_into().map_err(err)?),
+            other => unreachable!("`{other}` is not in ALGORITHMS"),
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    fn to_value(&self) -> Result<toml::Value> {
+        let v = match self {
+            AlgoConfig::Ppo(c) => toml::Value::try_from(c),
+        };
+        v.map_err(|e| Error::Config(format!("[{}]: {e}", self.name())))
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            AlgoConfig::Ppo(c) => c.validate(),
+        }
+    }
+
+    /// Env instances the trainer steps at once.
+    pub fn num_envs(&self) -> usize {
+        match self {
+            AlgoConfig::Ppo(c) => c.num_envs,
+        }
+    }
+
+    /// The training budget in env decisions (all instances together), as the progress bar
+    /// and `charts/SPS` count them.
+    pub fn total_steps(&self) -> u64 {
+        match self {
+            AlgoConfig::Ppo(c) => c.num_updates() as u64 * c.batch_size() as u64,
+        }
+    }
+
+    /// PPO's settings, if this is PPO.
+    pub fn ppo(&self) -> Option<&PpoConfig> {
+        match self {
+            AlgoConfig::Ppo(c) => Some(c),
+        }
+    }
+}
+
+/// What `gpugym train --config` reads.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainConfig {
+    pub env: EnvConfig,
+    pub algo: AlgoConfig,
+    pub run: RunConfig,
+}
+
+impl TrainConfig {
+    /// Parse TOML, apply `key=value` overrides by dotted path (`ppo.learning_rate=1e-3`,
+    /// `env.params.gravity=9.81`, `run.seed=3`), and check every key.
+    pub fn from_toml(text: &str, sets: &[String]) -> Result<Self> {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Config(e.message().to_string()))?;
+        for s in sets {
+            let (key, raw) = s.split_once('=').ok_or_else(|| Error::invalid(s, "expected key=value"))?;
+            let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {}", raw.trim()))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| toml::Value::String(raw.trim().to_string()));
+            let parts: Vec<&str> = key.trim().split('.').collect();
+            let mut at = &mut table;
+            for p in &parts[..parts.len() - 1] {
+                at = at
+                    .entry(p.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                    .as_table_mut()
+                    .ok_or_else(|| Error::invalid(key, format!("`{p}` is not a table")))?;
+            }
+            at.insert(parts[parts.len() - 1].to_string(), value);
+        }
+        let expected = || ["env", "run"].iter().chain(ALGORITHMS).copied().collect::<Vec<_>>().join(", ");
+        if let Some(k) =
+            table.keys().find(|k| !["env", "run"].contains(&k.as_str()) && !ALGORITHMS.contains(&k.as_str()))
+        {
+            return Err(Error::UnknownKey { key: k.clone(), expected: expected() });
+        }
+        let algos: Vec<&str> = ALGORITHMS.iter().copied().filter(|a| table.contains_key(*a)).collect();
+        let name = match algos[..] {
+            [one] => one,
+            [] => {
+                return Err(Error::Config(format!(
+                    "no algorithm table; expected one of: {}",
+                    ALGORITHMS.iter().map(|a| format!("[{a}]")).collect::<Vec<_>>().join(", ")
+                )));
+            }
+            _ => return Err(Error::Config(format!("{} algorithm tables; expected one", algos.join(" and ")))),
+        };
+        let algo =
+            AlgoConfig::from_table(name, table.remove(name).unwrap_or_else(|| toml::Value::Table(toml::Table::new())))?;
+        let env: EnvConfig = table
+            .remove("env")
+            .ok_or_else(|| Error::Config("no [env] table".into()))?
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::Config(format!("[env]: {}", e.message())))?;
+        let run: RunConfig = match table.remove("run") {
+            Some(v) => v.try_into().map_err(|e: toml::de::Error| Error::Config(format!("[run]: {}", e.message())))?,
+            None => RunConfig::default(),
+        };
+        crate::envs::info(&env.env)?;
+        if run.eval_episodes == 0 {
+            return Err(Error::invalid("run.eval_episodes", "0; expected >= 1"));
+        }
+        Ok(Self { env, algo, run })
+    }
+
+    /// Apply `run.gpu_set` (and empty it, so that a resumed run does not apply it twice).
+    pub fn apply_gpu_set(&mut self) -> Result<()> {
+        if self.run.gpu_set.is_empty() {
+            return Ok(());
+        }
+        let sets = std::mem::take(&mut self.run.gpu_set);
+        *self = Self::from_toml(&self.to_toml(), &sets).map_err(|e| Error::Config(format!("run.gpu_set: {e}")))?;
+        Ok(())
+    }
+
+    pub fn load(path: &Path, sets: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml(&text, sets).map_err(|e| match e {
+            Error::Config(m) => Error::Config(format!("{}: {m}", path.display())),
+            other => other,
+        })
+    }
+
+    /// The resolved config as TOML: `[env]`, the algorithm's table, `[run]`.
+    pub fn to_toml(&self) -> String {
+        let mut t = toml::Table::new();
+        let env = toml::Value::try_from(&self.env);
+        let run = toml::Value::try_from(&self.run);
+        if let (Ok(env), Ok(algo), Ok(run)) = (env, self.algo.to_value(), run) {
+            t.insert("env".into(), env);
+            t.insert(self.algo.name().into(), algo);
+            t.insert("run".into(), run);
+        }
+        toml::to_string_pretty(&t).unwrap_or_default()
+    }
+}

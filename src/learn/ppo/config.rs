@@ -1,0 +1,141 @@
+//! PPO's hyperparameters: the `[ppo]` table of a run config. Names and defaults are
+//! CleanRL's `ppo.py`; the options beyond CleanRL say whose they are.
+
+use crate::error::{Error, Result};
+use crate::learn::nets::CnnArch;
+use serde::{Deserialize, Serialize};
+
+/// PPO hyperparameters; defaults are CleanRL's `ppo.py`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Environment steps to train for (all instances together).
+    pub total_timesteps: u64,
+    /// Parallel instances.
+    pub num_envs: usize,
+    /// Steps per instance per rollout.
+    pub num_steps: usize,
+    pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0.
+    pub anneal_lr: bool,
+    pub gamma: f32,
+    pub gae_lambda: f32,
+    pub num_minibatches: usize,
+    pub update_epochs: usize,
+    /// Normalise advantages per minibatch.
+    pub norm_adv: bool,
+    pub clip_coef: f32,
+    /// Clip the value loss as the policy loss.
+    pub clip_vloss: bool,
+    pub ent_coef: f32,
+    pub vf_coef: f32,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f32,
+    /// Stop an update's epochs early past this approximate KL (0 = never).
+    pub target_kl: f32,
+    /// Hidden layer widths of the actor and the critic MLPs.
+    pub hidden: Vec<usize>,
+    /// Bootstrap truncated episodes from V(final observation) (SB3; CleanRL does not).
+    pub bootstrap_truncated: bool,
+    /// The convolutional torso of pixel policies: `nature` (CleanRL's `ppo_atari.py`) or
+    /// `fine` (a first stride of 2 for small objects, see [`CnnArch`]).
+    pub cnn: CnnArch,
+    /// Divide rewards by the running std of the discounted return (SB3's
+    /// `VecNormalize(norm_reward=True)`, gymnasium's `NormalizeReward`), then clip to
+    /// +-10: values and value losses stay O(1) whatever the env's reward scale.
+    pub norm_reward: bool,
+    /// Weight of an auxiliary loss on pixel policies (UNREAL's reward prediction, Jaderberg
+    /// et al. 2016): a linear head on the shared CNN features regresses the reward of the
+    /// step that produced each observation (standardised over the rollout), which the frames
+    /// show: the torso gets a dense, low-noise target besides the returns. 0 = off (CleanRL).
+    pub aux_reward_coef: f32,
+    /// Pixel policies: one CNN torso for actor and critic (CleanRL's `ppo_atari.py`, SB3's
+    /// default) or, with `false`, one each (twice the CNN cost). State policies always have
+    /// separate actor and critic MLPs.
+    pub share_features_extractor: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            total_timesteps: 500_000,
+            num_envs: 4,
+            num_steps: 128,
+            learning_rate: 2.5e-4,
+            anneal_lr: true,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            num_minibatches: 4,
+            update_epochs: 4,
+            norm_adv: true,
+            clip_coef: 0.2,
+            clip_vloss: true,
+            ent_coef: 0.01,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            target_kl: 0.0,
+            hidden: vec![64, 64],
+            bootstrap_truncated: true,
+            cnn: CnnArch::Nature,
+            norm_reward: false,
+            aux_reward_coef: 0.0,
+            share_features_extractor: true,
+        }
+    }
+}
+
+impl PpoConfig {
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.num_steps
+    }
+    pub fn minibatch_size(&self) -> usize {
+        self.batch_size() / self.num_minibatches.max(1)
+    }
+    pub fn num_updates(&self) -> usize {
+        (self.total_timesteps / self.batch_size().max(1) as u64) as usize
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |f: &str, m: String| Err(Error::invalid(format!("ppo.{f}"), m));
+        if self.num_envs == 0 || self.num_steps == 0 {
+            return bad("num_envs / num_steps", "expected >= 1".into());
+        }
+        if self.num_minibatches == 0 || !self.batch_size().is_multiple_of(self.num_minibatches) {
+            return bad(
+                "num_minibatches",
+                format!("{}; expected a divisor of num_envs * num_steps = {}", self.num_minibatches, self.batch_size()),
+            );
+        }
+        if self.num_updates() == 0 {
+            return bad(
+                "total_timesteps",
+                format!("{}; expected at least one batch of {}", self.total_timesteps, self.batch_size()),
+            );
+        }
+        for (f, v) in [
+            ("learning_rate", self.learning_rate as f32),
+            ("gamma", self.gamma),
+            ("gae_lambda", self.gae_lambda),
+            ("clip_coef", self.clip_coef),
+            ("max_grad_norm", self.max_grad_norm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(f, format!("{v}; expected a finite value > 0"));
+            }
+        }
+        for (f, v) in [
+            ("ent_coef", self.ent_coef),
+            ("vf_coef", self.vf_coef),
+            ("target_kl", self.target_kl),
+            ("aux_reward_coef", self.aux_reward_coef),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(f, format!("{v}; expected a finite value >= 0"));
+            }
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,455 @@
+//! PPO (Schulman et al. 2017), as CleanRL's `ppo.py` / `ppo_continuous_action.py` write it,
+//! read top to bottom in [`Ppo::iterate`]: a rollout into preallocated `[steps, envs, ...]`
+//! storage ([`rollout`]), GAE as an explicit reversed loop, shuffled minibatch epochs of the
+//! clipped surrogate, logging under CleanRL's metric keys. Hyperparameters in [`config`],
+//! inference outside the update in [`policy`].
+//!
+//! Choices that differ from CleanRL, each on purpose:
+//! - truncated episodes are bootstrapped from the value of their final observation,
+//!   `r += gamma V(s_final)` (SB3's `OnPolicyAlgorithm.collect_rollouts`);
+//! - continuous actions are sampled from the diagonal Gaussian, stored unclipped, and
+//!   *clipped* to the Box before they reach the env (as CleanRL's `ClipAction` wrapper);
+//! - gradient clipping is by the *global* norm over all parameters (PyTorch's
+//!   `clip_grad_norm_`), not burn's per-tensor clipping;
+//! - two options, off by default: reward normalisation (SB3's `VecNormalize`) and UNREAL's
+//!   auxiliary reward prediction on the pixel torso.
+
+pub mod config;
+pub mod policy;
+pub mod rollout;
+
+pub use config::PpoConfig;
+pub use rollout::{RolloutLog, RolloutMode};
+
+use crate::envs::ObsMode;
+use crate::error::{Error, Result};
+use crate::learn::checkpoint::{Checkpoint, LearnerState};
+use crate::learn::config::TrainConfig;
+use crate::learn::dist::ActionDist;
+use crate::learn::nets::ActorCritic;
+use crate::learn::obs::obs_len;
+use crate::learn::optim::clip_global_norm;
+use crate::learn::policy::Policy;
+use crate::learn::run::{Metrics, RunDir};
+use crate::learn::stats::{RunningMeanStd, mean_or_nan};
+use crate::learn::trainer::{SimBackend, Trainer, read_checkpoint};
+use crate::sim::VecEnv;
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use policy::{ActorCriticPolicy, Infer};
+use rand::{RngExt, SeedableRng, rngs::StdRng};
+use rollout::{Loop, Rollout, rows};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// The training state: model, optimiser, the env batch and the step counters.
+pub struct Ppo {
+    pub cfg: PpoConfig,
+    pub device: Device,
+    pub model: ActorCritic,
+    pub optim: ModuleOptimizer,
+    pub env: Box<dyn VecEnv>,
+    pub seed: u64,
+    pub update: usize,
+    pub global_step: u64,
+    /// Running moments of the discounted return (`norm_reward`), kept in checkpoints.
+    pub return_rms: RunningMeanStd,
+    dist: ActionDist,
+    /// Per instance discounted return so far (`norm_reward`).
+    disc_return: Vec<f64>,
+    /// Per instance the (normalised) reward of its last step: the auxiliary target of the
+    /// current observation.
+    last_reward: Vec<f32>,
+    /// Per instance whether its last step ended an episode (CleanRL's `next_done`).
+    done: Vec<f32>,
+    /// The rollout mode with its state (current observations, device pipelines).
+    rollout_loop: Loop,
+    last_rollout: RolloutLog,
+}
+
+/// PPO's part of a checkpoint besides the weights: the per-update sampler RNG is derived
+/// from (seed, update), so the counters are all of its state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct PpoState {
+    update: usize,
+    global_step: u64,
+    seed: u64,
+    return_rms: RunningMeanStd,
+}
+
+/// What one update's epochs measured.
+struct UpdateStats {
+    pg_loss: f32,
+    v_loss: f32,
+    entropy: f32,
+    approx_kl: f32,
+    clipfrac: f32,
+    aux_loss: f32,
+}
+
+impl Ppo {
+    /// A fresh learner on `device` (an autodiff device) for the batch `env`.
+    pub fn new(cfg: PpoConfig, env: Box<dyn VecEnv>, device: Device, seed: u64) -> Result<Self> {
+        cfg.validate()?;
+        if env.num_envs() != cfg.num_envs {
+            return Err(Error::invalid(
+                "ppo.num_envs",
+                format!("{} but the env batch has {}", cfg.num_envs, env.num_envs()),
+            ));
+        }
+        let space = env.action_space().clone();
+        let dist = ActionDist::new(&space);
+        let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(cfg.cnn);
+        if cfg.aux_reward_coef > 0.0 && pixels.is_none() {
+            return Err(Error::invalid(
+                "ppo.aux_reward_coef",
+                format!(
+                    "{}; the auxiliary head needs pixel observations (a shared CNN torso), expected 0",
+                    cfg.aux_reward_coef
+                ),
+            ));
+        }
+        let model = ActorCritic::seeded(seed, &device, |d| {
+            let m = ActorCritic::new(env.obs_dim(), &cfg.hidden, dist.outputs(), !space.is_discrete(), pixels, d);
+            let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(d) } else { m };
+            if cfg.share_features_extractor { m } else { m.with_critic_torso(d) }
+        });
+        let optim = AdamConfig::new().with_epsilon(1e-5).init();
+        let n = cfg.num_envs;
+        let mut ppo = Self {
+            cfg,
+            device,
+            model,
+            optim,
+            env,
+            seed,
+            update: 0,
+            global_step: 0,
+            return_rms: RunningMeanStd::default(),
+            dist,
+            disc_return: vec![0.0; n],
+            last_reward: vec![0.0; n],
+            // The first observations start episodes (GAE never reads this first row; the
+            // auxiliary loss masks it).
+            done: vec![1.0; n],
+            rollout_loop: Loop::Host { obs: Vec::new() },
+            last_rollout: RolloutLog::default(),
+        };
+        // The rollout stays on the device wherever the batch's frames and the learner's
+        // tensors share one.
+        let device_mode = ppo.build_loop(RolloutMode::Device);
+        ppo.rollout_loop = match device_mode {
+            Ok(l) => l,
+            Err(_) => ppo.build_loop(RolloutMode::Host)?,
+        };
+        Ok(ppo)
+    }
+
+    /// The learner for a run config, fresh or (with a checkpoint of this algorithm) restored.
+    /// A resumed run starts new episodes (the env keys move on with the update count).
+    pub fn open(cfg: &TrainConfig, sim: &SimBackend, device: &Device, ck: Option<&Checkpoint>) -> Result<Self> {
+        let p = cfg.algo.ppo().ok_or_else(|| Error::Config(format!("[{}] is not PPO's table", cfg.algo.name())))?;
+        let seed = cfg.run.seed;
+        let state: Option<PpoState> = match ck {
+            Some(ck) => Some(
+                serde_json::from_value(ck.learner.state.clone())
+                    .map_err(|e| Error::Config(format!("the checkpoint's PPO state: {e}")))?,
+            ),
+            None => None,
+        };
+        let env_seed = (seed as u32).wrapping_add(state.as_ref().map_or(0, |s| s.update as u32));
+        let env = sim.make(&cfg.env, p.num_envs, env_seed)?;
+        let mut ppo = Ppo::new(p.clone(), env, device.clone(), seed)?;
+        if let (Some(s), Some(ck)) = (state, ck) {
+            let path = std::path::Path::new("checkpoint.bin");
+            let bad = |e: burn::store::RecordError| Error::Config(format!("checkpoint.bin: {e}"));
+            let model = ck.learner.part("model", path)?.to_vec();
+            let optim = ck.learner.part("optim", path)?.to_vec();
+            let record =
+                burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(model)).map_err(bad)?;
+            ppo.model = ppo.model.clone().try_load_record(record).map_err(bad)?;
+            ppo.optim = ppo.optim.clone().from_bytes(burn::tensor::Bytes::from_bytes_vec(optim)).map_err(bad)?;
+            ppo.update = s.update;
+            ppo.global_step = s.global_step;
+            ppo.return_rms = s.return_rms;
+        }
+        Ok(ppo)
+    }
+
+    /// [`Ppo::open`] for a run directory: with `resume`, from its checkpoint.
+    pub fn open_run(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, resume: bool) -> Result<Self> {
+        let ck = if resume { Some(read_checkpoint(cfg, run)?) } else { None };
+        Self::open(cfg, sim, device, ck.as_ref())
+    }
+
+    pub fn mode(&self) -> RolloutMode {
+        self.rollout_loop.mode()
+    }
+
+    /// Run rollouts in `mode`; asking for a device mode where the batch or the learner
+    /// cannot run it is an error naming what is missing.
+    pub fn set_mode(&mut self, mode: RolloutMode) -> Result<()> {
+        if mode != self.mode() {
+            self.rollout_loop = self.build_loop(mode)?;
+        }
+        Ok(())
+    }
+
+    /// What the last rollout did (empty before the first).
+    pub fn last_rollout(&self) -> &RolloutLog {
+        &self.last_rollout
+    }
+
+    pub fn finished(&self) -> bool {
+        self.update >= self.cfg.num_updates()
+    }
+
+    /// One PPO iteration: a rollout of `num_steps` steps, GAE, `update_epochs` epochs.
+    pub fn iterate(&mut self) -> Result<Metrics> {
+        let c = self.cfg.clone();
+        let (n, t_max) = (c.num_envs, c.num_steps);
+        self.update += 1;
+        let frac = if c.anneal_lr { 1.0 - (self.update - 1) as f64 / c.num_updates() as f64 } else { 1.0 };
+        let lr = frac * c.learning_rate;
+        // One RNG per update from (seed, update): a resumed run continues the same stream.
+        let mut rng = StdRng::seed_from_u64(self.seed ^ (self.update as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let start = Instant::now();
+
+        let policy = Infer::new(&self.model);
+        let mut ro = self.rollout(&policy, &mut rng)?;
+        self.global_step += (n * t_max) as u64;
+
+        let adv_b = gae(&ro, &self.done, n, t_max, c.gamma, c.gae_lambda);
+        let ret_b: Vec<f32> = adv_b.iter().zip(&ro.val_b).map(|(a, v)| a + v).collect();
+
+        // The auxiliary target standardised over the rollout (the normalised rewards of a
+        // shaped env are a few hundredths: unscaled, the head would barely train the torso).
+        if c.aux_reward_coef > 0.0 {
+            let live: Vec<f32> =
+                ro.prev_rew_b.iter().zip(&ro.done_b).filter(|(_, d)| **d == 0.0).map(|(r, _)| *r).collect();
+            let m = live.iter().sum::<f32>() / live.len().max(1) as f32;
+            let sd = (live.iter().map(|r| (r - m).powi(2)).sum::<f32>() / live.len().max(1) as f32).sqrt();
+            ro.prev_rew_b.iter_mut().for_each(|r| *r = (*r - m) / (sd + 1e-8));
+        }
+
+        let s = self.update_epochs(&mut ro, &adv_b, &ret_b, lr, &mut rng)?;
+
+        let var = |v: &[f32]| {
+            let m = v.iter().sum::<f32>() / v.len() as f32;
+            v.iter().map(|x| (x - m).powi(2)).sum::<f32>() / v.len() as f32
+        };
+        let resid: Vec<f32> = ret_b.iter().zip(&ro.val_b).map(|(r, v)| r - v).collect();
+        let var_y = var(&ret_b);
+        let explained_var = if var_y == 0.0 { f32::NAN } else { 1.0 - var(&resid) / var_y };
+        let secs = start.elapsed().as_secs_f64().max(1e-9);
+        Ok(Metrics {
+            global_step: self.global_step,
+            update: self.update,
+            values: vec![
+                ("charts/episodic_return", mean_or_nan(&ro.ep_returns)),
+                ("charts/episodic_length", mean_or_nan(&ro.ep_lengths)),
+                ("charts/episodes", ro.ep_returns.len() as f64),
+                // The env's own metric per episode (moon hits, landings; 0 where it has none).
+                ("charts/episodic_metric", mean_or_nan(&ro.ep_metrics)),
+                ("charts/learning_rate", lr),
+                ("charts/SPS", (n * t_max) as f64 / secs),
+                ("losses/value_loss", s.v_loss as f64),
+                ("losses/policy_loss", s.pg_loss as f64),
+                ("losses/entropy", s.entropy as f64),
+                ("losses/approx_kl", s.approx_kl as f64),
+                ("losses/clipfrac", s.clipfrac as f64),
+                ("losses/explained_variance", explained_var as f64),
+                // NaN without `aux_reward_coef`.
+                ("losses/aux_reward_loss", s.aux_loss as f64),
+            ],
+        })
+    }
+
+    /// `update_epochs` shuffled passes over the rollout in minibatches: the clipped surrogate,
+    /// the (clipped) value loss, the entropy bonus and the auxiliary loss, one Adam step each.
+    fn update_epochs(
+        &mut self,
+        ro: &mut Rollout,
+        adv_b: &[f32],
+        ret_b: &[f32],
+        lr: f64,
+        rng: &mut StdRng,
+    ) -> Result<UpdateStats> {
+        let c = self.cfg.clone();
+        let batch = c.batch_size();
+        let (od, ad) = (obs_len(self.env.as_ref()), self.dist.action_dim());
+        let mb = c.minibatch_size();
+        let mut inds: Vec<usize> = (0..batch).collect();
+        // Device observations `[steps * envs, od]`, row `t * n + i` as on the host.
+        let obs_all = (!ro.obs_steps.is_empty()).then(|| Tensor::cat(std::mem::take(&mut ro.obs_steps), 0));
+        // The last minibatch's losses and approx_kl, every minibatch's clipfrac (`[1]` each).
+        let (mut pg_l, mut v_l, mut ent_l, mut kl, mut aux_l) = (None, None, None, None, None);
+        let mut clipfracs: Vec<Tensor<1>> = Vec::new();
+        let d = &self.device.clone();
+        let tensor1 = |data: Vec<f32>| {
+            let n = data.len();
+            Tensor::<1>::from_data(TensorData::new(data, [n]), d)
+        };
+        'epochs: for _ in 0..c.update_epochs {
+            for i in (1..batch).rev() {
+                inds.swap(i, rng.random_range(0..=i));
+            }
+            for chunk in inds.chunks(mb) {
+                let take = |src: &[f32], w: usize| {
+                    chunk.iter().flat_map(|&j| src[j * w..(j + 1) * w].iter().copied()).collect::<Vec<f32>>()
+                };
+                let mut adv = take(adv_b, 1);
+                if c.norm_adv {
+                    let mean = adv.iter().sum::<f32>() / adv.len() as f32;
+                    let std = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f32>() / (adv.len() as f32 - 1.0).max(1.0))
+                        .sqrt();
+                    adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
+                }
+                let x = match &obs_all {
+                    Some(all) => all.clone().select(0, rows(chunk, &all.device())).autodiff(),
+                    None => Tensor::from_data(TensorData::new(take(&ro.obs_b, od), [chunk.len(), od]), d),
+                };
+                let (out, newvalue, aux) = self.model.policy_value_aux(x); // [mb, k], [mb], [mb]
+                let log_std = self.model.log_std.as_ref().map(|p| p.val()); // [ad]
+                let (newlogprob, entropy) = self.dist.log_prob_entropy(out, log_std, take(&ro.act_b, ad), d)?;
+                let logratio = newlogprob - tensor1(take(&ro.logp_b, 1));
+                let ratio = logratio.clone().exp();
+                // Diagnostics as device tensors, read once after the update (CleanRL's
+                // approx_kl = mean((r - 1) - log r), clipfrac = share of |r - 1| > clip).
+                {
+                    let (lr_d, r_d) = (logratio.clone().detach(), ratio.clone().detach());
+                    kl = Some((r_d.clone().sub_scalar(1.0) - lr_d).mean());
+                    clipfracs.push(r_d.sub_scalar(1.0).abs().greater_elem(c.clip_coef).float().mean());
+                }
+                let adv_t = tensor1(adv);
+                let pg_loss1 = -adv_t.clone() * ratio.clone();
+                let pg_loss2 = -adv_t * ratio.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef);
+                let pg_loss = pg_loss1.max_pair(pg_loss2).mean();
+                let returns = tensor1(take(ret_b, 1));
+                let v_loss = if c.clip_vloss {
+                    let old = tensor1(take(&ro.val_b, 1));
+                    let unclipped = (newvalue.clone() - returns.clone()).powf_scalar(2.0);
+                    let clipped = old.clone() + (newvalue - old).clamp(-c.clip_coef, c.clip_coef);
+                    unclipped.max_pair((clipped - returns).powf_scalar(2.0)).mean().mul_scalar(0.5)
+                } else {
+                    (newvalue - returns).powf_scalar(2.0).mean().mul_scalar(0.5)
+                };
+                let entropy_loss = entropy.mean();
+                pg_l = Some(pg_loss.clone().detach());
+                v_l = Some(v_loss.clone().detach());
+                ent_l = Some(entropy_loss.clone().detach());
+                let mut loss = pg_loss - entropy_loss.mul_scalar(c.ent_coef) + v_loss.mul_scalar(c.vf_coef);
+                if let Some(pred) = aux {
+                    // Observations that start an episode follow no step of theirs: masked.
+                    let mask: Vec<f32> = chunk.iter().map(|&j| 1.0 - ro.done_b[j]).collect();
+                    let count = mask.iter().sum::<f32>().max(1.0);
+                    let target = tensor1(take(&ro.prev_rew_b, 1));
+                    let se = (pred - target).powf_scalar(2.0) * tensor1(mask);
+                    let aux_loss = se.sum().mul_scalar(0.5 / count);
+                    aux_l = Some(aux_loss.clone().detach());
+                    loss = loss + aux_loss.mul_scalar(c.aux_reward_coef);
+                }
+                let mut grads = GradientsParams::from_grads(loss.backward(), &self.model);
+                clip_global_norm(&self.model, &mut grads, c.max_grad_norm);
+                self.model = self.optim.step(lr, self.model.clone(), grads);
+            }
+            // Early stop reads the epoch's last approx_kl: one readback per epoch, only then.
+            if c.target_kl > 0.0 && kl.clone().map_or(0.0, |t| t.into_scalar::<f32>()) > c.target_kl {
+                break 'epochs;
+            }
+        }
+        let scalar = |t: Option<Tensor<1>>| t.map_or(f32::NAN, |t| t.into_scalar::<f32>());
+        Ok(UpdateStats {
+            clipfrac: if clipfracs.is_empty() { 0.0 } else { scalar(Some(Tensor::cat(clipfracs, 0).mean())) },
+            pg_loss: scalar(pg_l),
+            v_loss: scalar(v_l),
+            entropy: scalar(ent_l),
+            approx_kl: scalar(kl),
+            aux_loss: scalar(aux_l),
+        })
+    }
+}
+
+/// Generalised advantage estimation (Schulman et al. 2016), the reversed loop of CleanRL:
+/// `[steps, envs]` advantages from the rollout's rewards, values and done flags; `next_done`
+/// and the rollout's `next_value` close the last step.
+fn gae(ro: &Rollout, next_done: &[f32], n: usize, t_max: usize, gamma: f32, gae_lambda: f32) -> Vec<f32> {
+    let mut adv_b = vec![0.0f32; t_max * n];
+    for i in 0..n {
+        let mut lastgaelam = 0.0;
+        for t in (0..t_max).rev() {
+            let (nextnonterminal, nextvalue) = if t == t_max - 1 {
+                (1.0 - next_done[i], ro.next_value[i])
+            } else {
+                (1.0 - ro.done_b[(t + 1) * n + i], ro.val_b[(t + 1) * n + i])
+            };
+            let delta = ro.rew_b[t * n + i] + gamma * nextvalue * nextnonterminal - ro.val_b[t * n + i];
+            lastgaelam = delta + gamma * gae_lambda * nextnonterminal * lastgaelam;
+            adv_b[t * n + i] = lastgaelam;
+        }
+    }
+    adv_b
+}
+
+impl Trainer for Ppo {
+    fn algorithm(&self) -> &'static str {
+        "ppo"
+    }
+
+    fn iterate(&mut self) -> Result<Metrics> {
+        Ppo::iterate(self)
+    }
+
+    fn iteration(&self) -> usize {
+        self.update
+    }
+
+    fn global_step(&self) -> u64 {
+        self.global_step
+    }
+
+    fn finished(&self) -> bool {
+        Ppo::finished(self)
+    }
+
+    fn save(&self) -> Result<LearnerState> {
+        let err = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
+        let model = self.model.clone().into_record().into_bytes().map_err(err)?;
+        let optim = self.optim.into_bytes().map_err(err)?;
+        let state = PpoState {
+            update: self.update,
+            global_step: self.global_step,
+            seed: self.seed,
+            return_rms: self.return_rms.clone(),
+        };
+        Ok(LearnerState {
+            state: serde_json::to_value(&state).map_err(|e| Error::Config(format!("the PPO state: {e}")))?,
+            parts: vec![("model".into(), model.to_vec()), ("optim".into(), optim.to_vec())],
+        })
+    }
+
+    fn policy(&self) -> Box<dyn Policy + '_> {
+        Box::new(ActorCriticPolicy::new(&self.model, self.dist.clone(), obs_len(self.env.as_ref()), &self.device))
+    }
+
+    fn sample_on_host(&mut self) -> Result<()> {
+        if self.mode() == RolloutMode::Device { self.set_mode(RolloutMode::DeviceObservations) } else { Ok(()) }
+    }
+
+    fn notes(&self) -> Vec<String> {
+        let mut notes = Vec::new();
+        if self.mode() != RolloutMode::Host {
+            notes.push(
+                "observations: gathered from the simulator's frames into the learner's tensors on the GPU".into(),
+            );
+        }
+        if self.mode() == RolloutMode::Device {
+            notes.push(
+                "actions: sampled on the GPU and copied into the simulator's action buffer; outputs read back once per rollout"
+                    .into(),
+            );
+        }
+        notes
+    }
+}
