@@ -110,6 +110,16 @@ impl Ppo {
                 ),
             ));
         }
+        // The rollout storage, `[num_steps, num_envs, ...]` on the host: observations (unless
+        // they stay on a GPU), actions and six floats per step (log-prob, reward, done, value,
+        // auxiliary target, advantage), sized before anything is allocated.
+        let obs_floats = if env.device().is_some() { 0 } else { obs_len(env.as_ref()) };
+        let per_step = 4 * (obs_floats + dist.action_dim() + 6) as u128;
+        crate::memory::check_host_bytes(
+            "ppo.num_steps",
+            &format!("a rollout of {} steps x {} envs", cfg.num_steps, cfg.num_envs),
+            per_step * cfg.num_steps as u128 * cfg.num_envs as u128,
+        )?;
         let model = ActorCritic::seeded(seed, &device, |d| {
             let m = ActorCritic::new(env.obs_dim(), &cfg.hidden, dist.outputs(), !space.is_discrete(), pixels, d);
             let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(d) } else { m };
