@@ -162,7 +162,6 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
             "cpu",
             "--out",
             d,
-            "--quiet",
             "--set",
             "ppo.total_timesteps=2048",
             "--set",
@@ -172,6 +171,16 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     );
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("run directory") && out.contains("evaluation: 5 episodes"), "{out}");
+    // stderr is a pipe here, not a terminal: plain progress lines instead of the bar, the
+    // first update's and the last one's.
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("progress: ")).collect();
+    assert_eq!(lines.len(), 2, "{err}");
+    assert!(lines[0].contains("step 1024/2048 (50%)") && lines[0].contains("steps/s return"), "{err}");
+    assert!(lines[1].contains("step 2048/2048 (100%)") && lines[1].contains("eta 0:00"), "{err}");
+    // The resolved config is written in each table's field order, numbers as given.
+    let text = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(text.starts_with("[env]\nenv = \"cartpole\""), "{text}");
+    assert!(text.contains("[ppo]\ntotal_timesteps = 2048\n") && text.contains("clip_coef = 0.2\n"), "{text}");
     let out_train = out.clone();
     assert!(out.contains("gif:"), "{out}");
     for f in ["config.toml", "metrics.csv", "checkpoint.bin", "eval.json", "curve.png", "episode.gif"] {

@@ -185,7 +185,10 @@ fn train_config_errors_name_the_key() {
     assert!(e.contains("aux_reward_coef") && e.contains("pixel"), "{e}");
     std::fs::remove_dir_all(&run.path).ok();
     // A rollout that cannot fit in memory is refused before it is allocated, with its size.
-    let cfg = config("ppo_pixel_lander.toml", &["ppo.num_steps=10000000", "ppo.num_minibatches=1", "ppo.total_timesteps=160000000"]);
+    let cfg = config(
+        "ppo_pixel_lander.toml",
+        &["ppo.num_steps=10000000", "ppo.num_minibatches=1", "ppo.total_timesteps=160000000"],
+    );
     let run = RunDir::create(Some(tmp("huge-rollout")), &cfg).unwrap();
     let e = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).err().expect("refused").to_string();
     assert!(e.contains("ppo.num_steps") && e.contains("GiB of host memory"), "{e}");

@@ -7,8 +7,10 @@ use clap::Args;
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::run::RunDir;
 use gpugym::sim::Backend;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -69,8 +71,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
     for note in trainer.notes() {
         eprintln!("{note}");
     }
-    let bar =
-        if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(cfg.algo.total_steps()) };
+    let total = cfg.algo.total_steps();
+    // A terminal gets the bar; a log file, nohup or a cluster job (stderr not a terminal, where
+    // the bar hides itself) gets one plain line at the first iteration, then every 30 s.
+    let log_lines = !quiet && !std::io::stderr().is_terminal();
+    let bar = if quiet || log_lines { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
@@ -78,6 +83,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
     );
     bar.set_position(trainer.global_step());
     let mut recent = f64::NAN;
+    let mut recent_metric = f64::NAN;
+    let metric = gpugym::with_env!(cfg.env.env.as_str(), E => <E as gpugym::Env>::metric_name()).ok().flatten();
+    let started = Instant::now();
+    let first_step = trainer.global_step();
+    let mut last_line: Option<Instant> = None;
     // Ctrl-C: finish the current iteration, write the checkpoint, stop (a second Ctrl-C
     // exits at once; checkpoints are written atomically either way).
     static STOP: AtomicBool = AtomicBool::new(false);
@@ -91,11 +101,31 @@ pub fn run(a: TrainArgs) -> Result<()> {
         if let Some(r) = m.get("charts/episodic_return").filter(|r| r.is_finite()) {
             recent = r;
         }
+        if let Some(x) = m.get("charts/episodic_metric").filter(|x| x.is_finite()) {
+            recent_metric = x;
+        }
         let sps = m.get("charts/SPS").unwrap_or(0.0);
         bar.set_position(m.global_step);
         bar.set_message(format!("{sps:.0} steps/s  return {recent:.2}"));
         if quiet {
             eprintln!("update {} step {} return {recent:.2} SPS {sps:.0}", m.update, m.global_step);
+        }
+        if log_lines && last_line.is_none_or(|t| t.elapsed().as_secs() >= 30 || m.global_step >= total) {
+            last_line = Some(Instant::now());
+            let secs = started.elapsed().as_secs_f64();
+            let done = m.global_step.saturating_sub(first_step) as f64;
+            let eta = if done > 0.0 { total.saturating_sub(m.global_step) as f64 * secs / done } else { f64::NAN };
+            // No episode has ended yet: `-`, not NaN.
+            let num = |x: f64| if x.is_finite() { format!("{x:.2}") } else { "-".into() };
+            let metric = metric.map(|k| format!(" {k} {}", num(recent_metric))).unwrap_or_default();
+            eprintln!(
+                "progress: {} step {}/{total} ({:.0}%) {sps:.0} steps/s return {}{metric} eta {}",
+                clock(secs),
+                m.global_step,
+                100.0 * m.global_step as f64 / total.max(1) as f64,
+                num(recent),
+                clock(eta)
+            );
         }
     })?;
     bar.finish();
@@ -126,4 +156,17 @@ pub fn run(a: TrainArgs) -> Result<()> {
         println!("  evaluation: {}", r.summary());
     }
     Ok(())
+}
+
+/// `h:mm:ss` (or `m:ss`) of seconds; `?` when unknown.
+fn clock(secs: f64) -> String {
+    if !secs.is_finite() {
+        return "?".into();
+    }
+    let s = secs.round() as u64;
+    if s >= 3600 {
+        format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+    } else {
+        format!("{}:{:02}", s / 60, s % 60)
+    }
 }

@@ -33,8 +33,8 @@ impl Default for RunConfig {
 }
 
 /// The algorithm a config trains with: its table's name and its hyperparameters. Adding an
-/// algorithm adds a variant here, its name to [`ALGORITHMS`], and its trainer to
-/// `learn::open_trainer`.
+/// algorithm adds a variant here, its name to [`ALGORITHMS`] (and its arm in `from_table`),
+/// and its trainer to `learn::open_trainer`.
 #[derive(Clone, Debug, PartialEq)]
 pub enum AlgoConfig {
     Ppo(PpoConfig),
@@ -55,17 +55,10 @@ impl AlgoConfig {
         let err = |e: toml::de::Error| Error::Config(format!("[{name}]: {}", e.message()));
         let cfg = match name {
             "ppo" => AlgoConfig::Ppo(value.try_into().map_err(err)?),
-            other => unreachable!("`{other}` is not in ALGORITHMS"),
+            other => return Err(Error::Config(format!("[{other}]: this build has no trainer for it"))),
         };
         cfg.validate()?;
         Ok(cfg)
-    }
-
-    fn to_value(&self) -> Result<toml::Value> {
-        let v = match self {
-            AlgoConfig::Ppo(c) => toml::Value::try_from(c),
-        };
-        v.map_err(|e| Error::Config(format!("[{}]: {e}", self.name())))
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -180,16 +173,23 @@ impl TrainConfig {
         })
     }
 
-    /// The resolved config as TOML: `[env]`, the algorithm's table, `[run]`.
+    /// The resolved config as TOML: `[env]`, the algorithm's table, `[run]`, each in its
+    /// struct's field order.
     pub fn to_toml(&self) -> String {
-        let mut t = toml::Table::new();
-        let env = toml::Value::try_from(&self.env);
-        let run = toml::Value::try_from(&self.run);
-        if let (Ok(env), Ok(algo), Ok(run)) = (env, self.algo.to_value(), run) {
-            t.insert("env".into(), env);
-            t.insert(self.algo.name().into(), algo);
-            t.insert("run".into(), run);
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+/// `[env]`, then the algorithm's table under its name, then `[run]`.
+impl Serialize for TrainConfig {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut t = s.serialize_struct("TrainConfig", 3)?;
+        t.serialize_field("env", &self.env)?;
+        match &self.algo {
+            AlgoConfig::Ppo(c) => t.serialize_field("ppo", c)?,
         }
-        toml::to_string_pretty(&t).unwrap_or_default()
+        t.serialize_field("run", &self.run)?;
+        t.end()
     }
 }
