@@ -4,7 +4,7 @@
 mod cli;
 
 use clap::{Parser, Subcommand};
-use cli::{BenchArgs, EnvArgs, EvalArgs, RenderArgs, TrainArgs};
+use cli::{BenchArgs, EnvArgs, EvalArgs, PlotArgs, RenderArgs, TrainArgs};
 use gpugym::sim::Backend;
 
 #[derive(Parser)]
@@ -36,6 +36,8 @@ enum Cmd {
     Eval(EvalArgs),
     /// Write a strip of the 64x64 frames an agent sees under random actions.
     Render(RenderArgs),
+    /// Draw runs' learning curves on one chart (seeds of one config as a mean and a band).
+    Plot(PlotArgs),
 }
 
 fn main() {
@@ -47,6 +49,7 @@ fn main() {
         Cmd::Train(a) => cli::train::run(a),
         Cmd::Eval(a) => cli::eval::run(a),
         Cmd::Render(a) => cli::render::run(a),
+        Cmd::Plot(a) => cli::plot::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -341,3 +341,37 @@ fn bad_input_is_refused_with_a_message_that_names_it() {
     assert_eq!(code, 2);
     assert!(err.contains("runs/no-such-run") && err.contains("no such run directory"), "{err}");
 }
+
+#[test]
+fn plot_overlays_runs_and_groups_seeds_of_one_config() {
+    let base = std::env::temp_dir().join(format!("gpugym-cli-plot-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let dirs: Vec<String> = ["s1", "s2", "lr"].iter().map(|t| base.join(t).to_str().unwrap().to_string()).collect();
+    for (d, sets) in dirs.iter().zip([
+        ["run.seed=1", "ppo.learning_rate=1e-3"],
+        ["run.seed=2", "ppo.learning_rate=1e-3"],
+        ["run.seed=1", "ppo.learning_rate=3e-4"],
+    ]) {
+        let args = ["train", "--config", "configs/ppo_cartpole.toml", "--backend", "cpu", "--quiet", "--out", d];
+        let more =
+            ["--set", "ppo.total_timesteps=4096", "--set", "run.eval_episodes=2", "--set", sets[0], "--set", sets[1]];
+        let (code, _, err) = gpugym(&[&args[..], &more[..]].concat(), "");
+        assert_eq!(code, 0, "{err}");
+        // Each run's own curve: an RGB PNG, two panels' worth of height.
+        let png = std::fs::read(std::path::Path::new(d).join("curve.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 900, "width");
+    }
+    let out = base.join("cmp.png");
+    let o = out.to_str().unwrap();
+    let (code, _, err) = gpugym(&["plot", &dirs[0], &dirs[1], &dirs[2], "--out", o], "");
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("3 runs in 2 groups"), "the two seeds of one config are one group: {err}");
+    assert_eq!(&std::fs::read(&out).unwrap()[1..4], b"PNG");
+    let (code, _, err) = gpugym(&["plot", &dirs[0], "--out", o, "--x", "wall", "--y", "losses/value_loss"], "");
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = gpugym(&["plot", &dirs[0], "--out", o, "--y", "losses/nope"], "");
+    assert_eq!(code, 2);
+    assert!(err.contains("losses/nope") && err.contains("charts/episodic_return"), "{err}");
+    std::fs::remove_dir_all(&base).ok();
+}

@@ -5,12 +5,14 @@
 pub mod bench;
 pub mod envs;
 pub mod eval;
+pub mod plot;
 pub mod render;
 pub mod step;
 pub mod train;
 
 pub use bench::BenchArgs;
 pub use eval::EvalArgs;
+pub use plot::PlotArgs;
 pub use render::RenderArgs;
 pub use train::TrainArgs;
 

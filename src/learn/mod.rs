@@ -92,12 +92,12 @@ pub fn train_until(
         let stopping = stop.load(Ordering::SeqCst);
         if stopping || trainer.iteration().is_multiple_of(cfg.run.checkpoint_every.max(1)) || trainer.finished() {
             save_checkpoint(trainer, cfg, run)?;
-            run.plot()?;
+            run.plot(cfg)?;
         }
         if stopping {
             return Ok(false);
         }
     }
-    run.plot()?;
+    run.plot(cfg)?;
     Ok(true)
 }

@@ -1,104 +1,179 @@
-//! Learning curves as PNG files.
+//! Learning curves as PNG files, drawn with `plotters` into an RGB buffer (encoded by `png`)
+//! with the DejaVu Sans font shipped in `assets/fonts/` (a machine without system fonts draws
+//! the same text). One function draws every chart: a run's `curve.png` and `gpugym plot`'s
+//! comparisons of several runs.
 
+use super::run::MetricsFile;
 use crate::error::{Error, Result};
+use plotters::prelude::*;
 use std::path::Path;
 
-/// 3x5 bitmap glyphs for axis labels: digits, '-', '.', 'k', 'M', 'e'.
-fn glyph(c: char) -> [u8; 5] {
-    match c {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 7, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 1, 1],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '-' => [0, 0, 7, 0, 0],
-        '.' => [0, 0, 0, 0, 2],
-        'k' => [4, 5, 6, 5, 5],
-        'M' => [5, 7, 7, 5, 5],
-        _ => [0; 5],
-    }
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+/// Register the embedded font once, as plotters' `sans-serif`.
+fn font() -> Result<()> {
+    static DONE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = DONE.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
+    if *ok { Ok(()) } else { Err(Error::Config("the embedded plot font does not load".into())) }
 }
 
-/// A compact number for a label: 1.5M, 250k, -12.3.
-fn label(v: f64) -> String {
-    let a = v.abs();
-    if a >= 1e6 {
-        format!("{:.1}M", v / 1e6)
-    } else if a >= 1e4 {
-        format!("{:.0}k", v / 1e3)
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else {
-        format!("{v:.1}")
-    }
+/// One line of a chart: a mean (or single run) line, raw points beneath it, and for a group
+/// of runs the min-max band.
+#[derive(Clone, Debug, Default)]
+pub struct Curve {
+    pub label: String,
+    pub line: Vec<(f64, f64)>,
+    pub raw: Vec<(f64, f64)>,
+    /// `(x, min, max)` over the group's runs.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
-/// Write a learning curve (y against x) as a PNG: axes, the min and max of each axis as
-/// labels, the points joined by a line. Hand-drawn with the `png` crate: a plotting library
-/// would bring a font stack for four numbers.
-pub fn write_curve(path: &Path, points: &[(f64, f64)]) -> Result<()> {
-    const W: usize = 640;
-    const H: usize = 320;
-    const M: usize = 40;
+/// One panel of a chart: a y axis and its curves.
+#[derive(Clone, Debug, Default)]
+pub struct Panel {
+    pub y_label: String,
+    pub curves: Vec<Curve>,
+}
+
+/// A moving average over `window` points (centred), for the line drawn over raw points.
+pub fn smooth(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
     let pts: Vec<(f64, f64)> = points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
-    let mut img = vec![255u8; W * H];
-    let put = |img: &mut Vec<u8>, x: usize, y: usize, v: u8| {
-        if x < W && y < H {
-            img[y * W + x] = v;
-        }
-    };
-    for x in M..W - 10 {
-        put(&mut img, x, H - M, 0);
+    let h = window / 2;
+    (0..pts.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(h), (i + h + 1).min(pts.len()));
+            (pts[i].0, pts[a..b].iter().map(|p| p.1).sum::<f64>() / (b - a) as f64)
+        })
+        .collect()
+}
+
+/// A smoothing window for `n` points: about a twentieth of them.
+pub fn window(n: usize) -> usize {
+    (n / 20).max(1) | 1
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
+    if lo > hi {
+        return (0.0, 1.0);
     }
-    for y in 10..H - M {
-        put(&mut img, M, y, 0);
-    }
-    if pts.len() >= 2 {
-        let (x0, x1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-        let (y0, y1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
-        let (xs, ys) = ((x1 - x0).max(1e-12), (y1 - y0).max(1e-12));
-        let to_px = |p: (f64, f64)| {
-            (M as f64 + (p.0 - x0) / xs * (W - M - 12) as f64, (H - M) as f64 - (p.1 - y0) / ys * (H - M - 12) as f64)
-        };
-        for w in pts.windows(2) {
-            let (a, b) = (to_px(w[0]), to_px(w[1]));
-            let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()) as usize).max(1);
-            for k in 0..=n {
-                let t = k as f64 / n as f64;
-                put(&mut img, (a.0 + t * (b.0 - a.0)) as usize, (a.1 + t * (b.1 - a.1)) as usize, 0);
+    // A flat or single-point series still gets a readable span around its value.
+    let pad = ((hi - lo) * 0.05).max(lo.abs().max(hi.abs()) * 0.05).max(1e-3);
+    (lo - pad, hi + pad)
+}
+
+/// Draw `panels` stacked under `title`, sharing the x axis `x_label`, into a PNG at `path`.
+pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result<()> {
+    font()?;
+    let (w, h) = (900u32, 300 + 260 * panels.len().max(1) as u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let err = |e: String| Error::Config(format!("drawing {}: {e}", path.display()));
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let root = root.titled(title, ("sans-serif", 24)).map_err(|e| err(e.to_string()))?;
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        let all_x =
+            || panels.iter().flat_map(|p| p.curves.iter()).flat_map(|c| c.line.iter().chain(&c.raw).map(|p| p.0));
+        let (x0, x1) = range(all_x());
+        for (k, (panel, area)) in panels.iter().zip(&areas).enumerate() {
+            let ys = panel
+                .curves
+                .iter()
+                .flat_map(|c| c.line.iter().chain(&c.raw).map(|p| p.1).chain(c.band.iter().flat_map(|b| [b.1, b.2])));
+            let (y0, y1) = range(ys);
+            let mut chart = ChartBuilder::on(area)
+                .margin(12)
+                .x_label_area_size(if k + 1 == panels.len() { 44 } else { 28 })
+                .y_label_area_size(90)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| err(e.to_string()))?;
+            let mut mesh = chart.configure_mesh();
+            mesh.y_desc(panel.y_label.as_str()).label_style(("sans-serif", 14)).axis_desc_style(("sans-serif", 16));
+            if k + 1 == panels.len() {
+                mesh.x_desc(x_label);
             }
-        }
-        let text = |img: &mut Vec<u8>, s: &str, x: usize, y: usize| {
-            for (i, c) in s.chars().enumerate() {
-                for (r, bits) in glyph(c).iter().enumerate() {
-                    for col in 0..3 {
-                        if bits & (4 >> col) != 0 {
-                            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                                put(img, x + i * 8 + col * 2 + dx, y + r * 2 + dy, 0);
-                            }
-                        }
-                    }
+            mesh.draw().map_err(|e| err(e.to_string()))?;
+            for (i, c) in panel.curves.iter().enumerate() {
+                let color = Palette99::pick(i).to_rgba();
+                if !c.band.is_empty() {
+                    let upper = c.band.iter().map(|b| (b.0, b.2));
+                    let lower = c.band.iter().rev().map(|b| (b.0, b.1));
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            upper.chain(lower).collect::<Vec<_>>(),
+                            color.mix(0.2),
+                        )))
+                        .map_err(|e| err(e.to_string()))?;
+                }
+                let raw = c.raw.iter().filter(|p| p.0.is_finite() && p.1.is_finite());
+                chart
+                    .draw_series(raw.map(|&p| Circle::new(p, 2, color.mix(0.35).filled())))
+                    .map_err(|e| err(e.to_string()))?;
+                let line = c.line.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite());
+                let drawn =
+                    chart.draw_series(LineSeries::new(line, color.stroke_width(2))).map_err(|e| err(e.to_string()))?;
+                if !c.label.is_empty() {
+                    drawn
+                        .label(c.label.as_str())
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(3)));
                 }
             }
-        };
-        text(&mut img, &label(y1), 2, 10);
-        text(&mut img, &label(y0), 2, H - M - 10);
-        text(&mut img, &label(x0), M, H - M + 8);
-        let xl = label(x1);
-        text(&mut img, &xl, W - 12 - 8 * xl.len(), H - M + 8);
+            if panel.curves.iter().any(|c| !c.label.is_empty()) {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK.mix(0.3))
+                    .label_font(("sans-serif", 14))
+                    .position(SeriesLabelPosition::LowerRight)
+                    .draw()
+                    .map_err(|e| err(e.to_string()))?;
+            }
+        }
+        root.present().map_err(|e| err(e.to_string()))?;
     }
     let mut bytes = Vec::new();
     {
-        let mut enc = png::Encoder::new(&mut bytes, W as u32, H as u32);
-        enc.set_color(png::ColorType::Grayscale);
+        let mut enc = png::Encoder::new(&mut bytes, w, h);
+        enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let err = |e: png::EncodingError| Error::Config(format!("writing {}: {e}", path.display()));
-        enc.write_header().map_err(err)?.write_image_data(&img).map_err(err)?;
+        let e = |e: png::EncodingError| Error::Config(format!("writing {}: {e}", path.display()));
+        enc.write_header().map_err(e)?.write_image_data(&buf).map_err(e)?;
     }
     super::checkpoint::write_atomic(path, &bytes)
+}
+
+/// Wall-clock seconds of training at each row, rebuilt from `charts/SPS` (each iteration's
+/// decisions over its rate; checkpoints and plots between iterations are not counted).
+pub fn wall_seconds(m: &MetricsFile) -> Vec<f64> {
+    let steps = m.series("global_step", "charts/SPS");
+    let mut prev = 0.0;
+    let mut t = 0.0;
+    steps
+        .iter()
+        .map(|&(step, sps)| {
+            if sps.is_finite() && sps > 0.0 {
+                t += (step - prev) / sps;
+            }
+            prev = step;
+            t
+        })
+        .collect()
+}
+
+/// A run's `curve.png`: the episodic return and the env's metric (or, for an env without
+/// one, the episode length) against decisions, raw points and a smoothed line.
+pub fn write_run_curve(path: &Path, title: &str, metric: Option<&str>, m: &MetricsFile) -> Result<()> {
+    let curve = |key: &str| {
+        let raw = m.series("global_step", key);
+        Curve { label: String::new(), line: smooth(&raw, window(raw.len())), raw, band: Vec::new() }
+    };
+    let second = match metric {
+        Some(k) => Panel { y_label: format!("{k} per episode"), curves: vec![curve("charts/episodic_metric")] },
+        None => Panel { y_label: "episode length".into(), curves: vec![curve("charts/episodic_length")] },
+    };
+    let panels = [Panel { y_label: "episodic return".into(), curves: vec![curve("charts/episodic_return")] }, second];
+    let minutes = wall_seconds(m).last().copied().unwrap_or(0.0) / 60.0;
+    let x = format!("decisions (all instances; {minutes:.1} min of training)");
+    draw(path, title, &x, &panels)
 }

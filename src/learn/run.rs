@@ -5,7 +5,7 @@
 //! runs/<env>-<unix time>/
 //!   config.toml      the resolved TrainConfig
 //!   metrics.csv      global_step, update, then one column per metric key ever logged
-//!   curve.png        episodic return against steps, redrawn at every checkpoint
+//!   curve.png        return and the env's metric against decisions, redrawn at every checkpoint
 //!   checkpoint.bin   see `learn::checkpoint`
 //!   eval.json        the final evaluation
 //! ```
@@ -123,11 +123,13 @@ impl RunDir {
         f.write_all(row.as_bytes()).map_err(|e| Error::io(&file, e))
     }
 
-    /// Redraw `curve.png` (episodic return against steps) from `metrics.csv`.
-    pub fn plot(&self) -> Result<()> {
+    /// Redraw `curve.png` from `metrics.csv`: the return and the env's metric against
+    /// decisions, titled with the env, the algorithm and the seed.
+    pub fn plot(&self, cfg: &TrainConfig) -> Result<()> {
         let m = read_metrics(&self.metrics_path())?;
-        let pts = m.series("global_step", "charts/episodic_return");
-        super::plot::write_curve(&self.path.join("curve.png"), &pts)
+        let title = format!("{} · {} · seed {}", cfg.env.env, cfg.algo.name().to_uppercase(), cfg.run.seed);
+        let metric = crate::with_env!(cfg.env.env.as_str(), E => <E as crate::Env>::metric_name())?;
+        super::plot::write_run_curve(&self.path.join("curve.png"), &title, metric, &m)
     }
 }
 

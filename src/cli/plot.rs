@@ -1,0 +1,139 @@
+//! `gpugym plot`: several runs on one chart, one colour per config; runs that differ only in
+//! their seed are one group, drawn as the mean with a min-max band (rl-zoo's style).
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use gpugym::learn::plot::{Curve, Panel, draw, smooth, wall_seconds, window};
+use gpugym::learn::run::{RunDir, read_metrics};
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum XAxis {
+    /// Env decisions, all instances together (metrics.csv's `global_step`).
+    Decisions,
+    /// Physics steps: decisions times the config's `action_repeat`.
+    Steps,
+    /// Minutes of training (from `charts/SPS`).
+    Wall,
+}
+
+#[derive(Args)]
+pub struct PlotArgs {
+    /// Run directories (each with config.toml and metrics.csv).
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// The PNG to write.
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, value_enum, default_value = "decisions")]
+    x: XAxis,
+    /// `return`, `metric` (the env's own: moon hits, landings) or any metrics.csv column.
+    #[arg(long, default_value = "return")]
+    y: String,
+}
+
+/// One run's points.
+struct Run {
+    group: String,
+    label: String,
+    points: Vec<(f64, f64)>,
+}
+
+pub fn run(a: PlotArgs) -> Result<()> {
+    let key = match a.y.as_str() {
+        "return" => "charts/episodic_return".to_string(),
+        "metric" => "charts/episodic_metric".to_string(),
+        k => k.to_string(),
+    };
+    let mut runs = Vec::new();
+    for dir in &a.runs {
+        let (run, cfg) = RunDir::open(dir)?;
+        let m = read_metrics(&run.metrics_path())?;
+        if !m.columns.contains(&key) {
+            bail!("{}: metrics.csv has no column `{key}`; it has: {}", dir.display(), m.columns.join(", "));
+        }
+        let ys = m.series("global_step", &key);
+        let xs: Vec<f64> = match a.x {
+            XAxis::Decisions => ys.iter().map(|p| p.0).collect(),
+            XAxis::Steps => ys.iter().map(|p| p.0 * cfg.env.action_repeat() as f64).collect(),
+            XAxis::Wall => wall_seconds(&m).iter().map(|s| s / 60.0).collect(),
+        };
+        // Runs of one config with other seeds form a group.
+        let mut unseeded = cfg.clone();
+        unseeded.run.seed = 0;
+        let label = format!("{} {}", cfg.env.env, cfg.algo.name().to_uppercase());
+        runs.push(Run {
+            group: unseeded.to_toml(),
+            label,
+            points: xs.into_iter().zip(ys.iter().map(|p| p.1)).collect(),
+        });
+    }
+    let mut groups: Vec<(String, Vec<&Run>)> = Vec::new();
+    for r in &runs {
+        match groups.iter_mut().find(|(g, _)| *g == r.group) {
+            Some((_, members)) => members.push(r),
+            None => groups.push((r.group.clone(), vec![r])),
+        }
+    }
+    let mut labels: Vec<String> = Vec::new();
+    let curves: Vec<Curve> = groups
+        .iter()
+        .map(|(_, members)| {
+            let mut label = members[0].label.clone();
+            let same = labels.iter().filter(|l| l.starts_with(&label)).count();
+            if same > 0 {
+                label = format!("{label} #{}", same + 1);
+            }
+            labels.push(label.clone());
+            if members.len() == 1 {
+                let raw = members[0].points.clone();
+                return Curve { label, line: smooth(&raw, window(raw.len())), raw, band: Vec::new() };
+            }
+            let band = mean_band(members.iter().map(|r| &r.points[..]).collect());
+            Curve {
+                label: format!("{label} ({} seeds)", members.len()),
+                line: band.iter().map(|b| (b.0, b.3)).collect(),
+                raw: Vec::new(),
+                band: band.iter().map(|b| (b.0, b.1, b.2)).collect(),
+            }
+        })
+        .collect();
+    let y_label = match a.y.as_str() {
+        "return" => "episodic return".to_string(),
+        "metric" => "the env's metric per episode".to_string(),
+        k => k.to_string(),
+    };
+    let x_label = match a.x {
+        XAxis::Decisions => "decisions (all instances)",
+        XAxis::Steps => "physics steps (all instances)",
+        XAxis::Wall => "minutes of training",
+    };
+    let title = format!("{} run(s), {} config(s)", runs.len(), groups.len());
+    draw(&a.out, &title, x_label, &[Panel { y_label, curves }])?;
+    eprintln!("wrote {} ({} runs in {} groups)", a.out.display(), runs.len(), groups.len());
+    Ok(())
+}
+
+/// Several runs' smoothed curves on a common x grid (where they all have data), linearly
+/// interpolated: `(x, min, max, mean)`.
+fn mean_band(runs: Vec<&[(f64, f64)]>) -> Vec<(f64, f64, f64, f64)> {
+    let smoothed: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| smooth(r, window(r.len()))).collect();
+    let lo = smoothed.iter().filter_map(|r| r.first().map(|p| p.0)).fold(f64::MIN, f64::max);
+    let hi = smoothed.iter().filter_map(|r| r.last().map(|p| p.0)).fold(f64::MAX, f64::min);
+    if smoothed.iter().any(|r| r.is_empty()) || lo >= hi {
+        return Vec::new();
+    }
+    let at = |r: &[(f64, f64)], x: f64| {
+        let i = r.partition_point(|p| p.0 < x).clamp(1, r.len() - 1);
+        let ((x0, y0), (x1, y1)) = (r[i - 1], r[i]);
+        if x1 == x0 { y1 } else { y0 + (y1 - y0) * (x - x0) / (x1 - x0) }
+    };
+    (0..=200)
+        .map(|k| {
+            let x = lo + (hi - lo) * k as f64 / 200.0;
+            let ys: Vec<f64> = smoothed.iter().map(|r| at(r, x)).collect();
+            let (min, max) = ys.iter().fold((f64::MAX, f64::MIN), |(a, b), &y| (a.min(y), b.max(y)));
+            (x, min, max, ys.iter().sum::<f64>() / ys.len() as f64)
+        })
+        .collect()
+}
