@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A refactor shows it changed nothing: train the same configs with two gpugym binaries (an
 # older build and this one) on the CPU (simulator and burn flex) and compare their
-# metrics.csv column by column, every column but the wall-clock one (charts/SPS).
+# metrics.csv column by column, every column but the wall-clock ones (charts/SPS, time/time_elapsed).
 #
 #   cargo build --release && cp target/release/gpugym /tmp/gpugym-before   # on the old commit
 #   cargo build --release                                                   # on the new one
@@ -37,7 +37,8 @@ a, b, name = sys.argv[1:]
 ra, rb = list(csv.DictReader(open(a))), list(csv.DictReader(open(b)))
 if len(ra) != len(rb):
     sys.exit(f"{name}: {len(ra)} rows before, {len(rb)} after")
-keys = [k for k in ra[0] if k != "charts/SPS"]
+timing = {"charts/SPS", "time/time_elapsed"}
+keys = [k for k in ra[0] if k not in timing]
 missing = [k for k in keys if k not in rb[0]]
 if missing:
     sys.exit(f"{name}: columns gone: {missing}")
@@ -45,7 +46,7 @@ for i, (x, y) in enumerate(zip(ra, rb)):
     for k in keys:
         if x[k] != y[k]:
             sys.exit(f"{name}: row {i + 1} column {k}: {x[k]} before, {y[k]} after")
-print(f"{name}: {len(ra)} rows, {len(keys)} columns equal (charts/SPS left out)")
+print(f"{name}: {len(ra)} rows, {len(keys)} columns equal (timing left out)")
 PY
   :
   else status=1; fi

@@ -188,6 +188,22 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     }
     // The resolved config holds the override.
     assert!(std::fs::read_to_string(dir.join("config.toml")).unwrap().contains("total_timesteps = 2048"));
+    // report.html: one page with everything inside it (the curve and the GIF as data URLs,
+    // both evaluations, the config), nothing fetched from elsewhere.
+    let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(out.contains("report.html"), "{out}");
+    for want in [
+        "data:image/png;base64,",
+        "data:image/gif;base64,",
+        "<td>deterministic</td><td>5</td>",
+        "<td>sampled</td>",
+        "total_timesteps = 2048",
+        "wall time",
+    ] {
+        assert!(page.contains(want), "report.html lacks {want}");
+    }
+    assert!(!page.contains("src=\"http") && !page.contains("href=") && !page.contains("<script"), "self-contained");
+    tensorboard_reads_the_event_files(&dir);
     let (code, out, err) = gpugym(&["eval", "--run", d, "--episodes", "7", "--json", "--backend", "cpu"], "");
     assert_eq!(code, 0, "{err}");
     let r = json(out.trim());
@@ -253,6 +269,53 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// TensorBoard's own event reader (its `EventAccumulator`) finds every metrics.csv column with
+/// the same steps and values (as f32). Needs a Python with `tensorboard`: `GPUGYM_PYTHON`
+/// names it (CI installs one, see .ci/run), else `python3`; without it the check says
+/// SKIPPED, unless GPUGYM_PYTHON is set, which makes that a failure.
+fn tensorboard_reads_the_event_files(dir: &std::path::Path) {
+    let required = std::env::var("GPUGYM_PYTHON").ok();
+    let python = required.clone().unwrap_or_else(|| "python3".into());
+    let script = "import json, sys\n\
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator\n\
+ea = EventAccumulator(sys.argv[1]); ea.Reload()\n\
+print(json.dumps({t: [[e.step, e.value] for e in ea.Scalars(t)] for t in ea.Tags()['scalars']}))\n";
+    let out = Command::new(&python).args(["-c", script, dir.to_str().unwrap()]).output();
+    let out = match out {
+        Ok(o) if o.status.success() => o,
+        other => {
+            let why = match other {
+                Ok(o) => String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("").to_string(),
+                Err(e) => e.to_string(),
+            };
+            assert!(required.is_none(), "GPUGYM_PYTHON={python} cannot read the event files: {why}");
+            eprintln!("SKIPPED: TensorBoard's reader ({python}: {why})");
+            return;
+        }
+    };
+    let tb: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let mut checked = 0;
+    for (c, key) in header.iter().enumerate().skip(2) {
+        let want: Vec<(u64, f32)> = rows
+            .iter()
+            .filter_map(|r| {
+                r[c].parse::<f64>().ok().filter(|v| v.is_finite()).map(|v| (r[0].parse().unwrap(), v as f32))
+            })
+            .collect();
+        let got: Vec<(u64, f32)> = tb[*key]
+            .as_array()
+            .map(|a| a.iter().map(|p| (p[0].as_u64().unwrap(), p[1].as_f64().unwrap() as f32)).collect())
+            .unwrap_or_default();
+        assert_eq!(got, want, "TensorBoard's {key}");
+        checked += want.len();
+    }
+    assert!(checked > 20 && tb["charts/episodic_return"].as_array().is_some_and(|a| a.len() == 2), "{tb}");
+}
+
 #[test]
 fn ctrl_c_stops_training_with_a_checkpoint_that_resume_continues() {
     let dir = std::env::temp_dir().join(format!("gpugym-cli-sigint-{}", std::process::id()));
@@ -310,10 +373,16 @@ fn same_seed_same_training_other_seed_other_training() {
         assert_eq!(code, 0, "{err}");
         let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
         std::fs::remove_dir_all(&dir).ok();
-        let sps = csv.lines().next().unwrap().split(',').position(|h| h == "charts/SPS").unwrap();
+        // Every column but the two wall-clock ones.
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let timing: Vec<usize> =
+            ["charts/SPS", "time/time_elapsed"].iter().map(|k| header.iter().position(|h| h == k).unwrap()).collect();
         csv.lines()
             .skip(1)
-            .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != sps).map(|(_, v)| v).collect::<Vec<_>>().join(","))
+            .map(|l| {
+                let cells = l.split(',').enumerate().filter(|(i, _)| !timing.contains(i));
+                cells.map(|(_, v)| v).collect::<Vec<_>>().join(",")
+            })
             .collect()
     };
     let a = run("5", "a");

@@ -109,7 +109,7 @@ pub fn run(a: PlotArgs) -> Result<()> {
         XAxis::Wall => "minutes of training",
     };
     let title = format!("{} run(s), {} config(s)", runs.len(), groups.len());
-    draw(&a.out, &title, x_label, &[Panel { y_label, curves }])?;
+    draw(&a.out, &title, x_label, &[Panel { y_label, curves }], None)?;
     eprintln!("wrote {} ({} runs in {} groups)", a.out.display(), runs.len(), groups.len());
     Ok(())
 }

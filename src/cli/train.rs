@@ -152,6 +152,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
     // The sampled policy too: it is what the training curve measures, and a pixel policy
     // can act well sampled before its argmax does.
     let sampled = gpugym::learn::evaluate(policy.as_ref(), &cfg, &sim, cfg.run.eval_episodes, true)?;
+    let page = gpugym::learn::report::write_report(&run, &cfg, &[report.clone(), sampled.clone()])?;
+    println!("  report:     {} (open it in a browser)", page.display());
+    println!("  tensorboard: tensorboard --logdir {}", run.path.display());
     for r in [&report, &sampled] {
         println!("  evaluation: {}", r.summary());
     }

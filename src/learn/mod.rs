@@ -9,7 +9,8 @@
 //! - [`optim`], [`stats`]: global-norm gradient clipping, running moments;
 //! - [`policy`]: the [`Policy`] seam that [`eval`] (evaluation, GIFs) uses;
 //! - [`config`]: the run config, whose algorithm table picks the trainer;
-//! - [`checkpoint`], [`run`], [`plot`]: checkpoints, run directories and metrics, curves;
+//! - [`checkpoint`], [`run`], [`plot`], [`tensorboard`], [`report`]: checkpoints, run
+//!   directories and metrics, curves, TensorBoard event files, `report.html`;
 //! - [`trainer`]: the [`Trainer`] interface `gpugym train` drives, where the simulator runs
 //!   ([`SimBackend`]), burn's wgpu device on the simulator's GPU; here: [`open_trainer`] and
 //!   [`train_until`], the loop that drives it.
@@ -29,8 +30,10 @@ pub mod optim;
 pub mod plot;
 pub mod policy;
 pub mod ppo;
+pub mod report;
 pub mod run;
 pub mod stats;
+pub mod tensorboard;
 pub mod trainer;
 
 pub use eval::{EvalReport, evaluate, record_gif};

@@ -35,6 +35,64 @@ pub struct Panel {
     pub curves: Vec<Curve>,
 }
 
+/// A second x axis along the top of the first panel, labelled by interpolating `at`'s
+/// `(x, value)` pairs (wall-clock seconds at each decision count, for a run's curve).
+#[derive(Clone, Debug, Default)]
+pub struct TopAxis {
+    pub label: String,
+    pub at: Vec<(f64, f64)>,
+}
+
+impl TopAxis {
+    /// Wall-clock time against `x`, from a run's rows.
+    pub fn wall_time(x: &[f64], seconds: &[f64]) -> Self {
+        let at: Vec<(f64, f64)> =
+            x.iter().zip(seconds).map(|(&a, &b)| (a, b)).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        Self { label: "wall-clock time".into(), at }
+    }
+
+    fn value(&self, x: f64) -> f64 {
+        let i = self.at.partition_point(|p| p.0 < x);
+        match (i.checked_sub(1).and_then(|j| self.at.get(j)), self.at.get(i)) {
+            (Some(a), Some(b)) if b.0 > a.0 => a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0),
+            (Some(a), None) => a.1,
+            (_, Some(b)) => b.1 * (x / b.0).clamp(0.0, 1.0),
+            _ => f64::NAN,
+        }
+    }
+}
+
+/// A clock reading for axis labels: `42 s`, `3.5 min`, `1.25 h`.
+pub fn clock_label(seconds: f64) -> String {
+    if !seconds.is_finite() {
+        String::new()
+    } else if seconds < 10.0 {
+        format!("{seconds:.1} s")
+    } else if seconds < 120.0 {
+        format!("{seconds:.0} s")
+    } else if seconds < 7200.0 {
+        format!("{:.1} min", seconds / 60.0)
+    } else {
+        format!("{:.2} h", seconds / 3600.0)
+    }
+}
+
+/// An axis tick: `250k`, `1.5M`, `0.25`, `-120`, without trailing zeros.
+pub fn tick(v: f64) -> String {
+    let trim = |s: String| if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s };
+    let a = v.abs();
+    if a >= 1e6 {
+        format!("{}M", trim(format!("{:.2}", v / 1e6)))
+    } else if a >= 1e3 {
+        format!("{}k", trim(format!("{:.1}", v / 1e3)))
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        let t = trim(format!("{v:.3}"));
+        if t == "-0" { "0".into() } else { t }
+    }
+}
+
 /// A moving average over `window` points (centred), for the line drawn over raw points.
 pub fn smooth(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
     let pts: Vec<(f64, f64)> = points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
@@ -62,8 +120,9 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Draw `panels` stacked under `title`, sharing the x axis `x_label`, into a PNG at `path`.
-pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result<()> {
+/// Draw `panels` stacked under `title`, sharing the x axis `x_label` (and `top`, along the
+/// first panel's top), into a PNG at `path`.
+pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel], top: Option<&TopAxis>) -> Result<()> {
     font()?;
     let (w, h) = (900u32, 300 + 260 * panels.len().max(1) as u32);
     let mut buf = vec![255u8; (w * h * 3) as usize];
@@ -82,18 +141,38 @@ pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result
                 .iter()
                 .flat_map(|c| c.line.iter().chain(&c.raw).map(|p| p.1).chain(c.band.iter().flat_map(|b| [b.1, b.2])));
             let (y0, y1) = range(ys);
+            let top = top.filter(|_| k == 0);
             let mut chart = ChartBuilder::on(area)
                 .margin(12)
                 .x_label_area_size(if k + 1 == panels.len() { 44 } else { 28 })
+                .top_x_label_area_size(if top.is_some() { 44 } else { 0 })
                 .y_label_area_size(90)
                 .build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| err(e.to_string()))?
+                .set_secondary_coord(x0..x1, y0..y1);
+            let fmt = |v: &f64| tick(*v);
             let mut mesh = chart.configure_mesh();
-            mesh.y_desc(panel.y_label.as_str()).label_style(("sans-serif", 14)).axis_desc_style(("sans-serif", 16));
+            mesh.y_desc(panel.y_label.as_str())
+                .x_label_formatter(&fmt)
+                .y_label_formatter(&fmt)
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 16));
             if k + 1 == panels.len() {
                 mesh.x_desc(x_label);
             }
             mesh.draw().map_err(|e| err(e.to_string()))?;
+            if let Some(t) = top {
+                let when = |v: &f64| clock_label(t.value(*v));
+                chart
+                    .configure_secondary_axes()
+                    .x_desc(t.label.as_str())
+                    .x_label_formatter(&when)
+                    .y_labels(0)
+                    .label_style(("sans-serif", 14))
+                    .axis_desc_style(("sans-serif", 16))
+                    .draw()
+                    .map_err(|e| err(e.to_string()))?;
+            }
             for (i, c) in panel.curves.iter().enumerate() {
                 let color = Palette99::pick(i).to_rgba();
                 if !c.band.is_empty() {
@@ -143,9 +222,13 @@ pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result
     super::checkpoint::write_atomic(path, &bytes)
 }
 
-/// Wall-clock seconds of training at each row, rebuilt from `charts/SPS` (each iteration's
-/// decisions over its rate; checkpoints and plots between iterations are not counted).
+/// Wall-clock seconds of the run at each row: its `time/time_elapsed` column; for a file
+/// written before that column existed, rebuilt from `charts/SPS` (each iteration's decisions
+/// over its rate).
 pub fn wall_seconds(m: &MetricsFile) -> Vec<f64> {
+    if m.columns.iter().any(|c| c == super::run::TIME_KEY) {
+        return m.series("global_step", super::run::TIME_KEY).iter().map(|p| p.1).collect();
+    }
     let steps = m.series("global_step", "charts/SPS");
     let mut prev = 0.0;
     let mut t = 0.0;
@@ -173,7 +256,9 @@ pub fn write_run_curve(path: &Path, title: &str, metric: Option<&str>, m: &Metri
         None => Panel { y_label: "episode length".into(), curves: vec![curve("charts/episodic_length")] },
     };
     let panels = [Panel { y_label: "episodic return".into(), curves: vec![curve("charts/episodic_return")] }, second];
-    let minutes = wall_seconds(m).last().copied().unwrap_or(0.0) / 60.0;
-    let x = format!("decisions (all instances; {minutes:.1} min of training)");
-    draw(path, title, &x, &panels)
+    let wall = wall_seconds(m);
+    let steps: Vec<f64> = m.series("global_step", "update").iter().map(|p| p.0).collect();
+    let top = TopAxis::wall_time(&steps, &wall);
+    let x = format!("decisions (all instances; {} of training)", clock_label(wall.last().copied().unwrap_or(0.0)));
+    draw(path, title, &x, &panels, Some(&top))
 }

@@ -5,9 +5,13 @@
 //! runs/<env>-<unix time>/
 //!   config.toml      the resolved TrainConfig
 //!   metrics.csv      global_step, update, then one column per metric key ever logged
+//!                    (and `time/time_elapsed`: wall-clock seconds of the run, resumes added)
+//!   events.out.tfevents.*  the same rows for TensorBoard (`tensorboard --logdir runs`)
 //!   curve.png        return and the env's metric against decisions, redrawn at every checkpoint
 //!   checkpoint.bin   see `learn::checkpoint`
 //!   eval.json        the final evaluation
+//!   episode.gif      one evaluation episode
+//!   report.html      all of it on one self-contained page (see `learn::report`)
 //! ```
 
 use super::config::TrainConfig;
@@ -34,12 +38,20 @@ impl Metrics {
 
 const FIRST: &str = "global_step,update";
 
+/// The wall-clock column every row gets: seconds since the run started, the time of earlier
+/// sessions of a resumed run included (Stable-Baselines3's key).
+pub const TIME_KEY: &str = "time/time_elapsed";
+
 /// A run directory being written.
 pub struct RunDir {
     pub path: PathBuf,
     /// The metric columns of `metrics.csv` after its first two (read from the file on
     /// resume).
     columns: Option<Vec<String>>,
+    /// Seconds the run had taken before this session (the last row's [`TIME_KEY`]).
+    earlier_seconds: f64,
+    started: std::time::Instant,
+    events: Option<super::tensorboard::EventWriter>,
 }
 
 impl RunDir {
@@ -61,7 +73,7 @@ impl RunDir {
         }
         std::fs::create_dir_all(&path).map_err(|e| Error::io(&path, e))?;
         super::checkpoint::write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
-        Ok(Self { path, columns: None })
+        Ok(Self::at(path))
     }
 
     /// Reopen an existing run (for `--resume` and `eval`): metrics are appended.
@@ -70,7 +82,11 @@ impl RunDir {
             return Err(Error::Config(format!("{}: no such run directory", path.display())));
         }
         let cfg = TrainConfig::load(&path.join("config.toml"), &[])?;
-        Ok((Self { path: path.to_path_buf(), columns: None }, cfg))
+        Ok((Self::at(path.to_path_buf()), cfg))
+    }
+
+    fn at(path: PathBuf) -> Self {
+        Self { path, columns: None, earlier_seconds: 0.0, started: std::time::Instant::now(), events: None }
     }
 
     pub fn checkpoint_path(&self) -> PathBuf {
@@ -83,13 +99,29 @@ impl RunDir {
 
     /// Append one row to `metrics.csv`. The columns are the union of every key logged so
     /// far: a key seen for the first time adds a column (the file is rewritten with it, the
-    /// earlier rows left empty there); a key a row lacks is left empty in that row.
+    /// earlier rows left empty there); a key a row lacks is left empty in that row. Each row
+    /// gets [`TIME_KEY`] too, and goes to the TensorBoard event file as well.
     pub fn log(&mut self, m: &Metrics) -> Result<()> {
         let file = self.metrics_path();
         let exists = file.exists();
         if self.columns.is_none() {
-            self.columns = Some(if exists { read_metrics(&file)?.columns } else { Vec::new() });
+            let old = if exists { Some(read_metrics(&file)?) } else { None };
+            self.earlier_seconds = old
+                .as_ref()
+                .and_then(|m| m.series("global_step", TIME_KEY).last().map(|p| p.1))
+                .filter(|t| t.is_finite())
+                .unwrap_or(0.0);
+            self.columns = Some(old.map(|m| m.columns).unwrap_or_default());
         }
+        let mut m = m.clone();
+        m.values.push((TIME_KEY, self.earlier_seconds + self.started.elapsed().as_secs_f64()));
+        if self.events.is_none() {
+            self.events = Some(super::tensorboard::EventWriter::create(&self.path)?);
+        }
+        if let Some(events) = self.events.as_mut() {
+            events.scalars(m.global_step, &m.values)?;
+        }
+        let m = &m;
         let cols = self.columns.as_mut().unwrap_or_else(|| unreachable!("columns set above"));
         let fresh: Vec<String> = m.values.iter().map(|(k, _)| k.to_string()).filter(|k| !cols.contains(k)).collect();
         let grown = !fresh.is_empty();
@@ -195,17 +227,28 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("gpugym-metrics-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        let mut run = RunDir { path: dir.clone(), columns: None };
+        let mut run = RunDir::at(dir.clone());
         let row = |step, values: Vec<(&'static str, f64)>| Metrics { global_step: step, update: step as usize, values };
         run.log(&row(1, vec![("a", 1.0), ("b", 2.0)])).unwrap();
         run.log(&row(2, vec![("a", 3.0), ("c", 4.5)])).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(20));
         run.log(&row(3, vec![("b", 5.0)])).unwrap();
         // Reopened (a resumed run), a new key still widens the file.
-        let mut again = RunDir { path: dir.clone(), columns: None };
+        let mut again = RunDir::at(dir.clone());
         again.log(&row(4, vec![("d", 6.0)])).unwrap();
         let text = std::fs::read_to_string(run.metrics_path()).unwrap();
-        assert_eq!(text, "global_step,update,a,b,c,d\n1,1,1,2,,\n2,2,3,,4.5,\n3,3,,5,,\n4,4,,,,6\n");
+        // Every row has the wall-clock column (the fifth, first seen in row 1); without it:
+        let without: Vec<String> = text
+            .lines()
+            .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 4).map(|(_, c)| c).collect::<Vec<_>>().join(","))
+            .collect();
+        assert_eq!(without.join("\n"), "global_step,update,a,b,c,d\n1,1,1,2,,\n2,2,3,,4.5,\n3,3,,5,,\n4,4,,,,6");
         let m = read_metrics(&run.metrics_path()).unwrap();
+        assert_eq!(m.columns[2], TIME_KEY);
+        // Increasing, and the reopened run goes on from the time already taken (a fresh
+        // clock would start near 0 again).
+        let t: Vec<f64> = m.series("global_step", TIME_KEY).iter().map(|p| p.1).collect();
+        assert!(t.windows(2).all(|w| w[1] >= w[0]) && t[3] >= 0.02, "{t:?}");
         assert_eq!(m.series("update", "c")[1], (2.0, 4.5));
         assert!(m.series("update", "c")[0].1.is_nan());
         // A damaged file is an error naming the file and the line.
