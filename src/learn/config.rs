@@ -1,7 +1,9 @@
-//! What `gpugym train --config` reads: an `[env]` table, one algorithm table (`[ppo]`) that
-//! picks the trainer, and a `[run]` table.
+//! What `gpugym train --config` reads: an `[env]` table, one algorithm table (`[ppo]`,
+//! `[sac]`, `[dqn]`) that picks the trainer, and a `[run]` table.
 
+use super::dqn::config::DqnConfig;
 use super::ppo::config::PpoConfig;
+use super::sac::config::SacConfig;
 use crate::config::EnvConfig;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -24,11 +26,21 @@ pub struct RunConfig {
     /// that one config is sized for 2 CPU cores and scales up where a GPU is. The run
     /// directory's `config.toml` holds the values after they were applied.
     pub gpu_set: Vec<String>,
+    /// Off-policy learners: write the replay buffer beside each checkpoint (`replay.bin`), so
+    /// that `--resume` continues with it (SB3's `save_replay_buffer`, separate there too).
+    pub save_replay: bool,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
-        Self { seed: 1, eval_episodes: 100, checkpoint_every: 10, eval_set: Vec::new(), gpu_set: Vec::new() }
+        Self {
+            seed: 1,
+            eval_episodes: 100,
+            checkpoint_every: 10,
+            eval_set: Vec::new(),
+            gpu_set: Vec::new(),
+            save_replay: true,
+        }
     }
 }
 
@@ -38,16 +50,20 @@ impl Default for RunConfig {
 #[derive(Clone, Debug, PartialEq)]
 pub enum AlgoConfig {
     Ppo(PpoConfig),
+    Sac(SacConfig),
+    Dqn(DqnConfig),
 }
 
 /// Every algorithm table a config may hold (exactly one of them).
-pub const ALGORITHMS: &[&str] = &["ppo"];
+pub const ALGORITHMS: &[&str] = &["ppo", "sac", "dqn"];
 
 impl AlgoConfig {
     /// The table's name.
     pub fn name(&self) -> &'static str {
         match self {
             AlgoConfig::Ppo(_) => "ppo",
+            AlgoConfig::Sac(_) => "sac",
+            AlgoConfig::Dqn(_) => "dqn",
         }
     }
 
@@ -55,6 +71,8 @@ impl AlgoConfig {
         let err = |e: toml::de::Error| Error::Config(format!("[{name}]: {}", e.message()));
         let cfg = match name {
             "ppo" => AlgoConfig::Ppo(value.try_into().map_err(err)?),
+            "sac" => AlgoConfig::Sac(value.try_into().map_err(err)?),
+            "dqn" => AlgoConfig::Dqn(value.try_into().map_err(err)?),
             other => return Err(Error::Config(format!("[{other}]: this build has no trainer for it"))),
         };
         cfg.validate()?;
@@ -64,6 +82,8 @@ impl AlgoConfig {
     pub fn validate(&self) -> Result<()> {
         match self {
             AlgoConfig::Ppo(c) => c.validate(),
+            AlgoConfig::Sac(c) => c.validate(),
+            AlgoConfig::Dqn(c) => c.validate(),
         }
     }
 
@@ -71,6 +91,8 @@ impl AlgoConfig {
     pub fn num_envs(&self) -> usize {
         match self {
             AlgoConfig::Ppo(c) => c.num_envs,
+            AlgoConfig::Sac(c) => c.num_envs,
+            AlgoConfig::Dqn(c) => c.num_envs,
         }
     }
 
@@ -79,6 +101,8 @@ impl AlgoConfig {
     pub fn total_steps(&self) -> u64 {
         match self {
             AlgoConfig::Ppo(c) => c.num_updates() as u64 * c.batch_size() as u64,
+            AlgoConfig::Sac(c) => c.total_steps(),
+            AlgoConfig::Dqn(c) => c.total_steps(),
         }
     }
 
@@ -86,6 +110,7 @@ impl AlgoConfig {
     pub fn ppo(&self) -> Option<&PpoConfig> {
         match self {
             AlgoConfig::Ppo(c) => Some(c),
+            _ => None,
         }
     }
 }
@@ -188,6 +213,8 @@ impl Serialize for TrainConfig {
         t.serialize_field("env", &self.env)?;
         match &self.algo {
             AlgoConfig::Ppo(c) => t.serialize_field("ppo", c)?,
+            AlgoConfig::Sac(c) => t.serialize_field("sac", c)?,
+            AlgoConfig::Dqn(c) => t.serialize_field("dqn", c)?,
         }
         t.serialize_field("run", &self.run)?;
         t.end()

@@ -302,6 +302,28 @@ impl TanhGaussian {
         mean.tanh() * self.row(&self.scale, n, &device) + self.row(&self.bias, n, &device)
     }
 
+    /// Env actions on the host from `n` rows of actor outputs `[n, 2d]` (means, then raw log
+    /// stds): `tanh(mean + std * eps) * scale + bias` with host normals, or with
+    /// [`Sampling::Mode`] `tanh(mean) * scale + bias`. The same arithmetic as
+    /// [`TanhGaussian::rsample`] / [`TanhGaussian::mode`] (the tests compare them).
+    pub fn act_host(&self, out: &[f32], n: usize, mut mode: Sampling<'_>) -> Vec<f32> {
+        let d = self.action_dim();
+        let span = Self::LOG_STD_MAX - Self::LOG_STD_MIN;
+        let mut actions = Vec::with_capacity(n * d);
+        for row in out.chunks_exact(2 * d).take(n) {
+            for j in 0..d {
+                let mut x = row[j];
+                if let Sampling::Sample(r) = &mut mode {
+                    let log_std = (row[d + j].tanh() + 1.0) * 0.5 * span + Self::LOG_STD_MIN;
+                    let (u1, u2): (f32, f32) = (r.random::<f32>().max(1e-12), r.random());
+                    x += log_std.exp() * (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
+                }
+                actions.push(x.tanh() * self.scale[j] + self.bias[j]);
+            }
+        }
+        actions
+    }
+
     /// Host standard normals `[n, d]` for [`TanhGaussian::rsample`] (Box-Muller, as the
     /// Gaussian's host sampler draws them).
     pub fn host_eps(&self, n: usize, rng: &mut StdRng, device: &Device) -> Tensor<2> {
@@ -456,6 +478,20 @@ mod tests {
         let raw = Tensor::<2>::from_data(TensorData::new(vec![-100.0f32, 0.0, 100.0], [1, 3]), &device);
         let b = TanhGaussian::bound_log_std(raw).into_data().try_to_vec::<f32>().unwrap();
         assert!((b[0] + 5.0).abs() < 1e-5 && (b[1] + 1.5).abs() < 1e-5 && (b[2] - 2.0).abs() < 1e-5, "{b:?}");
+        // The host sampler (acting) draws host_eps's normals and squashes as rsample / mode.
+        let out = [0.1f32, -0.7, 0.3, 1.5, -2.0, 0.2];
+        let t = |v: [f32; 3]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [3, 1]), &device);
+        let (mean, raw) = (t([0.1, 0.3, -2.0]), t([-0.7, 1.5, 0.2]));
+        let eps = d.host_eps(3, &mut StdRng::seed_from_u64(5), &device);
+        let (want, _) = d.rsample(mean.clone(), TanhGaussian::bound_log_std(raw), eps);
+        let got = d.act_host(&out, 3, Sampling::Sample(&mut StdRng::seed_from_u64(5)));
+        let modes = d.act_host(&out, 3, Sampling::Mode);
+        for (g, w) in got.iter().zip(want.into_data().try_to_vec::<f32>().unwrap()) {
+            assert!((g - w).abs() < 1e-4, "host {g} vs rsample {w}");
+        }
+        for (g, w) in modes.iter().zip(d.mode(mean).into_data().try_to_vec::<f32>().unwrap()) {
+            assert!((g - w).abs() < 1e-5, "host mode {g} vs mode {w}");
+        }
     }
 
     /// The three views of one distribution agree: the host sampler's log-probabilities equal

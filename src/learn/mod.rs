@@ -13,25 +13,31 @@
 //!   directories and metrics, curves, TensorBoard event files, `report.html`;
 //! - [`trainer`]: the [`Trainer`] interface `gpugym train` drives, where the simulator runs
 //!   ([`SimBackend`]), burn's wgpu device on the simulator's GPU; here: [`open_trainer`] and
-//!   [`train_until`], the loop that drives it.
+//!   [`train_until`], the loop that drives it;
+//! - [`replay`], [`offpolicy`]: the replay buffer and what the off-policy learners share.
 //!
-//! The algorithms are siblings on top: [`ppo`]. Adding one is a folder beside it, a variant
-//! of [`config::AlgoConfig`] and an arm in [`open_trainer`] (see `ARCHITECTURE.md`). The
+//! The algorithms are siblings on top: [`ppo`], [`sac`], [`dqn`]. Adding one is a folder
+//! beside them, a variant of [`config::AlgoConfig`] and an arm in [`open_trainer`] (see
+//! `ARCHITECTURE.md`). The
 //! device is chosen by the caller (the binary): library code never picks one.
 
 pub mod checkpoint;
 pub mod config;
 pub mod device;
 pub mod dist;
+pub mod dqn;
 pub mod eval;
 pub mod nets;
 pub mod obs;
+pub mod offpolicy;
 pub mod optim;
 pub mod plot;
 pub mod policy;
 pub mod ppo;
+pub mod replay;
 pub mod report;
 pub mod run;
+pub mod sac;
 pub mod stats;
 pub mod tensorboard;
 pub mod trainer;
@@ -57,13 +63,20 @@ pub fn open_trainer(
     resume: bool,
 ) -> Result<Box<dyn Trainer>> {
     let ck = if resume { Some(read_checkpoint(cfg, run)?) } else { None };
+    let replay = resume.then(|| run.replay_path());
     Ok(match &cfg.algo {
         AlgoConfig::Ppo(_) => Box::new(ppo::Ppo::open(cfg, sim, device, ck.as_ref())?),
+        AlgoConfig::Sac(_) => Box::new(sac::Sac::open(cfg, sim, device, ck.as_ref(), replay)?),
+        AlgoConfig::Dqn(_) => Box::new(dqn::Dqn::open(cfg, sim, device, ck.as_ref(), replay)?),
     })
 }
 
-/// Write the trainer's checkpoint atomically, with its algorithm and config.
+/// Write the trainer's checkpoint atomically, with its algorithm and config (and, for an
+/// off-policy learner with `run.save_replay`, its replay buffer first, beside it).
 pub fn save_checkpoint(trainer: &dyn Trainer, cfg: &TrainConfig, run: &RunDir) -> Result<()> {
+    if cfg.run.save_replay {
+        trainer.save_replay(&run.replay_path(), &cfg.to_toml())?;
+    }
     let ck = Checkpoint { algorithm: trainer.algorithm().into(), config: cfg.to_toml(), learner: trainer.save()? };
     ck.write(&run.checkpoint_path())
 }

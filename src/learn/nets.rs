@@ -17,10 +17,23 @@ pub fn layer_init(d_in: usize, d_out: usize, gain: f64, device: &Device) -> Line
     }
 }
 
-/// Tanh MLP: `d_in -> hidden... -> d_out`, the last layer linear with gain `out_gain`.
+/// The hidden layers' nonlinearity of an [`Mlp`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Activation {
+    /// CleanRL's `ppo.py` (actor-critics, orthogonal init).
+    #[default]
+    Tanh,
+    /// CleanRL's `sac_continuous_action.py` and `dqn.py` (PyTorch's default init).
+    Relu,
+}
+
+/// MLP: `d_in -> hidden... -> d_out`, the hidden layers tanh ([`Mlp::new`]) or ReLU
+/// ([`Mlp::relu`]), the last linear.
 #[derive(Module, Debug)]
 pub struct Mlp {
     pub layers: Vec<Linear>,
+    #[module(skip)]
+    pub activation: Activation,
 }
 
 impl Mlp {
@@ -34,7 +47,17 @@ impl Mlp {
         dims.extend_from_slice(hidden);
         let mut layers: Vec<Linear> = dims.windows(2).map(|w| layer_init(w[0], w[1], SQRT2, device)).collect();
         layers.push(layer_init(*dims.last().unwrap_or(&d_in), d_out, out_gain, device));
-        Self { layers }
+        Self { layers, activation: Activation::Tanh }
+    }
+
+    /// A ReLU MLP with PyTorch's default `nn.Linear` init (weights and biases uniform in
+    /// `+-1/sqrt(d_in)`, burn's `LinearConfig` default), as CleanRL's SAC and DQN networks.
+    pub fn relu(d_in: usize, hidden: &[usize], d_out: usize, device: &Device) -> Self {
+        let mut dims = vec![d_in];
+        dims.extend_from_slice(hidden);
+        dims.push(d_out);
+        let layers = dims.windows(2).map(|w| burn::nn::LinearConfig::new(w[0], w[1]).init(device)).collect();
+        Self { layers, activation: Activation::Relu }
     }
 
     /// `[batch, d_in] -> [batch, d_out]`.
@@ -43,10 +66,13 @@ impl Mlp {
         for (i, l) in self.layers.iter().enumerate() {
             x = l.forward(x);
             if i < last {
-                // tanh(x) = 2 sigmoid(2x) - 1: flex's sigmoid (through exp) is 2.5x faster
-                // than its tanh (through libm's expm1f), forward and backward; tanh was
-                // half of a CartPole run's time.
-                x = sigmoid(x.mul_scalar(2.0)).mul_scalar(2.0).sub_scalar(1.0);
+                x = match self.activation {
+                    // tanh(x) = 2 sigmoid(2x) - 1: flex's sigmoid (through exp) is 2.5x faster
+                    // than its tanh (through libm's expm1f), forward and backward; tanh was
+                    // half of a CartPole run's time.
+                    Activation::Tanh => sigmoid(x.mul_scalar(2.0)).mul_scalar(2.0).sub_scalar(1.0),
+                    Activation::Relu => relu(x),
+                };
             }
         }
         x
@@ -320,18 +346,7 @@ impl ActorCritic {
     /// field order (the order a first `valid()` would have used), so that no draw happens
     /// later, beside another thread's.
     pub fn seeded(seed: u64, device: &Device, build: impl FnOnce(&Device) -> Self) -> Self {
-        struct Touch;
-        impl burn::module::ModuleVisitor for Touch {
-            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-                let _ = param.val();
-            }
-        }
-        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _one_at_a_time = INIT.lock().unwrap_or_else(|p| p.into_inner());
-        device.seed(seed);
-        let model = build(device);
-        model.visit(&mut Touch);
-        model
+        seeded(seed, device, build)
     }
 
     /// Floats per observation of a state-observation agent.
@@ -390,6 +405,23 @@ fn fast_tanh(x: f32) -> f32 {
     1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
 }
 
+/// Build a module with the device's RNG seeded first (see [`ActorCritic::seeded`]), for
+/// every learner's networks.
+pub fn seeded<M: Module>(seed: u64, device: &Device, build: impl FnOnce(&Device) -> M) -> M {
+    struct Touch;
+    impl burn::module::ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = INIT.lock().unwrap_or_else(|p| p.into_inner());
+    device.seed(seed);
+    let model = build(device);
+    model.visit(&mut Touch);
+    model
+}
+
 /// A copy of an MLP's weights on the host, for rollout inference of state policies: a
 /// 4-envs x 64-64 forward is a few thousand multiply-adds, far less than the per-op cost
 /// of a dozen burn tensor ops (CartPole's 125k rollout steps). Same arithmetic as
@@ -398,6 +430,7 @@ fn fast_tanh(x: f32) -> f32 {
 pub struct HostMlp {
     /// Per layer: weight `[d_in, d_out]` row-major, bias `[d_out]`.
     layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
+    activation: Activation,
 }
 
 impl HostMlp {
@@ -415,7 +448,7 @@ impl HostMlp {
                 (to_vec(l.weight.val()), b, d_in, d_out)
             })
             .collect();
-        Self { layers }
+        Self { layers, activation: mlp.activation }
     }
 
     /// `[n, d_in]` -> `[n, d_out]`.
@@ -433,7 +466,10 @@ impl HostMlp {
                     }
                 }
                 if li < last {
-                    out.iter_mut().for_each(|v| *v = fast_tanh(*v));
+                    match self.activation {
+                        Activation::Tanh => out.iter_mut().for_each(|v| *v = fast_tanh(*v)),
+                        Activation::Relu => out.iter_mut().for_each(|v| *v = v.max(0.0)),
+                    }
                 }
             }
             cur = next;

@@ -9,6 +9,7 @@
 //!   events.out.tfevents.*  the same rows for TensorBoard (`tensorboard --logdir runs`)
 //!   curve.png        return and the env's metric against decisions, redrawn at every checkpoint
 //!   checkpoint.bin   see `learn::checkpoint`
+//!   replay.bin       the replay buffer of an off-policy run (`run.save_replay`)
 //!   eval.json        the final evaluation
 //!   episode.gif      one evaluation episode
 //!   report.html      all of it on one self-contained page (see `learn::report`)
@@ -91,6 +92,11 @@ impl RunDir {
 
     pub fn checkpoint_path(&self) -> PathBuf {
         self.path.join("checkpoint.bin")
+    }
+
+    /// The replay buffer of an off-policy run (`run.save_replay`).
+    pub fn replay_path(&self) -> PathBuf {
+        self.path.join("replay.bin")
     }
 
     pub fn metrics_path(&self) -> PathBuf {

@@ -26,6 +26,11 @@ pub trait Trainer {
     fn finished(&self) -> bool;
     /// The state a checkpoint keeps; the algorithm's constructor restores it.
     fn save(&self) -> Result<LearnerState>;
+    /// Write what the run needs beside the checkpoint to resume (an off-policy learner's
+    /// replay buffer) to `path`, atomically; `config` is the resolved config's TOML.
+    fn save_replay(&self, _path: &std::path::Path, _config: &str) -> Result<()> {
+        Ok(())
+    }
     /// The current policy, for evaluation and GIFs.
     fn policy(&self) -> Box<dyn Policy + '_>;
     /// Sample actions on the host and read every step back, where the rollout would stay

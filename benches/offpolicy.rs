@@ -1,0 +1,44 @@
+//! Gradient updates per second of SAC on burn's CPU backend (flex), from a filled replay
+//! buffer: the continuous update of Stable-Baselines3's SAC benchmark (batch 256, 256x256
+//! MLPs, twin critics + actor + alpha every update) on the planar quadcopter's 6 floats, and
+//! one discrete-SAC update on pixels (Nature-CNN torsos for the actor and both critics,
+//! batch 64). Run: `cargo bench --bench offpolicy`.
+
+use burn::prelude::*;
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use gpugym::learn::SimBackend;
+use gpugym::learn::config::TrainConfig;
+use gpugym::learn::sac::Sac;
+use rand::SeedableRng;
+use std::time::Duration;
+
+fn filled(toml: &str) -> Sac {
+    let cfg = TrainConfig::from_toml(toml, &[]).unwrap();
+    let mut sac = Sac::open(&cfg, &SimBackend::cpu(), &Device::flex().autodiff(), None, None).unwrap();
+    while sac.replay_len() < 2000 {
+        sac.iterate().unwrap();
+    }
+    sac
+}
+
+fn sac(c: &mut Criterion) {
+    let mut g = c.benchmark_group("sac_flex");
+    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(5));
+    g.throughput(Throughput::Elements(1));
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    let mut state = filled(
+        "[env]\nenv = \"quadcopter\"\n[env.params]\nmode = \"planar\"\n[sac]\nnum_envs = 8\nlearning_starts = 1000000000\n\
+         total_timesteps = 2000000000\nbatch_size = 256\nhidden = [256, 256]\npolicy_frequency = 1\n",
+    );
+    g.bench_function("continuous_update/batch256_256x256", |b| b.iter(|| state.update(&mut rng)));
+    let mut pixels = filled(
+        "[env]\nenv = \"pixel_lander\"\nobs = \"pixels\"\naction_repeat = 4\n[env.params]\naction_mode = \"discrete\"\n\
+         [sac]\nnum_envs = 16\nbuffer_size = 4000\nlearning_starts = 1000000000\ntotal_timesteps = 2000000000\nbatch_size = 64\n\
+         policy_frequency = 1\n",
+    );
+    g.bench_function("discrete_pixel_update/batch64_nature", |b| b.iter(|| pixels.update(&mut rng)));
+    g.finish();
+}
+
+criterion_group!(benches, sac);
+criterion_main!(benches);

@@ -1,0 +1,147 @@
+//! DQN's hyperparameters: the `[dqn]` table. Names and defaults are CleanRL's `dqn.py`;
+//! `gradient_steps` is Stable-Baselines3's, `double_q` van Hasselt et al.'s Double DQN.
+
+use crate::error::{Error, Result};
+use crate::learn::nets::CnnArch;
+use serde::{Deserialize, Serialize};
+
+/// The TD loss.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TdLoss {
+    /// Mean squared error (CleanRL's `dqn.py` and `dqn_atari.py`).
+    #[default]
+    Mse,
+    /// Huber with delta 1 (SB3's `smooth_l1_loss`, the Nature DQN's error clipping).
+    Huber,
+}
+
+/// DQN hyperparameters; defaults are CleanRL's `dqn.py`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DqnConfig {
+    /// Environment steps to train for (all instances together).
+    pub total_timesteps: u64,
+    pub learning_rate: f64,
+    /// Parallel instances; each batch step adds one transition per instance.
+    pub num_envs: usize,
+    /// Transitions the replay buffer holds (all instances together).
+    pub buffer_size: usize,
+    pub gamma: f32,
+    /// Target smoothing coefficient (1 = hard copies, CleanRL's default).
+    pub tau: f32,
+    /// The target network is updated every this many gradient updates (CleanRL counts env
+    /// steps: its 500 at `train_frequency` 10 are these 50).
+    pub target_network_frequency: u64,
+    pub batch_size: usize,
+    /// Epsilon of the epsilon-greedy policy, from `start_e` to `end_e` linearly over
+    /// `exploration_fraction` of `total_timesteps`.
+    pub start_e: f64,
+    pub end_e: f64,
+    pub exploration_fraction: f64,
+    /// Transitions collected before learning starts.
+    pub learning_starts: u64,
+    /// Batch steps between training phases.
+    pub train_frequency: usize,
+    /// Gradient updates per training phase (SB3).
+    pub gradient_steps: usize,
+    /// Double DQN: the online network picks the next action, the target network values it.
+    pub double_q: bool,
+    pub loss: TdLoss,
+    /// Hidden widths of the Q-network (state observations).
+    pub hidden: Vec<usize>,
+    /// Pixel observations: the convolutional torso (`dqn_atari.py`).
+    pub cnn: CnnArch,
+    /// Adam's epsilon (PyTorch's default 1e-8, as CleanRL).
+    pub adam_eps: f64,
+}
+
+impl Default for DqnConfig {
+    fn default() -> Self {
+        Self {
+            total_timesteps: 500_000,
+            learning_rate: 2.5e-4,
+            num_envs: 1,
+            buffer_size: 10_000,
+            gamma: 0.99,
+            tau: 1.0,
+            target_network_frequency: 50,
+            batch_size: 128,
+            start_e: 1.0,
+            end_e: 0.05,
+            exploration_fraction: 0.5,
+            learning_starts: 10_000,
+            train_frequency: 10,
+            gradient_steps: 1,
+            double_q: false,
+            loss: TdLoss::Mse,
+            hidden: vec![120, 84],
+            cnn: CnnArch::Nature,
+            adam_eps: 1e-8,
+        }
+    }
+}
+
+impl DqnConfig {
+    /// The budget in decisions: whole batch steps.
+    pub fn total_steps(&self) -> u64 {
+        self.total_timesteps / self.num_envs.max(1) as u64 * self.num_envs as u64
+    }
+
+    /// Epsilon after `global_step` transitions.
+    pub fn epsilon(&self, global_step: u64) -> f64 {
+        let duration = self.exploration_fraction * self.total_timesteps as f64;
+        crate::learn::offpolicy::linear_schedule(self.start_e, self.end_e, duration, global_step as f64)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |f: &str, m: String| Err(Error::invalid(format!("dqn.{f}"), m));
+        for (f, v) in
+            [("num_envs", self.num_envs), ("batch_size", self.batch_size), ("train_frequency", self.train_frequency)]
+        {
+            if v == 0 {
+                return bad(f, "0; expected >= 1".into());
+            }
+        }
+        if self.target_network_frequency == 0 {
+            return bad("target_network_frequency", "0; expected >= 1".into());
+        }
+        if self.total_steps() == 0 {
+            return bad(
+                "total_timesteps",
+                format!("{}; expected at least num_envs = {}", self.total_timesteps, self.num_envs),
+            );
+        }
+        if self.buffer_size < self.batch_size.max(self.num_envs) {
+            return bad(
+                "buffer_size",
+                format!(
+                    "{}; expected at least batch_size ({}) and num_envs ({})",
+                    self.buffer_size, self.batch_size, self.num_envs
+                ),
+            );
+        }
+        for (f, v) in [("learning_rate", self.learning_rate), ("adam_eps", self.adam_eps)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(f, format!("{v}; expected a finite value > 0"));
+            }
+        }
+        for (f, v) in
+            [("start_e", self.start_e), ("end_e", self.end_e), ("exploration_fraction", self.exploration_fraction)]
+        {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(f, format!("{v}; expected a value in [0, 1]"));
+            }
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return bad("gamma", format!("{}; expected a value in (0, 1]", self.gamma));
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return bad("tau", format!("{}; expected a value in (0, 1]", self.tau));
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,342 @@
+//! DQN (Mnih et al. 2015) as CleanRL's `dqn.py` / `dqn_atari.py` write it, on the whole
+//! batch: an epsilon-greedy policy fills the replay buffer (one transition per instance per
+//! batch step), and every `train_frequency` batch steps `gradient_steps` minibatch updates
+//! regress `Q(s, a)` on `r + gamma * max_a' Q_target(s', a')` (not bootstrapped where the
+//! episode terminated; a truncated one bootstraps from its final observation). Options: Double
+//! DQN (`double_q`), Huber loss, soft target updates (`tau < 1`).
+//!
+//! One iteration is `ceil(1000 / num_envs)` batch steps, one `metrics.csv` row.
+
+pub mod config;
+
+pub use config::{DqnConfig, TdLoss};
+
+use crate::envs::ActionSpace;
+use crate::envs::ObsMode;
+use crate::error::{Error, Result};
+use crate::learn::checkpoint::{Checkpoint, LearnerState};
+use crate::learn::config::TrainConfig;
+use crate::learn::dist::Sampling;
+use crate::learn::nets::{CNN_FEATURES, Cnn, HostMlp, Mlp, seeded};
+use crate::learn::obs::obs_len;
+use crate::learn::offpolicy::{
+    Collector, Counters, ITERATION_TRANSITIONS, load_module, module_bytes, polyak, tensor1, tensor2, updates_due,
+};
+use crate::learn::policy::Policy;
+use crate::learn::run::Metrics;
+use crate::learn::trainer::{SimBackend, Trainer};
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use rand::RngExt;
+use rand::rngs::StdRng;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The Q-network: `[b, obs] -> [b, |A|]`; pixels through a CNN torso and a linear head.
+#[derive(Module, Debug)]
+pub struct QNetwork {
+    pub cnn: Option<Cnn>,
+    pub head: Mlp,
+}
+
+impl QNetwork {
+    pub fn new(
+        obs_dim: usize,
+        hidden: &[usize],
+        actions: usize,
+        pixels: Option<crate::learn::nets::CnnArch>,
+        device: &Device,
+    ) -> Self {
+        match pixels {
+            Some(arch) => {
+                Self { cnn: Some(Cnn::new(arch, device)), head: Mlp::relu(CNN_FEATURES, &[], actions, device) }
+            }
+            None => Self { cnn: None, head: Mlp::relu(obs_dim, hidden, actions, device) },
+        }
+    }
+
+    pub fn forward(&self, obs: Tensor<2>) -> Tensor<2> {
+        let x = match &self.cnn {
+            Some(c) => c.forward(obs),
+            None => obs,
+        };
+        self.head.forward(x)
+    }
+}
+
+/// Q-values for acting: a host copy of a state network's MLP, or the burn network.
+enum QInfer {
+    Host(HostMlp),
+    Burn(Box<QNetwork>),
+}
+
+impl QInfer {
+    fn new(q: &QNetwork) -> Self {
+        if q.cnn.is_some() { QInfer::Burn(Box::new(q.valid())) } else { QInfer::Host(HostMlp::new(&q.head)) }
+    }
+
+    fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> Vec<f32> {
+        match self {
+            QInfer::Host(m) => m.forward(obs, n),
+            QInfer::Burn(q) => q
+                .forward(tensor2(obs.to_vec(), n, od, device).inner())
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap_or_default(),
+        }
+    }
+}
+
+fn argmax(row: &[f32]) -> usize {
+    row.iter().enumerate().fold(0, |b, (j, &v)| if v > row[b] { j } else { b })
+}
+
+/// Epsilon-greedy actions for `n` rows of Q-values.
+fn epsilon_greedy(q: &[f32], k: usize, eps: f64, rng: &mut StdRng) -> Vec<f32> {
+    q.chunks_exact(k)
+        .map(|row| if rng.random::<f64>() < eps { rng.random_range(0..k) } else { argmax(row) } as f32)
+        .collect()
+}
+
+/// The training state.
+pub struct Dqn {
+    pub cfg: DqnConfig,
+    device: Device,
+    pub q: QNetwork,
+    /// Without autodiff.
+    target: QNetwork,
+    optim: ModuleOptimizer,
+    col: Collector,
+    pub counters: Counters,
+    actions: usize,
+    od: usize,
+    infer: QInfer,
+    /// The last update's TD loss and mean Q of the taken actions.
+    last: Option<(Tensor<1>, Tensor<1>)>,
+}
+
+impl Dqn {
+    /// The learner for a run config, fresh or from a checkpoint (`replay`: the replay file to
+    /// restore before the first step).
+    pub fn open(
+        cfg: &TrainConfig,
+        sim: &SimBackend,
+        device: &Device,
+        ck: Option<&Checkpoint>,
+        replay: Option<PathBuf>,
+    ) -> Result<Self> {
+        let crate::learn::config::AlgoConfig::Dqn(c) = &cfg.algo else {
+            return Err(Error::Config(format!("[{}] is not DQN's table", cfg.algo.name())));
+        };
+        let counters: Counters = match ck {
+            Some(ck) => serde_json::from_value(ck.learner.state.clone())
+                .map_err(|e| Error::Config(format!("the checkpoint's DQN state: {e}")))?,
+            None => Counters { seed: cfg.run.seed, ..Counters::default() },
+        };
+        let env_seed = (cfg.run.seed as u32).wrapping_add(counters.iteration as u32);
+        let env = sim.make(&cfg.env, c.num_envs, env_seed)?;
+        let actions = match env.action_space() {
+            ActionSpace::Discrete(k) => *k as usize,
+            other => {
+                return Err(Error::Config(format!(
+                    "[dqn] needs a discrete action space; {}'s is {} (a discrete mode of the env, e.g. env.params.action_mode = \"discrete\", where it has one)",
+                    cfg.env.env,
+                    other.describe()
+                )));
+            }
+        };
+        let od = obs_len(env.as_ref());
+        let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
+        let q = seeded(cfg.run.seed, device, |d| QNetwork::new(env.obs_dim(), &c.hidden, actions, pixels, d));
+        let col = Collector::new(env, "dqn.buffer_size", c.buffer_size)?;
+        let mut dqn = Self {
+            cfg: c.clone(),
+            device: device.clone(),
+            target: q.valid(),
+            infer: QInfer::new(&q),
+            q,
+            optim: AdamConfig::new().with_epsilon(c.adam_eps as f32).init(),
+            col,
+            counters,
+            actions,
+            od,
+            last: None,
+        };
+        if let Some(ck) = ck {
+            dqn.q = load_module(dqn.q.clone(), &ck.learner, "q")?;
+            dqn.target = load_module(dqn.target.clone(), &ck.learner, "target")?;
+            let optim = ck.learner.part("optim", Path::new("checkpoint.bin"))?.to_vec();
+            let bad = |e: burn::store::RecordError| Error::Config(format!("checkpoint.bin, part `optim`: {e}"));
+            dqn.optim = dqn.optim.clone().from_bytes(burn::tensor::Bytes::from_bytes_vec(optim)).map_err(bad)?;
+            dqn.infer = QInfer::new(&dqn.q);
+        }
+        if let Some(path) = replay {
+            dqn.col.restore_later(path);
+        }
+        Ok(dqn)
+    }
+
+    fn update(&mut self, rng: &mut StdRng) {
+        let (c, d) = (&self.cfg, &self.device);
+        let (b, od, k) = (c.batch_size, self.od, self.actions);
+        let batch = self.col.replay.sample(b, rng);
+        let next = tensor2(batch.next_obs, b, od, d).inner();
+        let target_q = self.target.forward(next.clone()); // [b, k]
+        let next_value = if c.double_q {
+            let pick = self.q.valid().forward(next).argmax(1); // [b, 1]
+            target_q.gather(1, pick)
+        } else {
+            target_q.max_dim(1)
+        }
+        .reshape([b]);
+        let not_done = tensor1(batch.terminated, d).inner().neg().add_scalar(1.0);
+        let y = tensor1(batch.rewards, d).inner() + next_value * not_done.mul_scalar(c.gamma);
+        let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, k as i64 - 1)).collect();
+        let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), d);
+        let old = self.q.forward(tensor2(batch.obs, b, od, d)).gather(1, idx).reshape([b]);
+        let err = old.clone() - y;
+        let loss = match c.loss {
+            TdLoss::Mse => err.powf_scalar(2.0).mean(),
+            TdLoss::Huber => {
+                // 0.5 e^2 inside |e| < 1, |e| - 0.5 outside: with q = min(|e|, 1), 0.5 q^2 + (|e| - q).
+                let a = err.abs();
+                let q = a.clone().clamp_max(1.0);
+                (q.clone().powf_scalar(2.0).mul_scalar(0.5) + (a - q)).mean()
+            }
+        };
+        self.last = Some((loss.clone().detach(), old.detach().mean()));
+        let grads = GradientsParams::from_grads(loss.backward(), &self.q);
+        self.q = self.optim.step(c.learning_rate, self.q.clone(), grads);
+        self.counters.updates += 1;
+        if self.counters.updates.is_multiple_of(c.target_network_frequency) {
+            self.target = polyak(self.target.clone(), &self.q, c.tau);
+        }
+    }
+
+    pub fn iterate(&mut self) -> Result<Metrics> {
+        self.col.load_pending()?;
+        let c = self.cfg.clone();
+        let n = c.num_envs;
+        let mut rng = self.counters.rng();
+        let start = Instant::now();
+        let first = self.counters.global_step;
+        let mut eps = c.epsilon(self.counters.global_step);
+        for _ in 0..ITERATION_TRANSITIONS.div_ceil(n) {
+            if self.finished() {
+                break;
+            }
+            eps = c.epsilon(self.counters.global_step);
+            let actions = if self.counters.global_step < c.learning_starts {
+                self.col.random_actions(&mut rng)
+            } else {
+                let q = self.infer.forward(&self.col.obs, n, self.od, &self.device);
+                epsilon_greedy(&q, self.actions, eps, &mut rng)
+            };
+            self.col.step(&actions)?;
+            self.counters.global_step += n as u64;
+            let due = updates_due(
+                self.counters.global_step / n as u64,
+                self.counters.global_step,
+                c.learning_starts,
+                c.train_frequency,
+                c.gradient_steps,
+                self.col.replay.len(),
+                c.batch_size,
+            );
+            for _ in 0..due {
+                self.update(&mut rng);
+            }
+            if due > 0 {
+                self.infer = QInfer::new(&self.q);
+            }
+        }
+        self.counters.iteration += 1;
+        let secs = start.elapsed().as_secs_f64().max(1e-9);
+        let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>() as f64;
+        let (td, qv) = self.last.as_ref().map_or((f64::NAN, f64::NAN), |(l, q)| (scalar(l), scalar(q)));
+        let mut values = self.col.take_episodes();
+        values.extend([
+            ("charts/epsilon", eps),
+            ("charts/SPS", (self.counters.global_step - first) as f64 / secs),
+            ("losses/td_loss", td),
+            ("losses/q_values", qv),
+        ]);
+        Ok(Metrics { global_step: self.counters.global_step, update: self.counters.iteration, values })
+    }
+
+    pub fn finished(&self) -> bool {
+        self.counters.global_step >= self.cfg.total_steps()
+    }
+}
+
+/// A trained Q-network as evaluation sees it: greedy, or (sampled) epsilon-greedy at `end_e`.
+pub struct DqnPolicy {
+    infer: QInfer,
+    actions: usize,
+    od: usize,
+    eps: f64,
+    device: Device,
+}
+
+impl Policy for DqnPolicy {
+    fn act(&self, obs: &[f32], n: usize, mode: Sampling<'_>) -> Result<Vec<f32>> {
+        let q = self.infer.forward(obs, n, self.od, &self.device);
+        Ok(match mode {
+            Sampling::Mode => q.chunks_exact(self.actions).map(|r| argmax(r) as f32).collect(),
+            Sampling::Sample(rng) => epsilon_greedy(&q, self.actions, self.eps, rng),
+        })
+    }
+}
+
+impl Trainer for Dqn {
+    fn algorithm(&self) -> &'static str {
+        "dqn"
+    }
+
+    fn iterate(&mut self) -> Result<Metrics> {
+        Dqn::iterate(self)
+    }
+
+    fn iteration(&self) -> usize {
+        self.counters.iteration
+    }
+
+    fn global_step(&self) -> u64 {
+        self.counters.global_step
+    }
+
+    fn finished(&self) -> bool {
+        Dqn::finished(self)
+    }
+
+    fn save(&self) -> Result<LearnerState> {
+        let err = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
+        Ok(LearnerState {
+            state: serde_json::to_value(&self.counters).map_err(|e| Error::Config(format!("the DQN state: {e}")))?,
+            parts: vec![
+                ("q".into(), module_bytes(&self.q)?),
+                ("target".into(), module_bytes(&self.target)?),
+                ("optim".into(), self.optim.into_bytes().map_err(err)?.to_vec()),
+            ],
+        })
+    }
+
+    fn save_replay(&self, path: &Path, config: &str) -> Result<()> {
+        self.col.save_replay(path, config)
+    }
+
+    fn policy(&self) -> Box<dyn Policy + '_> {
+        Box::new(DqnPolicy {
+            infer: QInfer::new(&self.q),
+            actions: self.actions,
+            od: self.od,
+            eps: self.cfg.end_e,
+            device: self.device.clone(),
+        })
+    }
+
+    fn notes(&self) -> Vec<String> {
+        vec![self.col.replay.describe()]
+    }
+}

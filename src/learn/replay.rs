@@ -1,0 +1,535 @@
+//! The replay buffer of the off-policy learners (SAC, DQN), sized for a whole batch: each
+//! batch step adds one transition per instance, `[slot, instance]` in a ring of
+//! `buffer_size / num_envs` slots.
+//!
+//! State observations are stored as floats, the observation and the next one (the final
+//! observation where an episode ended, so that a truncated episode bootstraps from it).
+//!
+//! Pixel observations are stored as u8 and **each 64x64 frame once**: every instance has a
+//! ring of frames holding its episodes' frames in order (the reset frame, then one new frame
+//! per step, the final one included), and a transition keeps the index of its observation's
+//! newest frame and how many earlier frames of its episode exist (0-3). The stack of four is
+//! rebuilt at sampling time, padded with the episode's first frame as the env pads it; the
+//! next observation's stack is the same window one frame later. A 1M-transition pixel
+//! buffer takes about 4.3 GiB instead of the 30.5 GiB of two stacks per transition. An episode
+//! adds one frame more than it has steps (its reset frame), so the frame ring has an eighth
+//! more room than the transition ring; where very short episodes overrun even that, the
+//! oldest transitions whose frames were overwritten are skipped by the sampler.
+//!
+//! Sampling is uniform over the transitions held, from the caller's seeded RNG.
+
+use super::checkpoint::LearnerState;
+use super::nets::PIXEL_OBS;
+use crate::error::{Error, Result};
+use rand::RngExt;
+use rand::rngs::StdRng;
+
+/// Frames per observation stack, and bytes per frame.
+const STACK: usize = 4;
+const FRAME: usize = PIXEL_OBS / STACK;
+
+/// What the observations are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObsKind {
+    /// State vectors of this many floats.
+    State(usize),
+    /// `[4, 64, 64]` u8 stacks.
+    Pixels,
+}
+
+/// A sampled minibatch, as floats the networks take (pixels as 0..255).
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    pub obs: Vec<f32>,
+    pub next_obs: Vec<f32>,
+    /// `[b, action_dim]`: env actions (a discrete action as its index).
+    pub actions: Vec<f32>,
+    pub rewards: Vec<f32>,
+    /// 1 where the episode terminated (truncations bootstrap: 0).
+    pub terminated: Vec<f32>,
+}
+
+enum Store {
+    State { dim: usize, obs: Vec<f32>, next: Vec<f32> },
+    Frames(Frames),
+}
+
+struct Frames {
+    /// Frames per instance.
+    ring: usize,
+    /// `[ring, n, FRAME]`.
+    frames: Vec<u8>,
+    /// Frames written per instance (absolute count).
+    written: Vec<u64>,
+    /// Per transition: absolute index of its observation's newest frame, and how many earlier
+    /// frames of its episode there are (at most 3).
+    last: Vec<u64>,
+    back: Vec<u8>,
+    /// The current observation of each instance, as (newest frame, earlier frames).
+    cur: Vec<(u64, u8)>,
+}
+
+impl Frames {
+    fn append(&mut self, i: usize, n: usize, frame: &[u8]) -> u64 {
+        let idx = self.written[i];
+        let at = ((idx % self.ring as u64) as usize * n + i) * FRAME;
+        self.frames[at..at + FRAME].copy_from_slice(frame);
+        self.written[i] += 1;
+        idx
+    }
+
+    fn frame(&self, i: usize, n: usize, idx: u64) -> &[u8] {
+        let at = ((idx % self.ring as u64) as usize * n + i) * FRAME;
+        &self.frames[at..at + FRAME]
+    }
+
+    /// Whether every frame transition `k` (instance `i`) needs is still in the ring.
+    fn alive(&self, k: usize, i: usize) -> bool {
+        let oldest = self.last[k] - self.back[k] as u64;
+        oldest + self.ring as u64 >= self.written[i]
+    }
+
+    /// The stack whose newest frame is `newest`, in an episode whose first frame is `start`,
+    /// as floats.
+    fn stack_into(&self, i: usize, n: usize, newest: u64, start: u64, out: &mut Vec<f32>) {
+        for s in 0..STACK as u64 {
+            let idx = (newest + s).saturating_sub(STACK as u64 - 1).max(start);
+            out.extend(self.frame(i, n, idx).iter().map(|&p| p as f32));
+        }
+    }
+}
+
+/// The buffer.
+pub struct Replay {
+    n: usize,
+    slots: usize,
+    /// Next slot to write; slots written (at most `slots`).
+    pos: usize,
+    len: usize,
+    action_dim: usize,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<u8>,
+    store: Store,
+}
+
+impl Replay {
+    /// Bytes a buffer of `buffer_size` transitions over `n` instances takes.
+    pub fn bytes_for(buffer_size: usize, n: usize, obs: ObsKind, action_dim: usize) -> u128 {
+        let slots = buffer_size.div_ceil(n.max(1)) as u128;
+        let n = n as u128;
+        let per = 4 * action_dim as u128 + 4 + 1;
+        match obs {
+            ObsKind::State(d) => slots * n * (per + 8 * d as u128),
+            ObsKind::Pixels => slots * n * (per + 9) + Self::ring(slots as usize) as u128 * n * FRAME as u128,
+        }
+    }
+
+    fn ring(slots: usize) -> usize {
+        slots + slots / 8 + 2 * STACK
+    }
+
+    /// A buffer of at least `buffer_size` transitions (a whole number of batch steps), or an
+    /// error naming `field` when it cannot fit in the memory available.
+    pub fn new(field: &str, buffer_size: usize, n: usize, obs: ObsKind, action_dim: usize) -> Result<Self> {
+        if n == 0 || buffer_size < n {
+            return Err(Error::invalid(field, format!("{buffer_size}; expected at least num_envs = {n} transitions")));
+        }
+        let bytes = Self::bytes_for(buffer_size, n, obs, action_dim);
+        crate::memory::check_host_bytes(field, &format!("a replay buffer of {buffer_size} transitions"), bytes)?;
+        let slots = buffer_size.div_ceil(n);
+        let store = match obs {
+            ObsKind::State(dim) => {
+                Store::State { dim, obs: vec![0.0; slots * n * dim], next: vec![0.0; slots * n * dim] }
+            }
+            ObsKind::Pixels => {
+                let ring = Self::ring(slots);
+                Store::Frames(Frames {
+                    ring,
+                    frames: vec![0; ring * n * FRAME],
+                    written: vec![0; n],
+                    last: vec![0; slots * n],
+                    back: vec![0; slots * n],
+                    cur: vec![(0, 0); n],
+                })
+            }
+        };
+        Ok(Self {
+            n,
+            slots,
+            pos: 0,
+            len: 0,
+            action_dim,
+            actions: vec![0.0; slots * n * action_dim],
+            rewards: vec![0.0; slots * n],
+            terminated: vec![0; slots * n],
+            store,
+        })
+    }
+
+    /// Transitions it holds at most.
+    pub fn capacity(&self) -> usize {
+        self.slots * self.n
+    }
+
+    /// Transitions it holds now.
+    pub fn len(&self) -> usize {
+        self.len * self.n
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Bytes it takes.
+    pub fn bytes(&self) -> u128 {
+        let obs = match &self.store {
+            Store::State { dim, .. } => ObsKind::State(*dim),
+            Store::Frames(_) => ObsKind::Pixels,
+        };
+        Self::bytes_for(self.capacity(), self.n, obs, self.action_dim)
+    }
+
+    /// One line for the start of a run.
+    pub fn describe(&self) -> String {
+        let how = match &self.store {
+            Store::State { .. } => "state floats, observation and next observation".to_string(),
+            Store::Frames(f) => format!("u8 frames stored once, {} per instance", f.ring),
+        };
+        format!(
+            "replay buffer: {} transitions ({} per instance; {how}): {} of host memory",
+            self.capacity(),
+            self.slots,
+            crate::memory::human(self.bytes())
+        )
+    }
+
+    /// Pixel buffers: the batch's current stacks `[n, 4 * 64 * 64]` start episodes (at the
+    /// start of a run, or of a resumed one). State buffers: nothing to do.
+    pub fn begin_pixels(&mut self, stacks: &[u8]) {
+        let n = self.n;
+        if let Store::Frames(f) = &mut self.store {
+            for i in 0..n {
+                let newest = &stacks[i * PIXEL_OBS + (STACK - 1) * FRAME..(i + 1) * PIXEL_OBS];
+                let idx = f.append(i, n, newest);
+                f.cur[i] = (idx, 0);
+            }
+        }
+    }
+
+    fn common(&mut self, actions: &[f32], rewards: &[f32], terminated: &[u8]) -> usize {
+        let (n, ad, slot) = (self.n, self.action_dim, self.pos);
+        self.actions[slot * n * ad..(slot + 1) * n * ad].copy_from_slice(actions);
+        self.rewards[slot * n..(slot + 1) * n].copy_from_slice(rewards);
+        self.terminated[slot * n..(slot + 1) * n].copy_from_slice(terminated);
+        self.pos = (slot + 1) % self.slots;
+        self.len = (self.len + 1).min(self.slots);
+        slot
+    }
+
+    /// One batch step of state transitions: `obs` the observations acted on, `next` what
+    /// followed (the final observation where an episode ended), `[n, dim]` each.
+    pub fn push_state(&mut self, obs: &[f32], next: &[f32], actions: &[f32], rewards: &[f32], terminated: &[u8]) {
+        let slot = self.common(actions, rewards, terminated);
+        let n = self.n;
+        if let Store::State { dim, obs: o, next: x } = &mut self.store {
+            let r = slot * n * *dim..(slot + 1) * n * *dim;
+            o[r.clone()].copy_from_slice(obs);
+            x[r].copy_from_slice(next);
+        }
+    }
+
+    /// One batch step of pixel transitions: `stacks` the batch's stacks after the step
+    /// `[n, 4 * 64 * 64]` (a reset stack where an episode ended), `finals` the final stacks
+    /// of the instances whose episodes ended.
+    pub fn push_pixels(
+        &mut self,
+        stacks: &[u8],
+        finals: &[(usize, Vec<u8>)],
+        actions: &[f32],
+        rewards: &[f32],
+        terminated: &[u8],
+    ) {
+        let slot = self.common(actions, rewards, terminated);
+        let n = self.n;
+        let Store::Frames(f) = &mut self.store else { return };
+        let newest = |stack: &[u8]| stack[(STACK - 1) * FRAME..STACK * FRAME].to_vec();
+        let mut ended = vec![None; n];
+        for (i, s) in finals {
+            ended[*i] = Some(newest(s));
+        }
+        for (i, end) in ended.into_iter().enumerate() {
+            let (last, back) = f.cur[i];
+            f.last[slot * n + i] = last;
+            f.back[slot * n + i] = back;
+            let stack = &stacks[i * PIXEL_OBS..(i + 1) * PIXEL_OBS];
+            match end {
+                // The final frame closes the transition's next observation; the reset frame
+                // starts the next episode.
+                Some(final_frame) => {
+                    f.append(i, n, &final_frame);
+                    let idx = f.append(i, n, &newest(stack));
+                    f.cur[i] = (idx, 0);
+                }
+                None => {
+                    let idx = f.append(i, n, &newest(stack));
+                    f.cur[i] = (idx, (back + 1).min(STACK as u8 - 1));
+                }
+            }
+        }
+    }
+
+    /// `batch` transitions drawn uniformly from the ones held.
+    pub fn sample(&self, batch: usize, rng: &mut StdRng) -> Batch {
+        let (n, ad) = (self.n, self.action_dim);
+        let mut b = Batch::default();
+        if self.len == 0 {
+            return b;
+        }
+        let width = match &self.store {
+            Store::State { dim, .. } => *dim,
+            Store::Frames(_) => PIXEL_OBS,
+        };
+        b.obs.reserve(batch * width);
+        b.next_obs.reserve(batch * width);
+        for _ in 0..batch {
+            let mut k = rng.random_range(0..self.len * n);
+            if let Store::Frames(f) = &self.store {
+                // Skip transitions whose frames were overwritten (rare: see the module docs);
+                // the newest transition of an instance is always whole.
+                let mut tries = 0;
+                while !f.alive(k, k % n) && tries < 64 {
+                    k = rng.random_range(0..self.len * n);
+                    tries += 1;
+                }
+                if !f.alive(k, k % n) {
+                    k = (self.pos + self.slots - 1) % self.slots * n + k % n;
+                }
+            }
+            b.actions.extend_from_slice(&self.actions[k * ad..(k + 1) * ad]);
+            b.rewards.push(self.rewards[k]);
+            b.terminated.push(self.terminated[k] as f32);
+            match &self.store {
+                Store::State { dim, obs, next } => {
+                    b.obs.extend_from_slice(&obs[k * dim..(k + 1) * dim]);
+                    b.next_obs.extend_from_slice(&next[k * dim..(k + 1) * dim]);
+                }
+                Store::Frames(f) => {
+                    let (i, last) = (k % n, f.last[k]);
+                    let start = last - f.back[k] as u64;
+                    f.stack_into(i, n, last, start, &mut b.obs);
+                    f.stack_into(i, n, last + 1, start, &mut b.next_obs);
+                }
+            }
+        }
+        b
+    }
+
+    /// The buffer as checkpoint parts (`replay.bin`, written beside `checkpoint.bin`).
+    pub fn to_state(&self) -> LearnerState {
+        let f32s = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let mut parts = vec![
+            ("actions".to_string(), f32s(&self.actions)),
+            ("rewards".to_string(), f32s(&self.rewards)),
+            ("terminated".to_string(), self.terminated.clone()),
+        ];
+        let mut state = serde_json::json!({
+            "num_envs": self.n, "slots": self.slots, "pos": self.pos, "len": self.len, "action_dim": self.action_dim,
+        });
+        match &self.store {
+            Store::State { dim, obs, next } => {
+                state["obs_dim"] = (*dim).into();
+                parts.push(("obs".into(), f32s(obs)));
+                parts.push(("next_obs".into(), f32s(next)));
+            }
+            Store::Frames(f) => {
+                state["ring"] = f.ring.into();
+                state["written"] = serde_json::json!(f.written);
+                parts.push(("frames".into(), f.frames.clone()));
+                parts.push(("last".into(), f.last.iter().flat_map(|x| x.to_le_bytes()).collect()));
+                parts.push(("back".into(), f.back.clone()));
+            }
+        }
+        LearnerState { state, parts }
+    }
+
+    /// Restore a buffer from [`Replay::to_state`] into this one (same size and kind), checking
+    /// every part's size; `path` names the file in errors.
+    pub fn restore(&mut self, s: &LearnerState, path: &std::path::Path) -> Result<()> {
+        let bad = |m: String| Error::Config(format!("{}: {m}", path.display()));
+        let get = |k: &str| s.state[k].as_u64().map(|v| v as usize).ok_or_else(|| bad(format!("no `{k}`")));
+        let (n, slots, ad) = (get("num_envs")?, get("slots")?, get("action_dim")?);
+        if (n, slots, ad) != (self.n, self.slots, self.action_dim) {
+            return Err(bad(format!(
+                "a buffer of {slots} slots x {n} envs (action dim {ad}); the config makes {} x {} (action dim {})",
+                self.slots, self.n, self.action_dim
+            )));
+        }
+        let (pos, len) = (get("pos")?, get("len")?);
+        if pos >= slots || len > slots {
+            return Err(bad(format!("position {pos} / length {len} past {slots} slots")));
+        }
+        let part = |k: &str, bytes: usize| -> Result<&[u8]> {
+            let p = s.part(k, path)?;
+            if p.len() != bytes {
+                return Err(bad(format!("part `{k}` has {} bytes, expected {bytes}", p.len())));
+            }
+            Ok(p)
+        };
+        let floats = |p: &[u8]| p.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        self.actions = floats(part("actions", self.actions.len() * 4)?);
+        self.rewards = floats(part("rewards", self.rewards.len() * 4)?);
+        self.terminated = part("terminated", self.terminated.len())?.to_vec();
+        match &mut self.store {
+            Store::State { dim, obs, next } => {
+                if get("obs_dim")? != *dim {
+                    return Err(bad(format!("observations of {} floats, expected {dim}", get("obs_dim")?)));
+                }
+                *obs = floats(part("obs", obs.len() * 4)?);
+                *next = floats(part("next_obs", next.len() * 4)?);
+            }
+            Store::Frames(f) => {
+                if get("ring")? != f.ring {
+                    return Err(bad(format!("a frame ring of {}, expected {}", get("ring")?, f.ring)));
+                }
+                let written: Vec<u64> =
+                    serde_json::from_value(s.state["written"].clone()).map_err(|e| bad(format!("`written`: {e}")))?;
+                if written.len() != n {
+                    return Err(bad(format!("`written` has {} entries, expected {n}", written.len())));
+                }
+                let frames = part("frames", f.frames.len())?.to_vec();
+                let last: Vec<u64> = part("last", f.last.len() * 8)?
+                    .chunks_exact(8)
+                    .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+                    .collect();
+                let back = part("back", f.back.len())?.to_vec();
+                // Every held transition's frames must lie below what was written.
+                for k in 0..len * n {
+                    if last[k] + 1 >= written[k % n] || back[k] >= STACK as u8 || back[k] as u64 > last[k] {
+                        return Err(bad(format!("transition {k} points past its instance's frames")));
+                    }
+                }
+                f.frames = frames;
+                f.last = last;
+                f.back = back;
+                f.written = written;
+            }
+        }
+        self.pos = pos;
+        self.len = len;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// A fake pixel batch: instance `i`'s frame at time `t` is filled with a byte that
+    /// encodes (i, t); episodes end where `ends(i, t)`. Stacks are built as the env builds
+    /// them (padded with the episode's first frame), and every sampled stack must be one of
+    /// the stacks the batch really showed.
+    #[test]
+    fn pixel_stacks_rebuilt_from_single_frames_equal_the_batch_stacks() {
+        let n = 3;
+        let code = |i: usize, t: usize| (1 + i * 80 + t % 80) as u8;
+        let frame = |v: u8| vec![v; FRAME];
+        let ends = |i: usize, t: usize| (t + i) % (5 + i) == 4;
+        let mut rb = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();
+        // Per instance, the frames of its current episode.
+        let mut eps: Vec<Vec<u8>> = (0..n).map(|i| vec![code(i, 0)]).collect();
+        let stack_of = |ep: &Vec<u8>| {
+            let k = ep.len();
+            (0..STACK).flat_map(|s| frame(ep[(k + s).saturating_sub(STACK).min(k - 1)])).collect::<Vec<u8>>()
+        };
+        let cat = |v: Vec<Vec<u8>>| v.concat();
+        rb.begin_pixels(&cat(eps.iter().map(stack_of).collect()));
+        // Every (obs, next) pair the batch showed, with its reward.
+        let mut truth: Vec<(Vec<u8>, Vec<u8>, f32, u8)> = Vec::new();
+        for t in 1..40 {
+            let mut finals = Vec::new();
+            let mut terms = vec![0u8; n];
+            let rewards: Vec<f32> = (0..n).map(|i| (t * 10 + i) as f32).collect();
+            let before: Vec<Vec<u8>> = eps.iter().map(stack_of).collect();
+            for i in 0..n {
+                eps[i].push(code(i, t));
+                if ends(i, t) {
+                    finals.push((i, stack_of(&eps[i])));
+                    terms[i] = (t % 2) as u8;
+                    truth.push((before[i].clone(), stack_of(&eps[i]), rewards[i], terms[i]));
+                    eps[i] = vec![code(i, t + 1) ^ 0x80];
+                } else {
+                    truth.push((before[i].clone(), stack_of(&eps[i]), rewards[i], 0));
+                }
+            }
+            rb.push_pixels(&cat(eps.iter().map(stack_of).collect()), &finals, &vec![1.0; n], &rewards, &terms);
+        }
+        assert_eq!(rb.len(), 60, "full: 20 slots x 3");
+        let mut rng = StdRng::seed_from_u64(3);
+        let b = rb.sample(200, &mut rng);
+        let px = |v: &[f32]| v.iter().map(|&x| x as u8).collect::<Vec<u8>>();
+        for j in 0..200 {
+            let (o, x) =
+                (px(&b.obs[j * PIXEL_OBS..(j + 1) * PIXEL_OBS]), px(&b.next_obs[j * PIXEL_OBS..(j + 1) * PIXEL_OBS]));
+            let hit = truth.iter().find(|(to, tx, r, _)| *to == o && *tx == x && *r == b.rewards[j]);
+            let (_, _, _, term) = hit.unwrap_or_else(|| panic!("sample {j} is no transition the batch showed"));
+            assert_eq!(*term as f32, b.terminated[j]);
+        }
+        // Only the last 20 batch steps are held: no reward of the first 19 is sampled.
+        assert!(b.rewards.iter().all(|&r| r >= 200.0), "{:?}", b.rewards);
+        // A save and restore gives the same samples.
+        let state = rb.to_state();
+        let mut again = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();
+        again.restore(&state, std::path::Path::new("replay.bin")).unwrap();
+        let b2 = again.sample(200, &mut StdRng::seed_from_u64(3));
+        assert_eq!((b2.obs == b.obs, b2.next_obs == b.next_obs, b2.rewards == b.rewards), (true, true, true));
+        // Another size is refused, naming the file.
+        let mut other = Replay::new("x.buffer_size", 90, n, ObsKind::Pixels, 1).unwrap();
+        let e = other.restore(&state, std::path::Path::new("replay.bin")).unwrap_err().to_string();
+        assert!(e.contains("replay.bin") && e.contains("slots"), "{e}");
+    }
+
+    #[test]
+    fn frames_are_stored_once_and_an_oversized_buffer_is_refused() {
+        // 1M pixel transitions: about 4.3 GiB, not the 30.5 GiB of two u8 stacks each.
+        let b = Replay::bytes_for(1_000_000, 16, ObsKind::Pixels, 1) as f64 / (1u64 << 30) as f64;
+        assert!(b > 4.0 && b < 4.6, "{b} GiB");
+        let e = Replay::new("sac.buffer_size", 1 << 40, 16, ObsKind::Pixels, 1).err().unwrap().to_string();
+        assert!(e.contains("sac.buffer_size") && e.contains("available"), "{e}");
+        let e = Replay::new("dqn.buffer_size", 3, 8, ObsKind::State(4), 1).err().unwrap().to_string();
+        assert!(e.contains("dqn.buffer_size") && e.contains("num_envs"), "{e}");
+    }
+
+    #[test]
+    fn state_transitions_come_back_whole() {
+        let mut rb = Replay::new("x", 8, 2, ObsKind::State(2), 2).unwrap();
+        for t in 0..6 {
+            let t = t as f32;
+            rb.push_state(
+                &[t, t, t + 0.5, t + 0.5],
+                &[t + 1.0, t + 1.0, -t, -t],
+                &[t, 1.0, t, 2.0],
+                &[t, t + 0.5],
+                &[0, 1],
+            );
+        }
+        assert_eq!((rb.len(), rb.capacity()), (8, 8));
+        let b = rb.sample(64, &mut StdRng::seed_from_u64(1));
+        for j in 0..64 {
+            let (o, x, a, r, d) = (
+                &b.obs[2 * j..2 * j + 2],
+                &b.next_obs[2 * j..2 * j + 2],
+                &b.actions[2 * j..2 * j + 2],
+                b.rewards[j],
+                b.terminated[j],
+            );
+            if a[1] == 1.0 {
+                assert_eq!((o[0], x[0], r, d), (a[0], a[0] + 1.0, a[0], 0.0));
+            } else {
+                assert_eq!((o[0], x[0], r, d), (a[0] + 0.5, -a[0], a[0] + 0.5, 1.0));
+            }
+            assert!(a[0] >= 2.0, "only the last 4 steps are held");
+        }
+    }
+}

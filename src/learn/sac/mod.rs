@@ -1,0 +1,516 @@
+//! Soft Actor-Critic on the whole batch, for both kinds of action space:
+//!
+//! - **continuous** (Haarnoja et al. 2018, CleanRL's `sac_continuous_action.py`): twin
+//!   `Q(s, a)` critics with Polyak-averaged targets, a tanh-squashed Gaussian actor
+//!   ([`TanhGaussian`]: state-dependent log std in CleanRL's bounds, the change-of-variables
+//!   correction), the entropy coefficient learned against `-dim(A)`, the actor updated every
+//!   `policy_frequency` critic updates (`policy_frequency` times);
+//! - **discrete** (Christodoulou 2019, CleanRL's `sac_atari.py`): a categorical actor, critics
+//!   that output every action's Q, expectations over the policy's probabilities in the target,
+//!   the actor loss and the alpha loss, target entropy `target_entropy_scale * ln |A|`; on
+//!   pixels the actor and each critic have their own CNN torso.
+//!
+//! Transitions come from [`Collector`] (uniform random actions for `learning_starts`);
+//! `gradient_steps` updates run every `train_freq` batch steps. A truncated episode
+//! bootstraps from its final observation (only termination stops the bootstrap). Where
+//! CleanRL's discrete losses take `.mean()` over the batch *and* the actions, these sum over
+//! the actions (the expectation) and average over the batch: the same gradient direction,
+//! `|A|` times larger.
+
+pub mod config;
+
+pub use config::SacConfig;
+
+use crate::envs::{ActionSpace, ObsMode};
+use crate::error::{Error, Result};
+use crate::learn::checkpoint::{Checkpoint, LearnerState};
+use crate::learn::config::{AlgoConfig, TrainConfig};
+use crate::learn::dist::{ActionDist, Sampling, TanhGaussian};
+use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, HostMlp, Mlp, seeded};
+use crate::learn::obs::obs_len;
+use crate::learn::offpolicy::{
+    Collector, Counters, ITERATION_TRANSITIONS, load_module, module_bytes, polyak, tensor1, tensor2, updates_due,
+};
+use crate::learn::policy::Policy;
+use crate::learn::run::Metrics;
+use crate::learn::trainer::{SimBackend, Trainer};
+use burn::module::{Module, Param};
+use burn::nn::Initializer;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use burn::tensor::activation::{log_softmax, softmax};
+use rand::rngs::StdRng;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// A network of SAC: an optional CNN torso, then an MLP. The actor outputs `2 dim(A)`
+/// (means, raw log stds) or `|A|` logits; a critic takes `obs ++ action` to one Q
+/// (continuous) or `obs` to every action's Q (discrete).
+#[derive(Module, Debug)]
+pub struct Net {
+    pub cnn: Option<Cnn>,
+    pub mlp: Mlp,
+}
+
+impl Net {
+    fn new(d_in: usize, hidden: &[usize], d_out: usize, pixels: Option<CnnArch>, device: &Device) -> Self {
+        match pixels {
+            Some(arch) => Self { cnn: Some(Cnn::new(arch, device)), mlp: Mlp::relu(CNN_FEATURES, &[], d_out, device) },
+            None => Self { cnn: None, mlp: Mlp::relu(d_in, hidden, d_out, device) },
+        }
+    }
+
+    fn forward(&self, obs: Tensor<2>, action: Option<Tensor<2>>) -> Tensor<2> {
+        let x = match &self.cnn {
+            Some(c) => c.forward(obs),
+            None => obs,
+        };
+        let x = match action {
+            Some(a) => Tensor::cat(vec![x, a], 1),
+            None => x,
+        };
+        self.mlp.forward(x)
+    }
+}
+
+/// The twin critics.
+#[derive(Module, Debug)]
+pub struct Critics {
+    pub qf1: Net,
+    pub qf2: Net,
+}
+
+/// `log alpha`, learned with `autotune`.
+#[derive(Module, Debug)]
+pub struct LogAlpha {
+    pub log_alpha: Param<Tensor<1>>,
+}
+
+/// Continuous or discrete.
+#[derive(Clone, Debug)]
+enum Kind {
+    Continuous(TanhGaussian),
+    Discrete(usize),
+}
+
+/// The actor for acting: a host copy of a state actor's MLP, or the burn network.
+enum ActorInfer {
+    Host(HostMlp),
+    Burn(Box<Net>),
+}
+
+impl ActorInfer {
+    fn new(actor: &Net) -> Self {
+        if actor.cnn.is_some() {
+            ActorInfer::Burn(Box::new(actor.valid()))
+        } else {
+            ActorInfer::Host(HostMlp::new(&actor.mlp))
+        }
+    }
+
+    fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> Vec<f32> {
+        match self {
+            ActorInfer::Host(m) => m.forward(obs, n),
+            ActorInfer::Burn(a) => a
+                .forward(tensor2(obs.to_vec(), n, od, device).inner(), None)
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap_or_default(),
+        }
+    }
+}
+
+fn act(kind: &Kind, out: &[f32], n: usize, mode: Sampling<'_>) -> Vec<f32> {
+    match kind {
+        Kind::Continuous(tg) => tg.act_host(out, n, mode),
+        Kind::Discrete(k) => ActionDist::Categorical { k: *k }.act(out, None, n, mode).env,
+    }
+}
+
+/// The last update's losses, read back once per iteration.
+#[derive(Default)]
+struct Last {
+    qf1_values: Option<Tensor<1>>,
+    qf2_values: Option<Tensor<1>>,
+    qf1_loss: Option<Tensor<1>>,
+    qf2_loss: Option<Tensor<1>>,
+    actor_loss: Option<Tensor<1>>,
+    alpha_loss: Option<Tensor<1>>,
+}
+
+/// The training state.
+pub struct Sac {
+    pub cfg: SacConfig,
+    device: Device,
+    pub actor: Net,
+    pub critics: Critics,
+    /// Without autodiff.
+    target: Critics,
+    pub log_alpha: LogAlpha,
+    actor_optim: ModuleOptimizer,
+    q_optim: ModuleOptimizer,
+    alpha_optim: ModuleOptimizer,
+    col: Collector,
+    pub counters: Counters,
+    kind: Kind,
+    od: usize,
+    target_entropy: f32,
+    infer: ActorInfer,
+    last: Last,
+}
+
+impl Sac {
+    /// The learner for a run config, fresh or from a checkpoint (`replay`: the replay file to
+    /// restore before the first step).
+    pub fn open(
+        cfg: &TrainConfig,
+        sim: &SimBackend,
+        device: &Device,
+        ck: Option<&Checkpoint>,
+        replay: Option<PathBuf>,
+    ) -> Result<Self> {
+        let AlgoConfig::Sac(c) = &cfg.algo else {
+            return Err(Error::Config(format!("[{}] is not SAC's table", cfg.algo.name())));
+        };
+        let counters: Counters = match ck {
+            Some(ck) => serde_json::from_value(ck.learner.state.clone())
+                .map_err(|e| Error::Config(format!("the checkpoint's SAC state: {e}")))?,
+            None => Counters { seed: cfg.run.seed, ..Counters::default() },
+        };
+        let env_seed = (cfg.run.seed as u32).wrapping_add(counters.iteration as u32);
+        let env = sim.make(&cfg.env, c.num_envs, env_seed)?;
+        let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
+        let (kind, target_entropy) = match env.action_space() {
+            ActionSpace::Discrete(k) => {
+                (Kind::Discrete(*k as usize), (c.target_entropy_scale * (*k as f64).ln()) as f32)
+            }
+            space @ ActionSpace::Box { low, .. } => {
+                if pixels.is_some() {
+                    return Err(Error::Config(format!(
+                        "[sac] on pixels takes a discrete action space (CleanRL's sac_atari.py); {}'s is {} (env.params.action_mode = \"discrete\", where the env has one)",
+                        cfg.env.env,
+                        space.describe()
+                    )));
+                }
+                let tg = TanhGaussian::new(space).ok_or_else(|| Error::Config("a Box without bounds".into()))?;
+                (Kind::Continuous(tg), -(low.len() as f32))
+            }
+        };
+        let od = obs_len(env.as_ref());
+        let obs_dim = env.obs_dim();
+        let Nets { actor, critics } = seeded(cfg.run.seed, device, |d| {
+            let (actor_out, q_in, q_out) = match &kind {
+                Kind::Continuous(tg) => (2 * tg.action_dim(), obs_dim + tg.action_dim(), 1),
+                Kind::Discrete(k) => (*k, obs_dim, *k),
+            };
+            let actor = Net::new(obs_dim, &c.hidden, actor_out, pixels, d);
+            let critics = Critics {
+                qf1: Net::new(q_in, &c.hidden, q_out, pixels, d),
+                qf2: Net::new(q_in, &c.hidden, q_out, pixels, d),
+            };
+            Nets { actor, critics }
+        });
+        let log_alpha = LogAlpha { log_alpha: Initializer::Constant { value: c.alpha.ln() }.init([1], device) };
+        let col = Collector::new(env, "sac.buffer_size", c.buffer_size)?;
+        let adam = || AdamConfig::new().with_epsilon(c.adam_eps as f32).init();
+        let mut sac = Self {
+            cfg: c.clone(),
+            device: device.clone(),
+            target: critics.valid(),
+            infer: ActorInfer::new(&actor),
+            actor,
+            critics,
+            log_alpha,
+            actor_optim: adam(),
+            q_optim: adam(),
+            alpha_optim: adam(),
+            col,
+            counters,
+            kind,
+            od,
+            target_entropy,
+            last: Last::default(),
+        };
+        if let Some(ck) = ck {
+            let s = &ck.learner;
+            sac.actor = load_module(sac.actor.clone(), s, "actor")?;
+            sac.critics = load_module(sac.critics.clone(), s, "critics")?;
+            sac.target = load_module(sac.target.clone(), s, "target")?;
+            sac.log_alpha = load_module(sac.log_alpha.clone(), s, "log_alpha")?;
+            let optim = |o: ModuleOptimizer, part: &str| -> Result<ModuleOptimizer> {
+                let bytes = s.part(part, Path::new("checkpoint.bin"))?.to_vec();
+                o.from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
+                    .map_err(|e| Error::Config(format!("checkpoint.bin, part `{part}`: {e}")))
+            };
+            sac.actor_optim = optim(sac.actor_optim.clone(), "actor_optim")?;
+            sac.q_optim = optim(sac.q_optim.clone(), "q_optim")?;
+            sac.alpha_optim = optim(sac.alpha_optim.clone(), "alpha_optim")?;
+            sac.infer = ActorInfer::new(&sac.actor);
+        }
+        if let Some(path) = replay {
+            sac.col.restore_later(path);
+        }
+        Ok(sac)
+    }
+
+    /// Transitions in the replay buffer.
+    pub fn replay_len(&self) -> usize {
+        self.col.replay.len()
+    }
+
+    /// The entropy coefficient now.
+    pub fn alpha(&self) -> f32 {
+        self.log_alpha.log_alpha.val().exp().into_scalar::<f32>()
+    }
+
+    /// Actor outputs into (means, bounded log stds) for a continuous actor.
+    fn gaussian(out: Tensor<2>, d: usize) -> (Tensor<2>, Tensor<2>) {
+        let mean = out.clone().narrow(1, 0, d);
+        (mean, TanhGaussian::bound_log_std(out.narrow(1, d, d)))
+    }
+
+    /// One critic update from a replay minibatch, and the delayed actor and alpha updates
+    /// when due (public for the benches).
+    pub fn update(&mut self, rng: &mut StdRng) {
+        let (c, dev) = (self.cfg.clone(), self.device.clone());
+        let (b, od) = (c.batch_size, self.od);
+        let batch = self.col.replay.sample(b, rng);
+        let alpha = self.alpha();
+        let obs = tensor2(batch.obs, b, od, &dev);
+        let next = tensor2(batch.next_obs, b, od, &dev).inner();
+        let not_done = tensor1(batch.terminated, &dev).inner().neg().add_scalar(1.0);
+        let rewards = tensor1(batch.rewards, &dev).inner();
+        let actor_now = self.actor.valid();
+        // The soft value of the next states under the current policy and the target critics.
+        let (q1, q2, y) = match &self.kind {
+            Kind::Continuous(tg) => {
+                let d = tg.action_dim();
+                let (mean, log_std) = Self::gaussian(actor_now.forward(next.clone(), None), d);
+                let (next_a, next_logp) = tg.rsample(mean, log_std, tg.host_eps(b, rng, &dev).inner());
+                let t1 = self.target.qf1.forward(next.clone(), Some(next_a.clone()));
+                let t2 = self.target.qf2.forward(next, Some(next_a));
+                let v = t1.min_pair(t2).reshape([b]) - next_logp.mul_scalar(alpha);
+                let y = rewards + not_done * v.mul_scalar(c.gamma);
+                let a = tensor2(batch.actions, b, d, &dev);
+                let q1 = self.critics.qf1.forward(obs.clone(), Some(a.clone())).reshape([b]);
+                let q2 = self.critics.qf2.forward(obs.clone(), Some(a)).reshape([b]);
+                (q1, q2, y)
+            }
+            Kind::Discrete(k) => {
+                let logits = actor_now.forward(next.clone(), None);
+                let (p, logp) = (softmax(logits.clone(), 1), log_softmax(logits, 1));
+                let t = self.target.qf1.forward(next.clone(), None).min_pair(self.target.qf2.forward(next, None));
+                let v = (p * (t - logp.mul_scalar(alpha))).sum_dim(1).reshape([b]);
+                let y = rewards + not_done * v.mul_scalar(c.gamma);
+                let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, *k as i64 - 1)).collect();
+                let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), &dev);
+                let q1 = self.critics.qf1.forward(obs.clone(), None).gather(1, idx.clone()).reshape([b]);
+                let q2 = self.critics.qf2.forward(obs.clone(), None).gather(1, idx).reshape([b]);
+                (q1, q2, y)
+            }
+        };
+        let l1 = (q1.clone() - y.clone()).powf_scalar(2.0).mean();
+        let l2 = (q2.clone() - y).powf_scalar(2.0).mean();
+        self.last.qf1_values = Some(q1.detach().mean());
+        self.last.qf2_values = Some(q2.detach().mean());
+        self.last.qf1_loss = Some(l1.clone().detach());
+        self.last.qf2_loss = Some(l2.clone().detach());
+        let grads = GradientsParams::from_grads((l1 + l2).backward(), &self.critics);
+        self.critics = self.q_optim.step(c.q_lr, self.critics.clone(), grads);
+        self.counters.updates += 1;
+
+        if self.counters.updates.is_multiple_of(c.policy_frequency) {
+            for _ in 0..c.policy_frequency {
+                self.actor_step(&obs, alpha, rng);
+            }
+        }
+        if self.counters.updates.is_multiple_of(c.target_network_frequency) {
+            self.target = polyak(self.target.clone(), &self.critics, c.tau);
+        }
+    }
+
+    /// One actor step (the critics held fixed) and, with `autotune`, one alpha step on the
+    /// same log-probabilities.
+    fn actor_step(&mut self, obs: &Tensor<2>, alpha: f32, rng: &mut StdRng) {
+        let c = &self.cfg;
+        let b = obs.dims()[0];
+        let critics = self.critics.clone().no_grad();
+        let out = self.actor.forward(obs.clone(), None);
+        // (actor loss, the log-probability term alpha's loss needs: [b] or, discrete, [b, k]
+        // with the probabilities weighting it)
+        let (actor_loss, logp, probs) = match &self.kind {
+            Kind::Continuous(tg) => {
+                let (mean, log_std) = Self::gaussian(out, tg.action_dim());
+                let (pi, logp) = tg.rsample(mean, log_std, tg.host_eps(b, rng, &self.device));
+                let q = critics
+                    .qf1
+                    .forward(obs.clone(), Some(pi.clone()))
+                    .min_pair(critics.qf2.forward(obs.clone(), Some(pi)));
+                let loss = (logp.clone().mul_scalar(alpha) - q.reshape([b])).mean();
+                (loss, logp.detach().reshape([b, 1]), None)
+            }
+            Kind::Discrete(_) => {
+                let (p, logp) = (softmax(out.clone(), 1), log_softmax(out, 1));
+                let q =
+                    critics.qf1.forward(obs.clone(), None).min_pair(critics.qf2.forward(obs.clone(), None)).detach();
+                let loss = (p.clone() * (logp.clone().mul_scalar(alpha) - q)).sum_dim(1).mean();
+                (loss, logp.detach(), Some(p.detach()))
+            }
+        };
+        self.last.actor_loss = Some(actor_loss.clone().detach());
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        self.actor = self.actor_optim.step(c.policy_lr, self.actor.clone(), grads);
+        if c.autotune {
+            let la = self.log_alpha.log_alpha.val(); // [1]
+            let per = logp.add_scalar(self.target_entropy) * la.exp().reshape([1, 1]).neg(); // [b, 1 or k]
+            let loss = match probs {
+                Some(p) => (p * per).sum_dim(1).mean(),
+                None => per.mean(),
+            };
+            self.last.alpha_loss = Some(loss.clone().detach());
+            let grads = GradientsParams::from_grads(loss.backward(), &self.log_alpha);
+            self.log_alpha = self.alpha_optim.step(c.q_lr, self.log_alpha.clone(), grads);
+        }
+    }
+
+    pub fn iterate(&mut self) -> Result<Metrics> {
+        self.col.load_pending()?;
+        let c = self.cfg.clone();
+        let n = c.num_envs;
+        let mut rng = self.counters.rng();
+        let start = Instant::now();
+        let first = self.counters.global_step;
+        for _ in 0..ITERATION_TRANSITIONS.div_ceil(n) {
+            if self.finished() {
+                break;
+            }
+            let actions = if self.counters.global_step < c.learning_starts {
+                self.col.random_actions(&mut rng)
+            } else {
+                let out = self.infer.forward(&self.col.obs, n, self.od, &self.device);
+                act(&self.kind, &out, n, Sampling::Sample(&mut rng))
+            };
+            self.col.step(&actions)?;
+            self.counters.global_step += n as u64;
+            let due = updates_due(
+                self.counters.global_step / n as u64,
+                self.counters.global_step,
+                c.learning_starts,
+                c.train_freq,
+                c.gradient_steps,
+                self.col.replay.len(),
+                c.batch_size,
+            );
+            for _ in 0..due {
+                self.update(&mut rng);
+            }
+            if due > 0 {
+                self.infer = ActorInfer::new(&self.actor);
+            }
+        }
+        self.counters.iteration += 1;
+        let secs = start.elapsed().as_secs_f64().max(1e-9);
+        let scalar = |t: &Option<Tensor<1>>| t.as_ref().map_or(f64::NAN, |t| t.clone().into_scalar::<f32>() as f64);
+        let (l1, l2) = (scalar(&self.last.qf1_loss), scalar(&self.last.qf2_loss));
+        let mut values = self.col.take_episodes();
+        values.extend([
+            ("charts/SPS", (self.counters.global_step - first) as f64 / secs),
+            ("losses/qf1_values", scalar(&self.last.qf1_values)),
+            ("losses/qf2_values", scalar(&self.last.qf2_values)),
+            ("losses/qf1_loss", l1),
+            ("losses/qf2_loss", l2),
+            // CleanRL logs the mean of the two.
+            ("losses/qf_loss", (l1 + l2) / 2.0),
+            ("losses/actor_loss", scalar(&self.last.actor_loss)),
+            ("losses/alpha", self.alpha() as f64),
+            ("losses/alpha_loss", scalar(&self.last.alpha_loss)),
+        ]);
+        Ok(Metrics { global_step: self.counters.global_step, update: self.counters.iteration, values })
+    }
+
+    pub fn finished(&self) -> bool {
+        self.counters.global_step >= self.cfg.total_steps()
+    }
+}
+
+/// The actor and critics, built under one seeding (see [`seeded`]).
+#[derive(Module, Debug)]
+struct Nets {
+    actor: Net,
+    critics: Critics,
+}
+
+/// A trained SAC actor as evaluation sees it: the mode (`tanh(mean)`, the argmax) or samples.
+pub struct SacPolicy {
+    infer: ActorInfer,
+    kind: Kind,
+    od: usize,
+    device: Device,
+}
+
+impl Policy for SacPolicy {
+    fn act(&self, obs: &[f32], n: usize, mode: Sampling<'_>) -> Result<Vec<f32>> {
+        let out = self.infer.forward(obs, n, self.od, &self.device);
+        Ok(act(&self.kind, &out, n, mode))
+    }
+}
+
+impl Trainer for Sac {
+    fn algorithm(&self) -> &'static str {
+        "sac"
+    }
+
+    fn iterate(&mut self) -> Result<Metrics> {
+        Sac::iterate(self)
+    }
+
+    fn iteration(&self) -> usize {
+        self.counters.iteration
+    }
+
+    fn global_step(&self) -> u64 {
+        self.counters.global_step
+    }
+
+    fn finished(&self) -> bool {
+        Sac::finished(self)
+    }
+
+    fn save(&self) -> Result<LearnerState> {
+        let err = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
+        let optim = |o: &ModuleOptimizer| -> Result<Vec<u8>> { Ok(o.into_bytes().map_err(err)?.to_vec()) };
+        Ok(LearnerState {
+            state: serde_json::to_value(&self.counters).map_err(|e| Error::Config(format!("the SAC state: {e}")))?,
+            parts: vec![
+                ("actor".into(), module_bytes(&self.actor)?),
+                ("critics".into(), module_bytes(&self.critics)?),
+                ("target".into(), module_bytes(&self.target)?),
+                ("log_alpha".into(), module_bytes(&self.log_alpha)?),
+                ("actor_optim".into(), optim(&self.actor_optim)?),
+                ("q_optim".into(), optim(&self.q_optim)?),
+                ("alpha_optim".into(), optim(&self.alpha_optim)?),
+            ],
+        })
+    }
+
+    fn save_replay(&self, path: &Path, config: &str) -> Result<()> {
+        self.col.save_replay(path, config)
+    }
+
+    fn policy(&self) -> Box<dyn Policy + '_> {
+        Box::new(SacPolicy {
+            infer: ActorInfer::new(&self.actor),
+            kind: self.kind.clone(),
+            od: self.od,
+            device: self.device.clone(),
+        })
+    }
+
+    fn notes(&self) -> Vec<String> {
+        let what = match &self.kind {
+            Kind::Continuous(_) => format!("continuous actions, target entropy {:.2}", self.target_entropy),
+            Kind::Discrete(k) => format!("discrete actions ({k}), target entropy {:.3}", self.target_entropy),
+        };
+        vec![format!("sac: {what}"), self.col.replay.describe()]
+    }
+}

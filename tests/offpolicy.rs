@@ -1,0 +1,299 @@
+//! The off-policy learners (DQN, SAC continuous and discrete) reach known-good results with
+//! the shipped configs (release-mode tests, burn's CPU backend), their replay buffer holds
+//! what the batch showed, and their runs checkpoint, resume and refuse bad input.
+
+use burn::prelude::*;
+use gpugym::learn::config::TrainConfig;
+use gpugym::learn::dist::Sampling;
+use gpugym::learn::offpolicy::Collector;
+use gpugym::learn::run::RunDir;
+use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, save_checkpoint, train};
+use rand::SeedableRng;
+
+fn device() -> Device {
+    Device::flex().autodiff()
+}
+
+fn config(name: &str, sets: &[&str]) -> TrainConfig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
+    TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("gpugym-off-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Train a config to its budget on the CPU: the trainer and its 100-episode deterministic
+/// evaluation.
+fn train_config(cfg: &TrainConfig, name: &str) -> (Box<dyn Trainer>, gpugym::learn::EvalReport) {
+    let mut run = RunDir::create(Some(tmp(name)), cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut t = open_trainer(cfg, &run, &device(), &sim, false).unwrap();
+    let start = std::time::Instant::now();
+    train(t.as_mut(), cfg, &mut run, |_| {}).unwrap();
+    let report = evaluate(t.policy().as_ref(), cfg, &sim, 100, false).unwrap();
+    eprintln!("{name}: {} steps in {:.1} s, {}", t.global_step(), start.elapsed().as_secs_f64(), report.summary());
+    std::fs::remove_dir_all(&run.path).ok();
+    (t, report)
+}
+
+#[test]
+fn dqn_solves_cartpole_with_the_shipped_config() {
+    let cfg = config("dqn_cartpole.toml", &[]);
+    let (_, report) = train_config(&cfg, "dqn-cartpole");
+    assert!(report.mean_return >= 475.0, "{}", report.summary());
+}
+
+#[test]
+fn discrete_sac_solves_cartpole_with_the_shipped_config() {
+    let cfg = config("sac_cartpole_discrete.toml", &[]);
+    let (_, report) = train_config(&cfg, "sac-cartpole");
+    assert!(report.mean_return >= 475.0, "{}", report.summary());
+}
+
+/// SAC's continuous control: from starts spread 100 units around the target on each axis,
+/// the deterministic policy flies there and holds it: over the second half of every one of
+/// 100 episodes (steps 250-500) its mean distance from the target point is under 10 units,
+/// and no episode crashes.
+#[test]
+fn sac_hovers_the_planar_quadcopter_at_its_target_point() {
+    let cfg = config("sac_quadcopter_planar.toml", &[]);
+    let (t, report) = train_config(&cfg, "sac-quadcopter");
+    assert_eq!(report.full_length_rate, 1.0, "{}", report.summary());
+    let mut eval_cfg = cfg.clone();
+    for s in &cfg.run.eval_set {
+        eval_cfg.env.set(s).unwrap();
+    }
+    let n = 100;
+    let (mut env, _) = gpugym::sim::make(&eval_cfg.env, n, 99, gpugym::Backend::Cpu, None).unwrap();
+    let policy = t.policy();
+    let mut late = vec![0.0f64; n];
+    for step in 0..500 {
+        let a = policy.act(env.obs(), n, Sampling::Mode).unwrap();
+        env.step(&a).unwrap();
+        assert!(env.terminated().iter().all(|&x| x == 0), "crashed at step {step}");
+        if step >= 250 {
+            for (i, o) in env.obs().chunks(6).enumerate() {
+                late[i] += 300.0 * ((o[0] * o[0] + o[1] * o[1]) as f64).sqrt() / 250.0;
+            }
+        }
+    }
+    let worst = late.iter().cloned().fold(0.0, f64::max);
+    let mean = late.iter().sum::<f64>() / n as f64;
+    eprintln!("planar quadcopter: distance over steps 250-500: mean {mean:.2}, worst episode {worst:.2}");
+    assert!(worst < 10.0, "worst episode's mean distance {worst:.2} (mean {mean:.2})");
+}
+
+/// SAC with the moon's continuous controls: at least 8 moon hits per 2000-step episode of
+/// the deterministic policy (PPO's discrete config gets 12.6).
+#[test]
+fn sac_chases_the_moon_with_continuous_actions() {
+    let cfg = config("sac_moon.toml", &[]);
+    let (_, report) = train_config(&cfg, "sac-moon");
+    assert!(report.mean_metric.is_some_and(|h| h >= 8.0), "{}", report.summary());
+}
+
+/// The replay buffer on a real pixel batch: every sampled (stack, next stack) pair is one the
+/// batch showed, next stacks of finished episodes are their final stacks, and nothing is
+/// sampled from past the buffer's window.
+#[test]
+fn pixel_replay_samples_are_the_stacks_the_batch_showed() {
+    let cfg = config("ppo_pixel_lander.toml", &["env.params.max_episode_steps=9"]);
+    let (env, _) = gpugym::sim::make(&cfg.env, 3, 5, gpugym::Backend::Cpu, None).unwrap();
+    let mut col = Collector::new(env, "dqn.buffer_size", 3 * 40).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    let stack = |v: &[f32]| v.iter().map(|&x| x as u8).collect::<Vec<u8>>();
+    let mut seen = std::collections::HashSet::new();
+    let mut px = vec![0u8; 4 * 64 * 64];
+    for _ in 0..100 {
+        let before: Vec<Vec<u8>> = col.obs.chunks(4 * 64 * 64).map(stack).collect();
+        let actions = col.random_actions(&mut rng);
+        col.step(&actions).unwrap();
+        let out = col.env.outputs().clone();
+        for i in 0..3 {
+            let next = if out.done(i) {
+                col.env.final_pixels_into(i, &mut px).unwrap();
+                px.clone()
+            } else {
+                stack(&col.obs[i * 4 * 64 * 64..(i + 1) * 4 * 64 * 64])
+            };
+            seen.insert((before[i].clone(), next, out.rewards[i].to_bits(), actions[i].to_bits()));
+        }
+    }
+    assert_eq!(col.replay.len(), 120);
+    let b = col.replay.sample(300, &mut rng);
+    let n = 4 * 64 * 64;
+    for j in 0..300 {
+        let key = (
+            stack(&b.obs[j * n..(j + 1) * n]),
+            stack(&b.next_obs[j * n..(j + 1) * n]),
+            b.rewards[j].to_bits(),
+            b.actions[j].to_bits(),
+        );
+        assert!(seen.contains(&key), "sample {j} is no transition the batch showed");
+    }
+    assert!(b.obs.iter().any(|&p| p > 0.0), "the stacks show something");
+}
+
+/// A run stops and resumes: weights, optimiser and counters come back from the checkpoint, the
+/// replay buffer from replay.bin (a damaged one is refused, naming it); with
+/// `run.save_replay = false` there is none and the resumed run fills the buffer again.
+#[test]
+fn an_off_policy_run_resumes_with_its_replay_buffer() {
+    for algo in ["dqn_cartpole.toml", "sac_cartpole_discrete.toml"] {
+        let budget = if algo.starts_with("dqn") { "dqn.total_timesteps=6000" } else { "sac.total_timesteps=6000" };
+        let starts = if algo.starts_with("dqn") { "dqn.learning_starts=2000" } else { "sac.learning_starts=2000" };
+        let cfg = config(algo, &[budget, starts, "run.checkpoint_every=3"]);
+        let dir = tmp(&format!("resume-{algo}"));
+        let mut run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
+        let sim = SimBackend::cpu();
+        let mut t = open_trainer(&cfg, &run, &device(), &sim, false).unwrap();
+        for _ in 0..3 {
+            let m = t.iterate().unwrap();
+            run.log(&m).unwrap();
+        }
+        save_checkpoint(t.as_ref(), &cfg, &run).unwrap();
+        assert!(run.replay_path().exists(), "{algo}: replay.bin written");
+        let obs = vec![0.01f32, -0.02, 0.03, 0.0, 0.1, 0.2, -0.1, 0.0];
+        let acts = |t: &dyn Trainer| t.policy().act(&obs, 2, Sampling::Mode).unwrap();
+        let mut resumed = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
+        assert_eq!((resumed.iteration(), resumed.global_step()), (3, 3000), "{algo}");
+        assert_eq!(acts(resumed.as_ref()), acts(t.as_ref()), "{algo}: the same policy");
+        resumed.iterate().unwrap();
+        assert_eq!(resumed.global_step(), 4000);
+        // A damaged replay file is an error naming it.
+        let path = run.replay_path();
+        let mut bytes = std::fs::read(&path).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 0x5a;
+        std::fs::write(&path, &bytes).unwrap();
+        let mut bad = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
+        let e = bad.iterate().expect_err("a damaged replay.bin is refused").to_string();
+        assert!(e.contains("replay.bin"), "{algo}: {e}");
+        // Without a saved buffer: resumes, and learning waits for a minibatch again.
+        std::fs::remove_file(&path).unwrap();
+        let mut cfg2 = cfg.clone();
+        cfg2.run.save_replay = false;
+        save_checkpoint(t.as_ref(), &cfg2, &run).unwrap();
+        assert!(!path.exists(), "run.save_replay = false writes no replay.bin");
+        let mut fresh = open_trainer(&cfg2, &run, &device(), &sim, true).unwrap();
+        let m = fresh.iterate().unwrap();
+        assert!(m.get("charts/SPS").is_some_and(|s| s > 0.0));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
+
+/// Two runs of one config and seed log the same metrics (the timing columns aside); another
+/// seed logs others.
+#[test]
+fn the_same_seed_gives_the_same_off_policy_run() {
+    let run = |seed: u64| -> Vec<Vec<(String, u64)>> {
+        let cfg = config(
+            "sac_quadcopter_planar.toml",
+            &[
+                "sac.total_timesteps=3000",
+                "sac.learning_starts=1000",
+                "sac.hidden=[32,32]",
+                &format!("run.seed={seed}"),
+            ],
+        );
+        let dir = tmp(&format!("det-{seed}-{}", rand::random::<u32>()));
+        let run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
+        let mut t = open_trainer(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
+        let mut rows = Vec::new();
+        while !t.finished() {
+            let m = t.iterate().unwrap();
+            rows.push(
+                m.values
+                    .iter()
+                    .filter(|(k, _)| *k != "charts/SPS")
+                    .map(|(k, v)| (k.to_string(), v.to_bits()))
+                    .collect(),
+            );
+        }
+        std::fs::remove_dir_all(&dir).ok();
+        rows
+    };
+    let a = run(4);
+    assert_eq!(a.len(), 3);
+    assert!(a[2].iter().any(|(k, v)| k == "losses/qf1_loss" && f64::from_bits(*v).is_finite()), "{:?}", a[2]);
+    assert_eq!(a, run(4), "same seed, same metrics");
+    assert_ne!(a, run(5), "another seed, other metrics");
+}
+
+/// Discrete SAC and DQN on pixels (Nature-CNN torsos): a few updates, finite losses.
+#[test]
+fn pixel_sac_and_dqn_update_their_cnns() {
+    for (name, sets) in [
+        (
+            "sac",
+            [
+                "sac.num_envs=4",
+                "sac.total_timesteps=1000",
+                "sac.learning_starts=200",
+                "sac.batch_size=16",
+                "sac.buffer_size=400",
+                "sac.gradient_steps=1",
+                "sac.train_freq=25",
+            ],
+        ),
+        (
+            "dqn",
+            [
+                "dqn.num_envs=4",
+                "dqn.total_timesteps=1000",
+                "dqn.learning_starts=200",
+                "dqn.batch_size=16",
+                "dqn.buffer_size=400",
+                "dqn.gradient_steps=1",
+                "dqn.train_frequency=25",
+            ],
+        ),
+    ] {
+        let mut cfg = config(&format!("{name}_pixel_lander.toml"), &sets);
+        cfg.env.set("params.max_episode_steps=30").unwrap();
+        let dir = tmp(&format!("pixels-{name}"));
+        let mut run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
+        let mut t = open_trainer(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
+        assert!(t.notes().iter().any(|l| l.contains("frames stored once")), "{:?}", t.notes());
+        let m = t.iterate().unwrap();
+        run.log(&m).unwrap();
+        let key = if name == "sac" { "losses/qf1_loss" } else { "losses/td_loss" };
+        let loss = m.get(key).unwrap();
+        assert!(loss.is_finite() && loss > 0.0, "{name}: {key} = {loss}");
+        let report = evaluate(t.policy().as_ref(), &cfg, &SimBackend::cpu(), 2, true).unwrap();
+        assert_eq!(report.mean_length, 30.0);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
+
+#[test]
+fn off_policy_config_errors_name_the_key() {
+    let load = |name: &str, sets: &[&str]| -> String {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
+        let cfg = match TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()) {
+            Err(e) => return e.to_string(),
+            Ok(c) => c,
+        };
+        let dir = tmp("errors");
+        let run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
+        let e = open_trainer(&cfg, &run, &device(), &SimBackend::cpu(), false).err().map(|e| e.to_string());
+        std::fs::remove_dir_all(&dir).ok();
+        e.unwrap_or_default()
+    };
+    let e = load("dqn_cartpole.toml", &["dqn.buffer_size=2"]);
+    assert!(e.contains("dqn.buffer_size") && e.contains("batch_size"), "{e}");
+    let e = load("sac_quadcopter_planar.toml", &["sac.tau=0"]);
+    assert!(e.contains("sac.tau"), "{e}");
+    let e = load("dqn_cartpole.toml", &["dqn.end_e=1.5"]);
+    assert!(e.contains("dqn.end_e"), "{e}");
+    let e = load("sac_quadcopter_planar.toml", &["sac.buffer_size=100000000000"]);
+    assert!(e.contains("sac.buffer_size") && e.contains("available"), "{e}");
+    // DQN needs discrete actions; SAC on pixels too.
+    let e = load("dqn_cartpole.toml", &["env.env=\"quadcopter\"", "env.params.mode=\"planar\""]);
+    assert!(e.contains("discrete") && e.contains("Box"), "{e}");
+    let e = load("sac_pixel_lander.toml", &["env.params.action_mode=\"continuous\""]);
+    assert!(e.contains("discrete"), "{e}");
+}
