@@ -172,6 +172,48 @@ impl Collector {
     }
 }
 
+/// What every off-policy table has, checked alike (errors name `<table>.<field>`).
+pub struct CommonSizes {
+    pub total_timesteps: u64,
+    pub num_envs: usize,
+    pub batch_size: usize,
+    pub buffer_size: usize,
+    pub gamma: f32,
+    pub tau: f32,
+}
+
+impl CommonSizes {
+    pub fn validate(&self, table: &str) -> Result<()> {
+        let bad = |f: &str, m: String| Err(Error::invalid(format!("{table}.{f}"), m));
+        for (f, v) in [("num_envs", self.num_envs), ("batch_size", self.batch_size)] {
+            if v == 0 {
+                return bad(f, "0; expected >= 1".into());
+            }
+        }
+        if self.total_timesteps < self.num_envs as u64 {
+            return bad(
+                "total_timesteps",
+                format!("{}; expected at least num_envs = {}", self.total_timesteps, self.num_envs),
+            );
+        }
+        if self.buffer_size < self.batch_size.max(self.num_envs) {
+            return bad(
+                "buffer_size",
+                format!(
+                    "{}; expected at least batch_size ({}) and num_envs ({})",
+                    self.buffer_size, self.batch_size, self.num_envs
+                ),
+            );
+        }
+        for (f, v) in [("gamma", self.gamma), ("tau", self.tau)] {
+            if !(v > 0.0 && v <= 1.0) {
+                return bad(f, format!("{v}; expected a value in (0, 1]"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Gradient updates a batch step does: `gradient_steps` every `train_freq` batch steps, once
 /// `learning_starts` transitions were collected and the buffer holds a minibatch.
 pub fn updates_due(

@@ -96,30 +96,22 @@ impl DqnConfig {
 
     pub fn validate(&self) -> Result<()> {
         let bad = |f: &str, m: String| Err(Error::invalid(format!("dqn.{f}"), m));
-        for (f, v) in
-            [("num_envs", self.num_envs), ("batch_size", self.batch_size), ("train_frequency", self.train_frequency)]
-        {
+        crate::learn::offpolicy::CommonSizes {
+            total_timesteps: self.total_timesteps,
+            num_envs: self.num_envs,
+            batch_size: self.batch_size,
+            buffer_size: self.buffer_size,
+            gamma: self.gamma,
+            tau: self.tau,
+        }
+        .validate("dqn")?;
+        for (f, v) in [
+            ("train_frequency", self.train_frequency as u64),
+            ("target_network_frequency", self.target_network_frequency),
+        ] {
             if v == 0 {
                 return bad(f, "0; expected >= 1".into());
             }
-        }
-        if self.target_network_frequency == 0 {
-            return bad("target_network_frequency", "0; expected >= 1".into());
-        }
-        if self.total_steps() == 0 {
-            return bad(
-                "total_timesteps",
-                format!("{}; expected at least num_envs = {}", self.total_timesteps, self.num_envs),
-            );
-        }
-        if self.buffer_size < self.batch_size.max(self.num_envs) {
-            return bad(
-                "buffer_size",
-                format!(
-                    "{}; expected at least batch_size ({}) and num_envs ({})",
-                    self.buffer_size, self.batch_size, self.num_envs
-                ),
-            );
         }
         for (f, v) in [("learning_rate", self.learning_rate), ("adam_eps", self.adam_eps)] {
             if !(v.is_finite() && v > 0.0) {
@@ -132,12 +124,6 @@ impl DqnConfig {
             if !(0.0..=1.0).contains(&v) {
                 return bad(f, format!("{v}; expected a value in [0, 1]"));
             }
-        }
-        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return bad("gamma", format!("{}; expected a value in (0, 1]", self.gamma));
-        }
-        if !(self.tau > 0.0 && self.tau <= 1.0) {
-            return bad("tau", format!("{}; expected a value in (0, 1]", self.tau));
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
             return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));

@@ -87,28 +87,23 @@ impl SacConfig {
 
     pub fn validate(&self) -> Result<()> {
         let bad = |f: &str, m: String| Err(Error::invalid(format!("sac.{f}"), m));
-        for (f, v) in [("num_envs", self.num_envs), ("batch_size", self.batch_size), ("train_freq", self.train_freq)] {
+        crate::learn::offpolicy::CommonSizes {
+            total_timesteps: self.total_timesteps,
+            num_envs: self.num_envs,
+            batch_size: self.batch_size,
+            buffer_size: self.buffer_size,
+            gamma: self.gamma,
+            tau: self.tau,
+        }
+        .validate("sac")?;
+        for (f, v) in [
+            ("train_freq", self.train_freq as u64),
+            ("policy_frequency", self.policy_frequency),
+            ("target_network_frequency", self.target_network_frequency),
+        ] {
             if v == 0 {
                 return bad(f, "0; expected >= 1".into());
             }
-        }
-        if self.policy_frequency == 0 || self.target_network_frequency == 0 {
-            return bad("policy_frequency / target_network_frequency", "0; expected >= 1".into());
-        }
-        if self.total_steps() == 0 {
-            return bad(
-                "total_timesteps",
-                format!("{}; expected at least num_envs = {}", self.total_timesteps, self.num_envs),
-            );
-        }
-        if self.buffer_size < self.batch_size.max(self.num_envs) {
-            return bad(
-                "buffer_size",
-                format!(
-                    "{}; expected at least batch_size ({}) and num_envs ({})",
-                    self.buffer_size, self.batch_size, self.num_envs
-                ),
-            );
         }
         for (f, v) in
             [("policy_lr", self.policy_lr), ("q_lr", self.q_lr), ("adam_eps", self.adam_eps), ("alpha", self.alpha)]
@@ -116,12 +111,6 @@ impl SacConfig {
             if !(v.is_finite() && v > 0.0) {
                 return bad(f, format!("{v}; expected a finite value > 0"));
             }
-        }
-        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return bad("gamma", format!("{}; expected a value in (0, 1]", self.gamma));
-        }
-        if !(self.tau > 0.0 && self.tau <= 1.0) {
-            return bad("tau", format!("{}; expected a value in (0, 1]", self.tau));
         }
         if !(self.target_entropy_scale > 0.0 && self.target_entropy_scale <= 1.0) {
             return bad("target_entropy_scale", format!("{}; expected a value in (0, 1]", self.target_entropy_scale));
