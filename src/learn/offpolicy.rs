@@ -214,22 +214,63 @@ impl CommonSizes {
     }
 }
 
-/// Gradient updates a batch step does: `gradient_steps` every `train_freq` batch steps, once
-/// `learning_starts` transitions were collected and the buffer holds a minibatch.
-pub fn updates_due(
-    batch_steps: u64,
-    global_step: u64,
-    learning_starts: u64,
-    train_freq: usize,
-    gradient_steps: usize,
-    held: usize,
-    batch_size: usize,
-) -> usize {
-    if global_step < learning_starts || held < batch_size || !batch_steps.is_multiple_of(train_freq.max(1) as u64) {
-        0
-    } else {
-        gradient_steps
+/// When an off-policy learner trains: `gradient_steps` updates every `train_freq` batch
+/// steps, once `learning_starts` transitions were collected and the buffer holds a minibatch;
+/// `total` ends the run.
+#[derive(Clone, Copy, Debug)]
+pub struct Schedule {
+    pub total: u64,
+    pub learning_starts: u64,
+    pub train_freq: usize,
+    pub gradient_steps: usize,
+    pub batch_size: usize,
+}
+
+/// What [`run_iteration`] needs of a learner.
+pub trait OffPolicy {
+    fn collector(&mut self) -> &mut Collector;
+    fn counters(&mut self) -> &mut Counters;
+    fn schedule(&self) -> Schedule;
+    /// Actions of the learned (exploring) policy for the collector's observations.
+    fn act(&mut self, rng: &mut StdRng) -> Vec<f32>;
+    /// One gradient update from a replay minibatch.
+    fn update(&mut self, rng: &mut StdRng);
+    /// After a batch step's updates: refresh the acting copy of the policy.
+    fn refresh(&mut self);
+}
+
+/// One iteration of an off-policy learner: `ceil(ITERATION_TRANSITIONS / num_envs)` batch
+/// steps (fewer at the end of the budget), uniform random actions before `learning_starts`,
+/// the learner's after, and the updates the [`Schedule`] makes due. Returns the transitions
+/// collected and the wall-clock seconds.
+pub fn run_iteration<L: OffPolicy>(l: &mut L) -> Result<(u64, f64)> {
+    l.collector().load_pending()?;
+    let s = l.schedule();
+    let mut rng = l.counters().rng();
+    let n = l.collector().env.num_envs() as u64;
+    let start = std::time::Instant::now();
+    let first = l.counters().global_step;
+    for _ in 0..ITERATION_TRANSITIONS.div_ceil(n as usize) {
+        let step = l.counters().global_step;
+        if step >= s.total {
+            break;
+        }
+        let actions = if step < s.learning_starts { l.collector().random_actions(&mut rng) } else { l.act(&mut rng) };
+        l.collector().step(&actions)?;
+        let step = step + n;
+        l.counters().global_step = step;
+        let due = step >= s.learning_starts
+            && l.collector().replay.len() >= s.batch_size
+            && (step / n).is_multiple_of(s.train_freq.max(1) as u64);
+        if due && s.gradient_steps > 0 {
+            for _ in 0..s.gradient_steps {
+                l.update(&mut rng);
+            }
+            l.refresh();
+        }
     }
+    l.counters().iteration += 1;
+    Ok((l.counters().global_step - first, start.elapsed().as_secs_f64().max(1e-9)))
 }
 
 /// Every float parameter of a module, flattened and without autodiff, in visiting order.

@@ -20,7 +20,7 @@ use crate::learn::dist::Sampling;
 use crate::learn::nets::{CNN_FEATURES, Cnn, HostMlp, Mlp, seeded};
 use crate::learn::obs::obs_len;
 use crate::learn::offpolicy::{
-    Collector, Counters, ITERATION_TRANSITIONS, load_module, module_bytes, polyak, tensor1, tensor2, updates_due,
+    Collector, Counters, OffPolicy, Schedule, load_module, module_bytes, polyak, run_iteration, tensor1, tensor2,
 };
 use crate::learn::policy::Policy;
 use crate::learn::run::Metrics;
@@ -31,7 +31,6 @@ use burn::prelude::*;
 use rand::RngExt;
 use rand::rngs::StdRng;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// The Q-network: `[b, obs] -> [b, |A|]`; pixels through a CNN torso and a linear head.
 #[derive(Module, Debug)]
@@ -215,50 +214,15 @@ impl Dqn {
     }
 
     pub fn iterate(&mut self) -> Result<Metrics> {
-        self.col.load_pending()?;
-        let c = self.cfg.clone();
-        let n = c.num_envs;
-        let mut rng = self.counters.rng();
-        let start = Instant::now();
-        let first = self.counters.global_step;
-        let mut eps = c.epsilon(self.counters.global_step);
-        for _ in 0..ITERATION_TRANSITIONS.div_ceil(n) {
-            if self.finished() {
-                break;
-            }
-            eps = c.epsilon(self.counters.global_step);
-            let actions = if self.counters.global_step < c.learning_starts {
-                self.col.random_actions(&mut rng)
-            } else {
-                let q = self.infer.forward(&self.col.obs, n, self.od, &self.device);
-                epsilon_greedy(&q, self.actions, eps, &mut rng)
-            };
-            self.col.step(&actions)?;
-            self.counters.global_step += n as u64;
-            let due = updates_due(
-                self.counters.global_step / n as u64,
-                self.counters.global_step,
-                c.learning_starts,
-                c.train_frequency,
-                c.gradient_steps,
-                self.col.replay.len(),
-                c.batch_size,
-            );
-            for _ in 0..due {
-                self.update(&mut rng);
-            }
-            if due > 0 {
-                self.infer = QInfer::new(&self.q);
-            }
-        }
-        self.counters.iteration += 1;
-        let secs = start.elapsed().as_secs_f64().max(1e-9);
+        let (steps, secs) = run_iteration(self)?;
+        // Epsilon of the iteration's last batch step.
+        let eps = self.cfg.epsilon(self.counters.global_step.saturating_sub(self.cfg.num_envs as u64));
         let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>() as f64;
         let (td, qv) = self.last.as_ref().map_or((f64::NAN, f64::NAN), |(l, q)| (scalar(l), scalar(q)));
         let mut values = self.col.take_episodes();
         values.extend([
             ("charts/epsilon", eps),
-            ("charts/SPS", (self.counters.global_step - first) as f64 / secs),
+            ("charts/SPS", steps as f64 / secs),
             ("losses/td_loss", td),
             ("losses/q_values", qv),
         ]);
@@ -267,6 +231,41 @@ impl Dqn {
 
     pub fn finished(&self) -> bool {
         self.counters.global_step >= self.cfg.total_steps()
+    }
+}
+
+impl OffPolicy for Dqn {
+    fn collector(&mut self) -> &mut Collector {
+        &mut self.col
+    }
+
+    fn counters(&mut self) -> &mut Counters {
+        &mut self.counters
+    }
+
+    fn schedule(&self) -> Schedule {
+        let c = &self.cfg;
+        Schedule {
+            total: c.total_steps(),
+            learning_starts: c.learning_starts,
+            train_freq: c.train_frequency,
+            gradient_steps: c.gradient_steps,
+            batch_size: c.batch_size,
+        }
+    }
+
+    fn act(&mut self, rng: &mut StdRng) -> Vec<f32> {
+        let eps = self.cfg.epsilon(self.counters.global_step);
+        let q = self.infer.forward(&self.col.obs, self.cfg.num_envs, self.od, &self.device);
+        epsilon_greedy(&q, self.actions, eps, rng)
+    }
+
+    fn update(&mut self, rng: &mut StdRng) {
+        Dqn::update(self, rng)
+    }
+
+    fn refresh(&mut self) {
+        self.infer = QInfer::new(&self.q);
     }
 }
 

@@ -29,7 +29,7 @@ use crate::learn::dist::{ActionDist, Sampling, TanhGaussian};
 use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, HostMlp, Mlp, seeded};
 use crate::learn::obs::obs_len;
 use crate::learn::offpolicy::{
-    Collector, Counters, ITERATION_TRANSITIONS, load_module, module_bytes, polyak, tensor1, tensor2, updates_due,
+    Collector, Counters, OffPolicy, Schedule, load_module, module_bytes, polyak, run_iteration, tensor1, tensor2,
 };
 use crate::learn::policy::Policy;
 use crate::learn::run::Metrics;
@@ -41,7 +41,6 @@ use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, softmax};
 use rand::rngs::StdRng;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// A network of SAC: an optional CNN torso, then an MLP. The actor outputs `2 dim(A)`
 /// (means, raw log stds) or `|A|` logits; a critic takes `obs ++ action` to one Q
@@ -374,47 +373,12 @@ impl Sac {
     }
 
     pub fn iterate(&mut self) -> Result<Metrics> {
-        self.col.load_pending()?;
-        let c = self.cfg.clone();
-        let n = c.num_envs;
-        let mut rng = self.counters.rng();
-        let start = Instant::now();
-        let first = self.counters.global_step;
-        for _ in 0..ITERATION_TRANSITIONS.div_ceil(n) {
-            if self.finished() {
-                break;
-            }
-            let actions = if self.counters.global_step < c.learning_starts {
-                self.col.random_actions(&mut rng)
-            } else {
-                let out = self.infer.forward(&self.col.obs, n, self.od, &self.device);
-                act(&self.kind, &out, n, Sampling::Sample(&mut rng))
-            };
-            self.col.step(&actions)?;
-            self.counters.global_step += n as u64;
-            let due = updates_due(
-                self.counters.global_step / n as u64,
-                self.counters.global_step,
-                c.learning_starts,
-                c.train_freq,
-                c.gradient_steps,
-                self.col.replay.len(),
-                c.batch_size,
-            );
-            for _ in 0..due {
-                self.update(&mut rng);
-            }
-            if due > 0 {
-                self.infer = ActorInfer::new(&self.actor);
-            }
-        }
-        self.counters.iteration += 1;
-        let secs = start.elapsed().as_secs_f64().max(1e-9);
+        let (steps, secs) = run_iteration(self)?;
         let scalar = |t: &Option<Tensor<1>>| t.as_ref().map_or(f64::NAN, |t| t.clone().into_scalar::<f32>() as f64);
         let (l1, l2) = (scalar(&self.last.qf1_loss), scalar(&self.last.qf2_loss));
         let mut values = self.col.take_episodes();
         values.extend([
-            ("charts/SPS", (self.counters.global_step - first) as f64 / secs),
+            ("charts/SPS", steps as f64 / secs),
             ("losses/qf1_values", scalar(&self.last.qf1_values)),
             ("losses/qf2_values", scalar(&self.last.qf2_values)),
             ("losses/qf1_loss", l1),
@@ -430,6 +394,41 @@ impl Sac {
 
     pub fn finished(&self) -> bool {
         self.counters.global_step >= self.cfg.total_steps()
+    }
+}
+
+impl OffPolicy for Sac {
+    fn collector(&mut self) -> &mut Collector {
+        &mut self.col
+    }
+
+    fn counters(&mut self) -> &mut Counters {
+        &mut self.counters
+    }
+
+    fn schedule(&self) -> Schedule {
+        let c = &self.cfg;
+        Schedule {
+            total: c.total_steps(),
+            learning_starts: c.learning_starts,
+            train_freq: c.train_freq,
+            gradient_steps: c.gradient_steps,
+            batch_size: c.batch_size,
+        }
+    }
+
+    fn act(&mut self, rng: &mut StdRng) -> Vec<f32> {
+        let n = self.cfg.num_envs;
+        let out = self.infer.forward(&self.col.obs, n, self.od, &self.device);
+        act(&self.kind, &out, n, Sampling::Sample(rng))
+    }
+
+    fn update(&mut self, rng: &mut StdRng) {
+        Sac::update(self, rng)
+    }
+
+    fn refresh(&mut self) {
+        self.infer = ActorInfer::new(&self.actor);
     }
 }
 
