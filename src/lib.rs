@@ -14,6 +14,7 @@ pub mod bench;
 pub mod config;
 pub mod envs;
 pub mod error;
+#[cfg(feature = "learn")]
 pub mod learn;
 pub mod math;
 pub mod memory;

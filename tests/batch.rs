@@ -184,3 +184,59 @@ fn action_repeat_is_k_plain_steps_with_summed_rewards_stopping_at_the_end() {
     let bad = CpuVecEnv::<Moon>::new("moon", p, BatchConfig { action_repeat: 0, ..batch(1, 7, ObsMode::State) });
     assert!(bad.err().expect("action_repeat 0 is refused").to_string().contains("action_repeat"));
 }
+
+#[test]
+fn held_instances_stay_as_they_are_and_the_others_step_as_in_a_plain_step() {
+    // Moon in both obs modes: held instances keep state, observation, frame stack and RNG
+    // position (reward 0, not done); the others match a batch that stepped normally.
+    for obs in [ObsMode::State, ObsMode::Pixels] {
+        let p = MoonParams::default();
+        let n = 6;
+        let mut held = CpuVecEnv::<Moon>::new("moon", p.clone(), batch(n, 4, obs)).unwrap();
+        let mut plain = CpuVecEnv::<Moon>::new("moon", p.clone(), batch(n, 4, obs)).unwrap();
+        let hold = [1u8, 0, 0, 1, 0, 0];
+        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        for _ in 0..5 {
+            let a: Vec<f32> = (0..n * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let (states, meta) = (held.states().to_vec(), held.meta().to_vec());
+            let (obs_before, ring_before) = (held.obs().to_vec(), held.frame_ring().to_vec());
+            // Held instances' actions are ignored, even invalid ones.
+            let mut with_bad = a.clone();
+            with_bad[0] = f32::NAN;
+            with_bad[10] = 7.0;
+            held.step_holding(&with_bad, &hold).unwrap();
+            plain.step(&a).unwrap();
+            for i in 0..n {
+                if hold[i] != 0 {
+                    assert_eq!(held.states()[i], states[i]);
+                    assert_eq!(held.meta()[i], meta[i]);
+                    assert_eq!((held.rewards()[i], held.terminated()[i], held.truncated()[i]), (0.0, 0, 0));
+                    if obs == ObsMode::State {
+                        assert_eq!(held.obs()[i * 8..i * 8 + 8], obs_before[i * 8..i * 8 + 8]);
+                    } else {
+                        let rb = held.frame_ring().len() / n;
+                        assert_eq!(held.frame_ring()[i * rb..(i + 1) * rb], ring_before[i * rb..(i + 1) * rb]);
+                    }
+                } else {
+                    assert_eq!(held.states()[i], plain.states()[i], "instance {i}");
+                    assert_eq!(held.rewards()[i], plain.rewards()[i]);
+                }
+            }
+            // Keep the held ones in step with the plain batch for the next round.
+            let mut s = plain.states().to_vec();
+            let mut m = plain.meta().to_vec();
+            for i in (0..n).filter(|&i| hold[i] != 0) {
+                s[i] = held.states()[i];
+                m[i] = held.meta()[i];
+            }
+            plain.states_mut().copy_from_slice(&s);
+            plain.meta_mut().copy_from_slice(&m);
+        }
+        // A held instance's action is not checked, the others' are.
+        let mut a = vec![0.0f32; n * 3];
+        a[3 * 2] = 5.0;
+        let err = held.step_holding(&a, &hold).unwrap_err().to_string();
+        assert!(err.contains("instance 2"), "{err}");
+        assert!(held.step_holding(&a, &[0u8; 2]).unwrap_err().to_string().contains("hold"));
+    }
+}

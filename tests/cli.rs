@@ -1,4 +1,5 @@
 //! The command line as a user runs it.
+#![cfg(feature = "cli")]
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! GPU faults give clear errors, never a hang or a panic.
+#![cfg(feature = "cli")]
 
 mod common;
 

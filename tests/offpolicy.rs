@@ -1,6 +1,7 @@
 //! The off-policy learners (DQN, SAC continuous and discrete) reach known-good results with
 //! the shipped configs (release-mode tests, burn's CPU backend), their replay buffer holds
 //! what the batch showed, and their runs checkpoint, resume and refuse bad input.
+#![cfg(feature = "learn")]
 
 use burn::prelude::*;
 use gpugym::learn::config::TrainConfig;

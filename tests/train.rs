@@ -1,5 +1,6 @@
 //! The learner reaches known-good results (release-mode tests, burn's CPU backend), and
 //! its run machinery (checkpoints, resume, determinism, config errors) works.
+#![cfg(feature = "learn")]
 
 mod common;
 

@@ -80,6 +80,13 @@ fn step_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     if (i >= batch.num_envs) {
         return;
     }
+    // An action whose first component has the HOLD bits (a NaN the host never passes
+    // otherwise) leaves the instance as it is for this step (VecEnv::step_holding).
+    if (bitcast<u32>(actions[i * batch.act_dim]) == 0xFFFFFFFFu) {
+        rewards[i] = 0.0;
+        flags[i] = 0u;
+        return;
+    }
     var s = states[i];
     var m = metas[i];
     var a = vec4<f32>(0.0);

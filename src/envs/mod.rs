@@ -144,7 +144,8 @@ pub trait Env: Sized + Send + Sync + 'static {
 }
 
 /// Observation mode: a small f32 vector, or the 4-frame stack of 64x64 u8 frames.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum ObsMode {
     #[default]

@@ -2,7 +2,7 @@
 //! all cores with `rayon::join` (contiguous chunks, so each core streams its own memory).
 
 use super::outputs::{Meta, StepOutputs};
-use super::vec_env::{BatchConfig, BatchSpec, VecEnv, check_actions};
+use super::vec_env::{BatchConfig, BatchSpec, HOLD, VecEnv, check_actions, hold_actions};
 use crate::envs::{Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
@@ -146,7 +146,7 @@ impl<E: Env> CpuVecEnv<E> {
         if self.spec.batch.obs == ObsMode::Pixels { 512 } else { 8192 }
     }
 
-    fn run_parallel(&mut self, actions: &[f32], reset: bool) {
+    fn run_parallel(&mut self, actions: &[f32], pass: Pass) {
         let (od, ad, grain) = (self.spec.obs_dim, self.spec.space.dim(), self.grain());
         let rb = if self.spec.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
         let od = if self.spec.batch.obs == ObsMode::Pixels { 0 } else { od };
@@ -174,19 +174,30 @@ impl<E: Env> CpuVecEnv<E> {
             final_metric: &mut self.out.final_metric,
             actions,
         };
-        fn go<E: Env>(ctx: &Ctx<E>, lanes: Lanes<'_, E::State>, grain: usize, reset: bool) {
+        fn go<E: Env>(ctx: &Ctx<E>, lanes: Lanes<'_, E::State>, grain: usize, pass: Pass) {
             if lanes.len() > grain {
                 let half = lanes.len() / 2;
                 let (a, b) = lanes.split(half, ctx.od, ctx.ad, ctx.rb);
-                rayon::join(|| go(ctx, a, grain, reset), || go(ctx, b, grain, reset));
-            } else if reset {
-                ctx.reset_lanes(lanes);
+                rayon::join(|| go(ctx, a, grain, pass), || go(ctx, b, grain, pass));
             } else {
-                ctx.step_lanes(lanes);
+                match pass {
+                    Pass::Reset => ctx.reset_lanes(lanes),
+                    Pass::Step => ctx.step_lanes::<false>(lanes),
+                    Pass::StepHolding => ctx.step_lanes::<true>(lanes),
+                }
             }
         }
-        go(&ctx, lanes, grain, reset);
+        go(&ctx, lanes, grain, pass);
     }
+}
+
+/// What one parallel pass over the lanes does.
+#[derive(Clone, Copy)]
+enum Pass {
+    Reset,
+    Step,
+    /// A step in which instances whose action starts with [`HOLD`] are left as they are.
+    StepHolding,
 }
 
 /// Everything a lane needs besides its slices.
@@ -225,8 +236,8 @@ impl<E: Env> Ctx<'_, E> {
         }
     }
 
-    fn step_lanes(&self, l: Lanes<'_, E::State>) {
-        if self.rb > 0 { self.step_lanes_mode::<true>(l) } else { self.step_lanes_mode::<false>(l) }
+    fn step_lanes<const HOLDING: bool>(&self, l: Lanes<'_, E::State>) {
+        if self.rb > 0 { self.step_lanes_mode::<true, HOLDING>(l) } else { self.step_lanes_mode::<false, HOLDING>(l) }
     }
 
     /// The step loop, compiled once per observation mode so the hot path has no mode test.
@@ -235,8 +246,10 @@ impl<E: Env> Ctx<'_, E> {
     /// finished: a short loop without a data-dependent branch, which the CPU overlaps across
     /// instances. Pass 2 visits only the finished instances (rare): it keeps what pass 1
     /// wrote as the final observation, resets, and writes the new episode's first one.
+    /// `HOLDING`: an instance whose action starts with [`HOLD`] is left as it is (reward 0,
+    /// not done, its observation or frame stack unchanged).
     #[inline(always)]
-    fn step_lanes_mode<const PIXELS: bool>(&self, l: Lanes<'_, E::State>) {
+    fn step_lanes_mode<const PIXELS: bool, const HOLDING: bool>(&self, l: Lanes<'_, E::State>) {
         let (od, ad, rb) = (self.od, self.ad, self.rb);
         let rows = l
             .states
@@ -247,6 +260,10 @@ impl<E: Env> Ctx<'_, E> {
             .zip(l.truncated.iter_mut())
             .zip(l.actions.chunks_exact(ad));
         for (k, (((((s, m), reward), term), trunc), action)) in rows.enumerate() {
+            if HOLDING && action[0].to_bits() == HOLD {
+                (*reward, *term, *trunc) = (0.0, 0, 0);
+                continue;
+            }
             let i = (l.first + k) as u32;
             let (mut r, mut ended) = (0.0, false);
             for _ in 0..self.repeat {
@@ -296,6 +313,23 @@ impl<E: Env> Ctx<'_, E> {
     }
 }
 
+/// Draw `states` into `out` `[N, 64, 64]` with the CPU reference rasteriser (both cores).
+pub(crate) fn draw_frames<E: Env>(states: &[E::State], params: &E::Params, out: &mut [u8]) -> Result<()> {
+    if out.len() != states.len() * FRAME_PIXELS {
+        return Err(Error::Shape {
+            what: "frame buffer".into(),
+            expected: format!("[{}, 64, 64] = {} bytes", states.len(), states.len() * FRAME_PIXELS),
+            got: format!("{} bytes", out.len()),
+        });
+    }
+    use rayon::prelude::*;
+    out.par_chunks_mut(FRAME_PIXELS)
+        .zip(states.par_iter())
+        .with_min_len(64)
+        .for_each(|(frame, s)| crate::render::rasterize(&E::draw(s, params), frame));
+    Ok(())
+}
+
 impl<E: Env> VecEnv for CpuVecEnv<E> {
     fn spec(&self) -> &BatchSpec {
         &self.spec
@@ -305,14 +339,28 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn reset(&mut self) -> Result<()> {
-        self.run_parallel(&[], true);
+        self.run_parallel(&[], Pass::Reset);
         Ok(())
+    }
+
+    fn reseed(&mut self, seed: u32) {
+        self.spec.batch.seed = seed;
     }
 
     fn step(&mut self, actions: &[f32]) -> Result<()> {
         check_actions(&self.spec.space, self.spec.batch.num_envs, actions)?;
-        self.run_parallel(actions, false);
+        self.run_parallel(actions, Pass::Step);
         Ok(())
+    }
+
+    fn step_holding(&mut self, actions: &[f32], hold: &[u8]) -> Result<()> {
+        let a = hold_actions(&self.spec.space, self.spec.batch.num_envs, actions, hold)?;
+        self.run_parallel(&a, Pass::StepHolding);
+        Ok(())
+    }
+
+    fn frames_into(&self, out: &mut [u8]) -> Result<()> {
+        draw_frames::<E>(&self.states, &self.params, out)
     }
 
     fn outputs(&self) -> &StepOutputs {

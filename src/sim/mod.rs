@@ -26,4 +26,4 @@ mod vec_env;
 pub use cpu::CpuVecEnv;
 pub use make::{Backend, choose_gpu, make, make_cpu};
 pub use outputs::{EpisodeStat, Meta, StepOutputs};
-pub use vec_env::{BatchConfig, BatchSpec, VecEnv, check_actions};
+pub use vec_env::{BatchConfig, BatchSpec, HOLD, VecEnv, check_actions, hold_actions};

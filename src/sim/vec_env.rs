@@ -99,9 +99,17 @@ pub trait VecEnv: Send {
 
     /// Start every instance's first episode (episode counters back to 0).
     fn reset(&mut self) -> Result<()>;
+    /// Key instance `i`'s episodes by `(seed, i, episode)` from the next [`VecEnv::reset`] on.
+    fn reseed(&mut self, seed: u32);
     /// Step every instance. `actions` is `[N, action_dim]`; discrete actions are integral
     /// floats.
     fn step(&mut self, actions: &[f32]) -> Result<()>;
+    /// `step`, but the instances with `hold[i] != 0` are left as they are: no physics step,
+    /// reward 0, not done, the same observation (or frame stack) and RNG position; their
+    /// actions are ignored. This is what Gymnasium's NEXT_STEP autoreset needs: the step
+    /// after an episode ended returns the reset observation, which this batch reached in the
+    /// ending step already.
+    fn step_holding(&mut self, actions: &[f32], hold: &[u8]) -> Result<()>;
     /// `step` with integer actions, for discrete spaces.
     fn step_discrete(&mut self, actions: &[u32]) -> Result<()> {
         if !self.action_space().is_discrete() {
@@ -135,6 +143,10 @@ pub trait VecEnv: Send {
     fn final_obs(&self, i: usize) -> &[f32] {
         self.outputs().final_obs(i)
     }
+    /// Draw every instance's current state into `out` `[N, 64, 64]`, in either obs mode (in
+    /// pixel mode: the newest frame of each stack). For viewers, not for the hot loop: the
+    /// GPU backend reads the states back and draws them with the CPU reference.
+    fn frames_into(&self, out: &mut [u8]) -> Result<()>;
     /// The final `[4, 64, 64]` stack of instance `i` (valid where it was done in the last
     /// step; pixel mode only).
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()>;
@@ -150,6 +162,40 @@ pub trait VecEnv: Send {
     fn device_mut(&mut self) -> Option<&mut dyn DeviceBatch> {
         None
     }
+}
+
+/// The bits of an action's first component that tell a backend to leave the instance as it
+/// is for one step ([`VecEnv::step_holding`]). A NaN, which no caller can pass: NaN actions
+/// are refused by [`check_actions`].
+pub const HOLD: u32 = 0xFFFF_FFFF;
+
+/// `actions` checked as [`check_actions`] does, except that the instances with `hold[i] != 0`
+/// are not checked and get [`HOLD`] as their first component.
+pub fn hold_actions(space: &ActionSpace, n: usize, actions: &[f32], hold: &[u8]) -> Result<Vec<f32>> {
+    if hold.len() != n {
+        return Err(Error::Shape {
+            what: "hold".into(),
+            expected: format!("{n} flags"),
+            got: format!("{}", hold.len()),
+        });
+    }
+    let ad = space.dim();
+    let mut a = actions.to_vec();
+    if a.len() == n * ad {
+        // Held rows get a valid action for the check: the space's lowest.
+        let valid: Vec<f32> = match space {
+            ActionSpace::Discrete(_) => vec![0.0],
+            ActionSpace::Box { low, .. } => low.clone(),
+        };
+        for (row, _) in a.chunks_exact_mut(ad).zip(hold).filter(|(_, h)| **h != 0) {
+            row.copy_from_slice(&valid);
+        }
+    }
+    check_actions(space, n, &a)?;
+    for (row, _) in a.chunks_exact_mut(ad).zip(hold).filter(|(_, h)| **h != 0) {
+        row[0] = f32::from_bits(HOLD);
+    }
+    Ok(a)
 }
 
 /// Check a whole batch of actions against `space` before anything is stepped: shape, NaN,

@@ -449,6 +449,23 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         self.read_outputs()
     }
 
+    fn reseed(&mut self, seed: u32) {
+        self.spec.batch.seed = seed;
+        self.set_rng_key(seed, self.uniform.index_base);
+    }
+
+    fn frames_into(&self, out: &mut [u8]) -> Result<()> {
+        let (states, _) = self.download_states()?;
+        crate::sim::cpu::draw_frames::<E>(&states, &self.params, out)
+    }
+
+    fn step_holding(&mut self, actions: &[f32], hold: &[u8]) -> Result<()> {
+        let a = crate::sim::vec_env::hold_actions(&self.spec.space, self.spec.batch.num_envs, actions, hold)?;
+        self.ctx.queue.write_buffer(&self.buf.actions, 0, bytemuck::cast_slice(&a));
+        let enc = self.ctx.device.create_command_encoder(&Default::default());
+        self.submit_step(enc)
+    }
+
     fn step(&mut self, actions: &[f32]) -> Result<()> {
         check_actions(&self.spec.space, self.spec.batch.num_envs, actions)?;
         self.ctx.queue.write_buffer(&self.buf.actions, 0, bytemuck::cast_slice(actions));

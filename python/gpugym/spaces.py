@@ -1,0 +1,23 @@
+"""Gymnasium spaces of a gpugym batch."""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from gpugym._gpugym import Batch
+
+
+def single_spaces(batch: Batch) -> tuple[spaces.Space, spaces.Space]:
+    """(observation space, action space) of one instance."""
+    if batch.obs_mode == "pixels":
+        obs = spaces.Box(0, 255, shape=(4, 64, 64), dtype=np.uint8)
+    else:
+        low, high = batch.obs_bounds
+        obs = spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32), dtype=np.float32)
+    kind = batch.action_space
+    if kind[0] == "discrete":
+        act = spaces.Discrete(kind[1])
+    else:
+        act = spaces.Box(np.asarray(kind[1], np.float32), np.asarray(kind[2], np.float32), dtype=np.float32)
+    return obs, act

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Every test: the Rust suite (one release build), then the Python package's (pytest).
+#
+# A virtual environment in target/test-python holds what the tests need from PyPI: numpy,
+# gymnasium and pytest for the package's tests, TensorBoard for the Rust test that reads a
+# run's event files with TensorBoard's own reader. The package is built from python/ with
+# maturin (pip fetches it) in this workspace's target directory, so the simulator's
+# dependencies compile once for both.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv="$PWD/target/test-python"
+if [ ! -x "$venv/bin/python" ]; then
+  mkdir -p target
+  python3 -m venv "$venv"
+fi
+"$venv/bin/pip" install -q --disable-pip-version-check tensorboard numpy "gymnasium>=1.0,<2" pytest
+export GPUGYM_PYTHON="${GPUGYM_PYTHON:-$venv/bin/python}"
+
+cargo test --release
+
+# The package (no burn in its build); its oracle test runs the CLI that cargo just built.
+"$venv/bin/pip" install -q --disable-pip-version-check ./python
+export GPUGYM_REQUIRE_BIN=1
+cd python && "$venv/bin/pytest" -q -p no:cacheprovider
