@@ -77,17 +77,18 @@ def gymnax_rate(n: int, steps: int) -> float | None:
     jax.block_until_ready(out)
     t = time.perf_counter()
     for i in range(steps):
-        obs, state, r, d, _ = step(keys, state, a[i % ACTION_SETS], params)
-    jax.block_until_ready(obs)
+        out = step(keys, state, a[i % ACTION_SETS], params)
+        state = out[1]
+    jax.block_until_ready(out)
     return n * steps / (time.perf_counter() - t)
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(prog="python -m gpugym.bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--num-envs", type=int, default=4096)
-    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=None, help="steps per timed run (default: 1000 state, 100 pixels)")
     ap.add_argument("--warmup", type=int, default=10)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--backend", default="cpu", choices=["auto", "cpu", "gpu"])
     ap.add_argument("--envs", default="cartpole,moon,lander,dino,pixel_lander")
     ap.add_argument("--obs", default=None, choices=["state", "pixels"], help="default: each env's own")
@@ -97,12 +98,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
     rows = []
     for name in a.envs.split(","):
         env = gpugym.make_vec(name, num_envs=a.num_envs, backend=a.backend, obs=a.obs, seed=0)
+        steps = a.steps or (100 if env.batch.obs_mode == "pixels" else 1000)
         py, rs, raw = 0.0, 0.0, 0.0
         for _ in range(a.repeats):
-            py = max(py, python_rate(env, a.steps, a.warmup, 0))
-            rs = max(rs, rust_rate(env, a.steps, a.warmup, 0, True))
+            py = max(py, python_rate(env, steps, a.warmup, 0))
+            rs = max(rs, rust_rate(env, steps, a.warmup, 0, True))
             if env.batch.obs_mode == "pixels":
-                raw = max(raw, rust_rate(env, a.steps, a.warmup, 0, False))
+                raw = max(raw, rust_rate(env, steps, a.warmup, 0, False))
         row = {
             "env": name, "obs": env.batch.obs_mode, "num_envs": a.num_envs, "backend": env.backend,
             "python_steps_per_sec": py, "rust_steps_per_sec": rs, "python_over_rust": py / rs,
@@ -114,7 +116,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         env.close()
     if a.peers:
         for peer, fn in (("envpool", envpool_rate), ("gymnax", gymnax_rate)):
-            rate = fn(a.num_envs, a.steps)
+            rate = fn(a.num_envs, a.steps or 1000)
             rows.append({"env": "cartpole", "obs": "state", "num_envs": a.num_envs, "backend": peer,
                          "python_steps_per_sec": rate})
     if a.json:

@@ -124,15 +124,9 @@ class GpugymVectorEnv(VectorEnv):
         # buffer per instance (state mode), made once.
         self._final = np.full(self.num_envs, None, dtype=object)
         self._final_idx = np.zeros(0, dtype=np.intp)
-        self._zeros_f32 = np.zeros(self.num_envs, np.float32)
-        self._zeros_i64 = np.zeros(self.num_envs, np.int64)
         if not self._pixels:
             self._final_rows = np.empty(self.num_envs, dtype=object)
             self._final_rows[:] = list(self._final_obs)
-        meta = _readonly(b.final_meta())
-        self._ep_length = meta[:, 1]
-        self._ep_return = meta[:, 2].view(np.float32)
-        self._ep_metric = _readonly(b.final_metric())
         self._seed = seed
         self._np_random, _ = seeding.np_random(seed)
         self._np_random_seed = seed
@@ -187,10 +181,8 @@ class GpugymVectorEnv(VectorEnv):
         if self._next_step:
             return self._step_next(a)
         self._batch.step(a)
-        idx = self._batch.done_indices()
-        info: dict[str, Any] = {}
-        if len(idx):
-            info = self._episode_info(idx, self._terminated | self._truncated)
+        fin = self._batch.finished()
+        info = {} if fin is None else self._episode_info(fin)
         return (
             self._out(self._obs),
             self._out(self._rewards),
@@ -206,12 +198,13 @@ class GpugymVectorEnv(VectorEnv):
             self._batch.step_holding(a, self._pending)
         else:
             self._batch.step(a)
-        idx = self._batch.done_indices()
+        fin = self._batch.finished()
         obs = self._obs
         info: dict[str, Any] = {}
-        if len(idx):
-            done = self._terminated | self._truncated
-            info = self._episode_info(idx, done, final_obs=False)
+        idx = np.zeros(0, dtype=np.int64)
+        if fin is not None:
+            idx = fin[0]
+            info = self._episode_info(fin, final_obs=False)
             if self._pixels:
                 # The gathered stacks are rebuilt from the rings at every step: the final
                 # stacks can go straight into them.
@@ -229,13 +222,12 @@ class GpugymVectorEnv(VectorEnv):
             info,
         )
 
-    def _episode_info(self, idx: np.ndarray, done: np.ndarray, final_obs: bool = True) -> dict[str, Any]:
-        episode = {"r": self._zeros_f32.copy(), "l": self._zeros_i64.copy()}
-        episode["r"][idx] = self._ep_return[idx]
-        episode["l"][idx] = self._ep_length[idx]
+    def _episode_info(self, fin: tuple, final_obs: bool = True) -> dict[str, Any]:
+        idx, done, ret, length, metric = fin
+        done = done.view(np.bool_)
+        episode = {"r": ret, "l": length}
         if self.metric_name:
-            episode[self.metric_name] = self._zeros_f32.copy()
-            episode[self.metric_name][idx] = self._ep_metric[idx]
+            episode[self.metric_name] = metric
         if not final_obs:
             return {"episode": episode, "_episode": done}
         if self.copy:
