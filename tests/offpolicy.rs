@@ -160,6 +160,8 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         let obs = vec![0.01f32, -0.02, 0.03, 0.0, 0.1, 0.2, -0.1, 0.0];
         let acts = |t: &dyn Trainer| t.policy().act(&obs, 2, Sampling::Mode).unwrap();
         let mut resumed = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
+        let said = resumed.prepare_training().unwrap();
+        assert!(said.len() == 1 && said[0].contains("restored 3000 transitions"), "{algo}: {said:?}");
         assert_eq!((resumed.iteration(), resumed.global_step()), (3, 3000), "{algo}");
         assert_eq!(acts(resumed.as_ref()), acts(t.as_ref()), "{algo}: the same policy");
         resumed.iterate().unwrap();
@@ -180,6 +182,8 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         save_checkpoint(t.as_ref(), &cfg2, &run).unwrap();
         assert!(!path.exists(), "run.save_replay = false writes no replay.bin");
         let mut fresh = open_trainer(&cfg2, &run, &device(), &sim, true).unwrap();
+        let said = fresh.prepare_training().unwrap();
+        assert!(said.len() == 1 && said[0].contains("none saved"), "{algo}: {said:?}");
         let m = fresh.iterate().unwrap();
         assert!(m.get("charts/SPS").is_some_and(|s| s > 0.0));
         std::fs::remove_dir_all(&dir).ok();

@@ -68,7 +68,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if host_actions {
         trainer.sample_on_host()?;
     }
-    for note in trainer.notes() {
+    for note in trainer.notes().into_iter().chain(trainer.prepare_training()?) {
         eprintln!("{note}");
     }
     let total = cfg.algo.total_steps();

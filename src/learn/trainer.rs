@@ -38,6 +38,12 @@ pub trait Trainer {
     fn sample_on_host(&mut self) -> Result<()> {
         Ok(())
     }
+    /// Load what only training needs, before the first iteration (an off-policy run's replay
+    /// buffer on `--resume`; evaluation never calls it), with a line saying what was loaded.
+    /// Without the call the first `iterate` loads it.
+    fn prepare_training(&mut self) -> Result<Vec<String>> {
+        Ok(Vec::new())
+    }
     /// Lines saying how the rollout runs (where observations and actions live).
     fn notes(&self) -> Vec<String> {
         Vec::new()

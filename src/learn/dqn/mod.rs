@@ -293,6 +293,10 @@ impl Trainer for Dqn {
         "dqn"
     }
 
+    fn prepare_training(&mut self) -> Result<Vec<String>> {
+        Ok(self.col.load_pending()?.map(|m| format!("replay: {m}")).into_iter().collect())
+    }
+
     fn iterate(&mut self) -> Result<Metrics> {
         Dqn::iterate(self)
     }

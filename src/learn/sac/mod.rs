@@ -459,6 +459,10 @@ impl Trainer for Sac {
         "sac"
     }
 
+    fn prepare_training(&mut self) -> Result<Vec<String>> {
+        Ok(self.col.load_pending()?.map(|m| format!("replay: {m}")).into_iter().collect())
+    }
+
     fn iterate(&mut self) -> Result<Metrics> {
         Sac::iterate(self)
     }
