@@ -256,6 +256,10 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
     // Resume continues to the (already reached) budget without error; a bad key is named.
     let (code, _, err) = gpugym(&["train", "--resume", d, "--quiet", "--backend", "cpu"], "");
     assert_eq!(code, 0, "{err}");
+    // --set is not silently dropped on resume: the run keeps its config, and says so.
+    let (code, _, err) = gpugym(&["train", "--resume", d, "--set", "ppo.total_timesteps=9", "--backend", "cpu"], "");
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--set ppo.total_timesteps=9") && err.contains("config.toml"), "{err}");
     let (code, _, err) =
         gpugym(&["train", "--config", "configs/ppo_cartpole.toml", "--set", "ppo.lr=1", "--out", d], "");
     assert_eq!(code, 2);

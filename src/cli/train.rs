@@ -47,6 +47,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let TrainArgs { config, backend, learner, out, sets, resume, quiet, host_actions } = a;
     let (mut run, cfg, resuming, sim) = match (&resume, &config) {
         (Some(dir), _) => {
+            if !sets.is_empty() {
+                bail!(
+                    "--set {}: a resumed run keeps the config it was started with ({}); start a new run with --config to change it",
+                    sets.join(" --set "),
+                    dir.join("config.toml").display()
+                );
+            }
             let (run, cfg) = RunDir::open(dir)?;
             (run, cfg, true, sim_backend(backend)?)
         }
@@ -71,7 +78,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     for note in trainer.notes().into_iter().chain(trainer.prepare_training()?) {
         eprintln!("{note}");
     }
-    let total = cfg.algo.total_steps();
+    let total = trainer.total_steps().unwrap_or_else(|| cfg.algo.total_steps());
     // A terminal gets the bar; a log file, nohup or a cluster job (stderr not a terminal, where
     // the bar hides itself) gets one plain line at the first iteration, then every 30 s.
     let log_lines = !quiet && !std::io::stderr().is_terminal();

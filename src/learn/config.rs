@@ -2,6 +2,7 @@
 //! `[sac]`, `[dqn]`) that picks the trainer, and a `[run]` table.
 
 use super::dqn::config::DqnConfig;
+use super::es::config::EsConfig;
 use super::ppo::config::PpoConfig;
 use super::sac::config::SacConfig;
 use crate::config::EnvConfig;
@@ -52,10 +53,11 @@ pub enum AlgoConfig {
     Ppo(PpoConfig),
     Sac(SacConfig),
     Dqn(DqnConfig),
+    Es(EsConfig),
 }
 
 /// Every algorithm table a config may hold (exactly one of them).
-pub const ALGORITHMS: &[&str] = &["ppo", "sac", "dqn"];
+pub const ALGORITHMS: &[&str] = &["ppo", "sac", "dqn", "es"];
 
 impl AlgoConfig {
     /// The table's name.
@@ -64,6 +66,7 @@ impl AlgoConfig {
             AlgoConfig::Ppo(_) => "ppo",
             AlgoConfig::Sac(_) => "sac",
             AlgoConfig::Dqn(_) => "dqn",
+            AlgoConfig::Es(_) => "es",
         }
     }
 
@@ -73,6 +76,7 @@ impl AlgoConfig {
             "ppo" => AlgoConfig::Ppo(value.try_into().map_err(err)?),
             "sac" => AlgoConfig::Sac(value.try_into().map_err(err)?),
             "dqn" => AlgoConfig::Dqn(value.try_into().map_err(err)?),
+            "es" => AlgoConfig::Es(value.try_into().map_err(err)?),
             other => return Err(Error::Config(format!("[{other}]: this build has no trainer for it"))),
         };
         cfg.validate()?;
@@ -84,6 +88,7 @@ impl AlgoConfig {
             AlgoConfig::Ppo(c) => c.validate(),
             AlgoConfig::Sac(c) => c.validate(),
             AlgoConfig::Dqn(c) => c.validate(),
+            AlgoConfig::Es(c) => c.validate(),
         }
     }
 
@@ -93,6 +98,7 @@ impl AlgoConfig {
             AlgoConfig::Ppo(c) => c.num_envs,
             AlgoConfig::Sac(c) => c.num_envs,
             AlgoConfig::Dqn(c) => c.num_envs,
+            AlgoConfig::Es(c) => c.num_envs(),
         }
     }
 
@@ -103,6 +109,9 @@ impl AlgoConfig {
             AlgoConfig::Ppo(c) => c.num_updates() as u64 * c.batch_size() as u64,
             AlgoConfig::Sac(c) => c.total_steps(),
             AlgoConfig::Dqn(c) => c.total_steps(),
+            // One decision per instance per generation at the least; the trainer knows the
+            // episode length (`Trainer::total_steps`).
+            AlgoConfig::Es(c) => c.generations as u64 * c.num_envs() as u64,
         }
     }
 
@@ -215,6 +224,7 @@ impl Serialize for TrainConfig {
             AlgoConfig::Ppo(c) => t.serialize_field("ppo", c)?,
             AlgoConfig::Sac(c) => t.serialize_field("sac", c)?,
             AlgoConfig::Dqn(c) => t.serialize_field("dqn", c)?,
+            AlgoConfig::Es(c) => t.serialize_field("es", c)?,
         }
         t.serialize_field("run", &self.run)?;
         t.end()

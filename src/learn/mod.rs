@@ -26,6 +26,7 @@ pub mod config;
 pub mod device;
 pub mod dist;
 pub mod dqn;
+pub mod es;
 pub mod eval;
 pub mod nets;
 pub mod obs;
@@ -68,6 +69,7 @@ pub fn open_trainer(
         AlgoConfig::Ppo(_) => Box::new(ppo::Ppo::open(cfg, sim, device, ck.as_ref())?),
         AlgoConfig::Sac(_) => Box::new(sac::Sac::open(cfg, sim, device, ck.as_ref(), replay)?),
         AlgoConfig::Dqn(_) => Box::new(dqn::Dqn::open(cfg, sim, device, ck.as_ref(), replay)?),
+        AlgoConfig::Es(_) => Box::new(es::Es::open(cfg, sim, ck.as_ref())?),
     })
 }
 

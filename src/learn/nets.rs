@@ -400,7 +400,7 @@ impl ActorCritic {
 /// `tanh` through one `exp` (glibc's `tanhf` goes through `expm1f` and was 60 % of a
 /// CartPole run's rollout time); absolute error ~1e-7.
 #[inline]
-fn fast_tanh(x: f32) -> f32 {
+pub(crate) fn fast_tanh(x: f32) -> f32 {
     let x = x.clamp(-15.0, 15.0);
     1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
 }

@@ -44,6 +44,11 @@ pub trait Trainer {
     fn prepare_training(&mut self) -> Result<Vec<String>> {
         Ok(Vec::new())
     }
+    /// The budget in env decisions where the config alone cannot say it (ES: generations x
+    /// instances x the longest episode, an upper bound); else the config's.
+    fn total_steps(&self) -> Option<u64> {
+        None
+    }
     /// Lines saying how the rollout runs (where observations and actions live).
     fn notes(&self) -> Vec<String> {
         Vec::new()

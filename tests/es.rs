@@ -1,0 +1,151 @@
+//! Evolution strategies: the shipped configs reach their results (release-mode tests, CPU),
+//! a generation's bookkeeping on the batch holds, runs resume exactly and refuse bad input.
+#![cfg(feature = "learn")]
+
+use burn::prelude::*;
+use gpugym::learn::config::TrainConfig;
+use gpugym::learn::es::config::Fitness;
+use gpugym::learn::es::{MlpShape, play_population};
+use gpugym::learn::run::RunDir;
+use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, save_checkpoint, train};
+use gpugym::{EnvConfig, sim::make_cpu};
+
+fn device() -> Device {
+    Device::flex().autodiff()
+}
+
+fn config(name: &str, sets: &[&str]) -> TrainConfig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
+    TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("gpugym-es-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn train_config(cfg: &TrainConfig, name: &str, episodes: usize) -> gpugym::learn::EvalReport {
+    let mut run = RunDir::create(Some(tmp(name)), cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut t = open_trainer(cfg, &run, &device(), &sim, false).unwrap();
+    let start = std::time::Instant::now();
+    train(t.as_mut(), cfg, &mut run, |_| {}).unwrap();
+    let report = evaluate(t.policy().as_ref(), cfg, &sim, episodes, false).unwrap();
+    eprintln!("{name}: {} decisions in {:.1} s, {}", t.global_step(), start.elapsed().as_secs_f64(), report.summary());
+    std::fs::remove_dir_all(&run.path).ok();
+    report
+}
+
+#[test]
+fn openes_and_sep_cmaes_solve_cartpole_with_the_shipped_config() {
+    let report = train_config(&config("es_cartpole.toml", &[]), "cartpole-openes", 100);
+    assert!(report.mean_return >= 475.0, "{}", report.summary());
+    let cfg = config("es_cartpole.toml", &["es.strategy=\"sep_cmaes\"", "es.sigma_init=0.5"]);
+    let report = train_config(&cfg, "cartpole-sepcma", 100);
+    assert!(report.mean_return >= 475.0, "{}", report.summary());
+}
+
+#[test]
+fn openes_hits_the_moon_with_the_shipped_config() {
+    let report = train_config(&config("es_moon.toml", &[]), "moon", 32);
+    let hits = report.mean_metric.expect("moon has a metric");
+    assert!(hits >= 8.0, "{}", report.summary());
+}
+
+/// A generation on the batch: instance i plays member i / per until every instance finished
+/// one episode; finished ones are held, so the decisions taken are the episodes' lengths.
+#[test]
+fn a_generation_plays_one_episode_per_instance() {
+    let shape = MlpShape { widths: vec![4, 8, 2] };
+    let d = shape.params();
+    let (members, per) = (6, 3);
+    let mut env = make_cpu(&EnvConfig::new("cartpole").unwrap(), members * per, 5).unwrap();
+    // Member m's parameters: all m * 0.1 - 0.3 (some balance a while, some fall at once).
+    let params: Vec<f32> = (0..members).flat_map(|m| vec![m as f32 * 0.1 - 0.3; d]).collect();
+    let g = play_population(env.as_mut(), &shape, &params, per, Fitness::Return).unwrap();
+    assert_eq!(g.fitness.len(), members);
+    assert_eq!(g.decisions as f64, g.lengths.iter().sum::<f64>());
+    for m in 0..members {
+        let mean = g.returns[m * per..(m + 1) * per].iter().sum::<f64>() / per as f64;
+        assert_eq!(g.fitness[m], mean);
+    }
+    // CartPole pays 1 per step: returns equal lengths, and every episode ended.
+    assert_eq!(g.returns, g.lengths);
+    assert!(g.lengths.iter().all(|&l| l >= 1.0));
+    // The same population again (the batch resets to the same key): the same result.
+    let again = play_population(env.as_mut(), &shape, &params, per, Fitness::Return).unwrap();
+    assert_eq!(again.returns, g.returns);
+    let e = play_population(env.as_mut(), &shape, &params[..d * 5], per, Fitness::Return).unwrap_err().to_string();
+    assert!(e.contains("population"), "{e}");
+}
+
+#[test]
+fn an_es_run_resumes_exactly() {
+    for strategy in ["openes", "sep_cmaes"] {
+        let set = format!("es.strategy=\"{strategy}\"");
+        let straight = config("es_cartpole.toml", &[&set, "es.generations=6"]);
+        let mut run = RunDir::create(Some(tmp(&format!("straight-{strategy}"))), &straight).unwrap();
+        let sim = SimBackend::cpu();
+        let mut a = open_trainer(&straight, &run, &device(), &sim, false).unwrap();
+        let mut rows_a = Vec::new();
+        while !a.finished() {
+            rows_a.push(a.iterate().unwrap());
+        }
+        let mut b = open_trainer(&straight, &run, &device(), &sim, false).unwrap();
+        let mut rows_b = Vec::new();
+        for _ in 0..3 {
+            let m = b.iterate().unwrap();
+            run.log(&m).unwrap();
+            rows_b.push(m);
+        }
+        save_checkpoint(b.as_ref(), &straight, &run).unwrap();
+        let mut c = open_trainer(&straight, &run, &device(), &sim, true).unwrap();
+        assert_eq!((c.iteration(), c.global_step()), (3, b.global_step()));
+        while !c.finished() {
+            rows_b.push(c.iterate().unwrap());
+        }
+        let strip = |rows: &[gpugym::learn::run::Metrics]| -> Vec<Vec<(&str, u64)>> {
+            rows.iter()
+                .map(|m| m.values.iter().filter(|(k, _)| *k != "charts/SPS").map(|(k, v)| (*k, v.to_bits())).collect())
+                .collect()
+        };
+        assert_eq!(strip(&rows_a), strip(&rows_b), "{strategy}: a resumed run is the same run");
+        let obs = [0.01f32, -0.2, 0.03, 0.1];
+        let act = |t: &dyn Trainer| t.policy().act(&obs, 1, gpugym::learn::dist::Sampling::Mode).unwrap();
+        assert_eq!(act(a.as_ref()), act(c.as_ref()));
+        std::fs::remove_dir_all(&run.path).ok();
+    }
+}
+
+#[test]
+fn es_configs_refuse_what_they_cannot_run() {
+    let load = |sets: &[&str]| {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/es_cartpole.toml");
+        TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    };
+    for (set, want) in [
+        ("es.population=63", "es.population"),
+        ("es.population=2", "es.population"),
+        ("es.generations=0", "es.generations"),
+        ("es.sigma_init=-1", "es.sigma_init"),
+        ("es.sigma_decay=1.5", "es.sigma_decay"),
+        ("es.hidden=[0]", "es.hidden"),
+        ("es.strategy=\"cma\"", "`cma`, expected `openes` or `sep_cmaes`"),
+        ("es.popsize=10", "popsize"),
+    ] {
+        let e = load(&[set]).expect_err(set).to_string();
+        assert!(e.contains(want), "{set}: {e}");
+    }
+    let run = |cfg: &TrainConfig| {
+        let dir = tmp("refuse");
+        let r = RunDir::create(Some(dir.clone()), cfg).unwrap();
+        let e = open_trainer(cfg, &r, &device(), &SimBackend::cpu(), false).err().map(|e| e.to_string());
+        std::fs::remove_dir_all(&dir).ok();
+        e.unwrap_or_default()
+    };
+    let metric = load(&["es.fitness=\"metric\""]).unwrap();
+    assert!(run(&metric).contains("es.fitness"), "cartpole has no metric");
+    let pixels = load(&["env.obs=\"pixels\""]).unwrap();
+    assert!(run(&pixels).contains("state observations"));
+}
