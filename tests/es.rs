@@ -2,6 +2,8 @@
 //! a generation's bookkeeping on the batch holds, runs resume exactly and refuse bad input.
 #![cfg(feature = "learn")]
 
+mod common;
+
 use burn::prelude::*;
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::es::config::Fitness;
@@ -51,6 +53,12 @@ fn openes_hits_the_moon_with_the_shipped_config() {
     let report = train_config(&config("es_moon.toml", &[]), "moon", 32);
     let hits = report.mean_metric.expect("moon has a metric");
     assert!(hits >= 8.0, "{}", report.summary());
+}
+
+#[test]
+fn sep_cmaes_runs_the_dino_to_the_step_limit_with_the_shipped_config() {
+    let report = train_config(&config("es_dino.toml", &[]), "dino", 100);
+    assert!(report.full_length_rate >= 0.9, "{}", report.summary());
 }
 
 /// A generation on the batch: instance i plays member i / per until every instance finished
@@ -148,4 +156,27 @@ fn es_configs_refuse_what_they_cannot_run() {
     assert!(run(&metric).contains("es.fitness"), "cartpole has no metric");
     let pixels = load(&["env.obs=\"pixels\""]).unwrap();
     assert!(run(&pixels).contains("state observations"));
+}
+
+/// The population's episodes on the GPU backend (lavapipe in CI) are the CPU reference's:
+/// the same lengths, returns within float tolerance. The networks run on the host for both.
+#[test]
+fn a_generation_on_the_gpu_backend_matches_the_cpu_reference() {
+    let Some(ctx) = common::gpu_context() else { return };
+    let shape = MlpShape { widths: vec![8, 8, 3] };
+    let d = shape.params();
+    let mut cfg = EnvConfig::new("moon").unwrap();
+    cfg.set("max_episode_steps=120").unwrap();
+    let members = 8;
+    let params: Vec<f32> = (0..members * d).map(|k| ((k * 7919 % 200) as f32 / 100.0 - 1.0) * 0.5).collect();
+    let mut cpu = make_cpu(&cfg, members * 2, 3).unwrap();
+    let (mut gpu, _) = gpugym::sim::make(&cfg, members * 2, 3, gpugym::sim::Backend::Gpu, Some(ctx)).unwrap();
+    let a = play_population(cpu.as_mut(), &shape, &params, 2, Fitness::Metric).unwrap();
+    let b = play_population(gpu.as_mut(), &shape, &params, 2, Fitness::Metric).unwrap();
+    assert_eq!(a.lengths, b.lengths);
+    assert_eq!(a.decisions, b.decisions);
+    assert_eq!(a.metrics, b.metrics);
+    for (x, y) in a.returns.iter().zip(&b.returns) {
+        assert!((x - y).abs() <= 1e-3 * (x.abs() + 1.0), "{x} vs {y}");
+    }
 }
