@@ -4,28 +4,14 @@
 
 mod common;
 
-use burn::prelude::*;
+use common::learn::{config, device, tmp};
+
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::es::config::Fitness;
 use gpugym::learn::es::{MlpShape, play_population};
 use gpugym::learn::run::RunDir;
 use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, save_checkpoint, train};
 use gpugym::{EnvConfig, sim::make_cpu};
-
-fn device() -> Device {
-    Device::flex().autodiff()
-}
-
-fn config(name: &str, sets: &[&str]) -> TrainConfig {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
-    TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
-}
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("gpugym-es-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 fn train_config(cfg: &TrainConfig, name: &str, episodes: usize) -> gpugym::learn::EvalReport {
     let mut run = RunDir::create(Some(tmp(name)), cfg).unwrap();

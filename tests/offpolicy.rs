@@ -3,28 +3,16 @@
 //! what the batch showed, and their runs checkpoint, resume and refuse bad input.
 #![cfg(feature = "learn")]
 
-use burn::prelude::*;
+mod common;
+
+use common::learn::{config, device, tmp};
+
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::dist::Sampling;
 use gpugym::learn::offpolicy::Collector;
 use gpugym::learn::run::RunDir;
 use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, save_checkpoint, train};
 use rand::SeedableRng;
-
-fn device() -> Device {
-    Device::flex().autodiff()
-}
-
-fn config(name: &str, sets: &[&str]) -> TrainConfig {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
-    TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
-}
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("gpugym-off-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// Train a config to its budget on the CPU: the trainer and its 100-episode deterministic
 /// evaluation.

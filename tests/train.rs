@@ -4,6 +4,8 @@
 
 mod common;
 
+use common::learn::{config, device, tmp};
+
 use burn::prelude::*;
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::ppo::{Ppo, RolloutMode};
@@ -17,21 +19,6 @@ fn learner(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, r
 /// The deterministic evaluation of a trainer's policy.
 fn eval(t: &dyn Trainer, cfg: &TrainConfig, sim: &SimBackend, episodes: usize) -> gpugym::learn::EvalReport {
     evaluate(t.policy().as_ref(), cfg, sim, episodes, false).unwrap()
-}
-
-fn device() -> Device {
-    Device::flex().autodiff()
-}
-
-fn config(name: &str, sets: &[&str]) -> TrainConfig {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
-    TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
-}
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("gpugym-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 /// Train a shipped config to its budget on the CPU; the learner, its config and the 100-episode

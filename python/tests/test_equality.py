@@ -83,11 +83,16 @@ def test_gpu_backend_matches_the_cpu_reference(env, params, gpu_ok):
         b: rollout(gpugym.make_vec(env, num_envs=16, backend=b, obs=obs_mode, seed=9, **params), 40, 1)
         for b in ("cpu", "gpu")
     }
+    assert_backends_agree(runs, obs_mode == "pixels")
+
+
+def assert_backends_agree(runs, pixels):
+    """Flags exact; rewards and observations within float tolerance. Frames are exact step
+    for step; over a rollout float rounding may move an edge pixel."""
     (o_c, r_c, f_c), (o_g, r_g, f_g) = runs["cpu"], runs["gpu"]
     np.testing.assert_array_equal(f_c, f_g)
     np.testing.assert_allclose(r_g, r_c, rtol=1e-4, atol=1e-4)
-    if obs_mode == "pixels":
-        # Frames are exact step for step; over 40 steps float rounding may move an edge pixel.
+    if pixels:
         assert np.mean(o_c != o_g) < 1e-3
     else:
         np.testing.assert_allclose(o_g, o_c, rtol=1e-4, atol=1e-4)
@@ -101,11 +106,5 @@ def test_gpu_backend_holds_instances_as_the_cpu_does(env, gpu_ok):
                                    autoreset_mode="next_step"), 30, 4)
         for b in ("cpu", "gpu")
     }
-    (o_c, r_c, f_c), (o_g, r_g, f_g) = runs["cpu"], runs["gpu"]
-    assert (r_c == 0).sum() >= 8 * 3, "held steps happened"
-    np.testing.assert_array_equal(f_c, f_g)
-    np.testing.assert_allclose(r_g, r_c, rtol=1e-4, atol=1e-4)
-    if env == "pixel_lander":
-        assert np.mean(o_c != o_g) < 1e-3
-    else:
-        np.testing.assert_allclose(o_g, o_c, rtol=1e-4, atol=1e-4)
+    assert (runs["cpu"][1] == 0).sum() >= 8 * 3, "held steps happened"
+    assert_backends_agree(runs, env == "pixel_lander")

@@ -456,26 +456,39 @@ impl HostMlp {
         let mut cur = x.to_vec();
         let last = self.layers.len().saturating_sub(1);
         for (li, (w, b, d_in, d_out)) in self.layers.iter().enumerate() {
-            let mut next = vec![0.0f32; n * d_out];
-            for r in 0..n {
-                let out = &mut next[r * d_out..(r + 1) * d_out];
-                out.copy_from_slice(b);
-                for (k, &xv) in cur[r * d_in..(r + 1) * d_in].iter().enumerate() {
-                    for (o, &wv) in out.iter_mut().zip(&w[k * d_out..(k + 1) * d_out]) {
-                        *o += xv * wv;
-                    }
-                }
-                if li < last {
-                    match self.activation {
-                        Activation::Tanh => out.iter_mut().for_each(|v| *v = fast_tanh(*v)),
-                        Activation::Relu => out.iter_mut().for_each(|v| *v = v.max(0.0)),
-                    }
-                }
-            }
-            cur = next;
+            cur = dense(&cur, n, w, b, *d_in, *d_out, (li < last).then_some(self.activation));
         }
         cur
     }
+}
+
+/// One dense layer on the host: `[n, d_in]` times `w` `[d_in, d_out]` (row-major) plus `b`,
+/// then the activation if any. Shared by every host-side MLP (rollout copies, ES members).
+pub(crate) fn dense(
+    x: &[f32],
+    n: usize,
+    w: &[f32],
+    b: &[f32],
+    d_in: usize,
+    d_out: usize,
+    act: Option<Activation>,
+) -> Vec<f32> {
+    let mut next = vec![0.0f32; n * d_out];
+    for r in 0..n {
+        let out = &mut next[r * d_out..(r + 1) * d_out];
+        out.copy_from_slice(b);
+        for (k, &xv) in x[r * d_in..(r + 1) * d_in].iter().enumerate() {
+            for (o, &wv) in out.iter_mut().zip(&w[k * d_out..(k + 1) * d_out]) {
+                *o += xv * wv;
+            }
+        }
+        match act {
+            Some(Activation::Tanh) => out.iter_mut().for_each(|v| *v = fast_tanh(*v)),
+            Some(Activation::Relu) => out.iter_mut().for_each(|v| *v = v.max(0.0)),
+            None => {}
+        }
+    }
+    next
 }
 
 #[cfg(test)]

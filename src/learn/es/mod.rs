@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
 use crate::learn::dist::Sampling;
-use crate::learn::nets::fast_tanh;
+use crate::learn::nets::{Activation, dense, fast_tanh};
 use crate::learn::obs::read_obs;
 use crate::learn::policy::Policy;
 use crate::learn::run::Metrics;
@@ -51,20 +51,7 @@ impl MlpShape {
             let (din, dout) = (w[0], w[1]);
             let (wt, b) = (&p[off..off + din * dout], &p[off + din * dout..off + din * dout + dout]);
             off += din * dout + dout;
-            let mut next = vec![0.0f32; n * dout];
-            for r in 0..n {
-                let o = &mut next[r * dout..(r + 1) * dout];
-                o.copy_from_slice(b);
-                for (k, &xv) in cur[r * din..(r + 1) * din].iter().enumerate() {
-                    for (ov, &wv) in o.iter_mut().zip(&wt[k * dout..(k + 1) * dout]) {
-                        *ov += xv * wv;
-                    }
-                }
-                if l < last {
-                    o.iter_mut().for_each(|v| *v = fast_tanh(*v));
-                }
-            }
-            cur = next;
+            cur = dense(&cur, n, wt, b, din, dout, (l < last).then_some(Activation::Tanh));
         }
         out.copy_from_slice(&cur);
     }
