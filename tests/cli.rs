@@ -276,7 +276,7 @@ fn train_writes_a_run_directory_and_eval_reads_it() {
 
 /// TensorBoard's own event reader (its `EventAccumulator`) finds every metrics.csv column with
 /// the same steps and values (as f32). Needs a Python with `tensorboard`: `GPUGYM_PYTHON`
-/// names it (CI installs one, see .ci/run), else `python3`; without it the check says
+/// names it (scripts/test.sh makes one in target/test-python), else `python3`; without it the check says
 /// SKIPPED, unless GPUGYM_PYTHON is set, which makes that a failure.
 fn tensorboard_reads_the_event_files(dir: &std::path::Path) {
     let required = std::env::var("GPUGYM_PYTHON").ok();

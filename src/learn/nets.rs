@@ -474,6 +474,22 @@ pub(crate) fn dense(
     act: Option<Activation>,
 ) -> Vec<f32> {
     let mut next = vec![0.0f32; n * d_out];
+    dense_into(x, n, w, b, d_in, d_out, act, &mut next);
+    next
+}
+
+/// [`dense`] into `next` (`[n, d_out]`), allocating nothing.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn dense_into(
+    x: &[f32],
+    n: usize,
+    w: &[f32],
+    b: &[f32],
+    d_in: usize,
+    d_out: usize,
+    act: Option<Activation>,
+    next: &mut [f32],
+) {
     for r in 0..n {
         let out = &mut next[r * d_out..(r + 1) * d_out];
         out.copy_from_slice(b);
@@ -488,7 +504,6 @@ pub(crate) fn dense(
             None => {}
         }
     }
-    next
 }
 
 #[cfg(test)]

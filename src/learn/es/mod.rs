@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
 use crate::learn::dist::Sampling;
-use crate::learn::nets::{Activation, dense, fast_tanh};
+use crate::learn::nets::{Activation, dense_into, fast_tanh};
 use crate::learn::obs::read_obs;
 use crate::learn::policy::Policy;
 use crate::learn::run::Metrics;
@@ -44,18 +44,41 @@ impl MlpShape {
     /// Forward `n` observations `[n, in]` through the parameters `p`: `[n, out]`, tanh
     /// between layers.
     pub fn forward(&self, p: &[f32], x: &[f32], n: usize, out: &mut [f32]) {
-        let mut cur = x.to_vec();
+        self.forward_with(p, x, n, out, &mut Scratch::default());
+    }
+
+    /// [`MlpShape::forward`] with reusable buffers (no allocation once they have grown).
+    pub fn forward_with(&self, p: &[f32], x: &[f32], n: usize, out: &mut [f32], s: &mut Scratch) {
         let mut off = 0;
-        let last = self.widths.len() - 2;
+        let layers = self.widths.len() - 1;
+        s.a.clear();
+        s.a.extend_from_slice(x);
         for (l, w) in self.widths.windows(2).enumerate() {
             let (din, dout) = (w[0], w[1]);
             let (wt, b) = (&p[off..off + din * dout], &p[off + din * dout..off + din * dout + dout]);
             off += din * dout + dout;
-            cur = dense(&cur, n, wt, b, din, dout, (l < last).then_some(Activation::Tanh));
+            let act = (l + 1 < layers).then_some(Activation::Tanh);
+            if l + 1 == layers {
+                dense_into(&s.a, n, wt, b, din, dout, act, out);
+            } else {
+                s.b.resize(n * dout, 0.0);
+                dense_into(&s.a, n, wt, b, din, dout, act, &mut s.b);
+                std::mem::swap(&mut s.a, &mut s.b);
+            }
         }
-        out.copy_from_slice(&cur);
     }
 }
+
+/// Buffers a forward pass reuses between calls.
+#[derive(Default)]
+pub struct Scratch {
+    a: Vec<f32>,
+    b: Vec<f32>,
+    y: Vec<f32>,
+}
+
+/// Members one parallel task evaluates in a row, sharing its buffers.
+const MEMBERS_PER_TASK: usize = 32;
 
 /// Network outputs to env actions: argmax (discrete), or tanh scaled into the box.
 fn to_actions(space: &ActionSpace, y: &[f32], out: &mut [f32]) {
@@ -128,18 +151,25 @@ pub fn play_population(
     let cap = env.max_episode_steps() as usize + 1;
     for _ in 0..cap {
         read_obs(env, &mut obs)?;
+        let g_ = MEMBERS_PER_TASK;
         actions
-            .par_chunks_mut(per * ad)
-            .zip(obs.par_chunks(per * od))
-            .zip(params.par_chunks(d))
-            .zip(done.par_chunks(per))
+            .par_chunks_mut(g_ * per * ad)
+            .zip(obs.par_chunks(g_ * per * od))
+            .zip(params.par_chunks(g_ * d))
+            .zip(done.par_chunks(g_ * per))
             .for_each(|(((a, o), p), dn)| {
-                if dn.iter().all(|&x| x != 0) {
-                    return;
+                let mut s = Scratch::default();
+                let members = a.chunks_mut(per * ad).zip(o.chunks(per * od)).zip(p.chunks(d)).zip(dn.chunks(per));
+                for (((a, o), p), dn) in members {
+                    if dn.iter().all(|&x| x != 0) {
+                        continue;
+                    }
+                    let mut y = std::mem::take(&mut s.y);
+                    y.resize(per * yw, 0.0);
+                    shape.forward_with(p, o, per, &mut y, &mut s);
+                    to_actions(&space, &y, a);
+                    s.y = y;
                 }
-                let mut y = vec![0.0f32; per * yw];
-                shape.forward(p, o, per, &mut y);
-                to_actions(&space, &y, a);
             });
         g.decisions += left as u64;
         env.step_holding(&actions, &done)?;
