@@ -456,29 +456,17 @@ impl HostMlp {
         let mut cur = x.to_vec();
         let last = self.layers.len().saturating_sub(1);
         for (li, (w, b, d_in, d_out)) in self.layers.iter().enumerate() {
-            cur = dense(&cur, n, w, b, *d_in, *d_out, (li < last).then_some(self.activation));
+            let mut next = vec![0.0f32; n * d_out];
+            dense_into(&cur, n, w, b, *d_in, *d_out, (li < last).then_some(self.activation), &mut next);
+            cur = next;
         }
         cur
     }
 }
 
 /// One dense layer on the host: `[n, d_in]` times `w` `[d_in, d_out]` (row-major) plus `b`,
-/// then the activation if any. Shared by every host-side MLP (rollout copies, ES members).
-pub(crate) fn dense(
-    x: &[f32],
-    n: usize,
-    w: &[f32],
-    b: &[f32],
-    d_in: usize,
-    d_out: usize,
-    act: Option<Activation>,
-) -> Vec<f32> {
-    let mut next = vec![0.0f32; n * d_out];
-    dense_into(x, n, w, b, d_in, d_out, act, &mut next);
-    next
-}
-
-/// [`dense`] into `next` (`[n, d_out]`), allocating nothing.
+/// then the activation if any, into `next` (`[n, d_out]`). Shared by every host-side MLP
+/// (rollout copies, ES members).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn dense_into(
     x: &[f32],

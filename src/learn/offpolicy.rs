@@ -161,6 +161,12 @@ impl Collector {
         Ok(Some(format!("{}: restored {} transitions (was {held})", path.display(), self.replay.len())))
     }
 
+    /// [`Collector::load_pending`] as the `Trainer::prepare_training` line an off-policy
+    /// learner hands the CLI.
+    pub fn prepare_training(&mut self) -> Result<Vec<String>> {
+        Ok(self.load_pending()?.map(|m| format!("replay: {m}")).into_iter().collect())
+    }
+
     /// Write the buffer to `path` (atomically, checksummed), for `--resume`.
     pub fn save_replay(&self, path: &Path, config: &str) -> Result<()> {
         if self.pending.is_some() {

@@ -460,7 +460,7 @@ impl Trainer for Sac {
     }
 
     fn prepare_training(&mut self) -> Result<Vec<String>> {
-        Ok(self.col.load_pending()?.map(|m| format!("replay: {m}")).into_iter().collect())
+        self.col.prepare_training()
     }
 
     fn iterate(&mut self) -> Result<Metrics> {
