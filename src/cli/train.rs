@@ -156,6 +156,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
     println!("  curve:      {}", run.path.join("curve.png").display());
     println!("  gif:        {} (one evaluation episode)", gif.display());
     println!("  checkpoint: {}", run.checkpoint_path().display());
+    for path in trainer.write_artifacts(&run.path)? {
+        println!("  {:<11} {}", format!("{}:", path.file_stem().and_then(|s| s.to_str()).unwrap_or("file")), path.display());
+    }
     // The sampled policy too: it is what the training curve measures, and a pixel policy
     // can act well sampled before its argmax does.
     let sampled = gpugym::learn::evaluate(policy.as_ref(), &cfg, &sim, cfg.run.eval_episodes, true)?;

@@ -1,8 +1,9 @@
 //! What `gpugym train --config` reads: an `[env]` table, one algorithm table (`[ppo]`,
-//! `[sac]`, `[dqn]`) that picks the trainer, and a `[run]` table.
+//! `[sac]`, `[dqn]`, `[es]`, `[neat]`) that picks the trainer, and a `[run]` table.
 
 use super::dqn::config::DqnConfig;
 use super::es::config::EsConfig;
+use super::neat::config::NeatConfig;
 use super::ppo::config::PpoConfig;
 use super::sac::config::SacConfig;
 use crate::config::EnvConfig;
@@ -54,10 +55,11 @@ pub enum AlgoConfig {
     Sac(SacConfig),
     Dqn(DqnConfig),
     Es(EsConfig),
+    Neat(NeatConfig),
 }
 
 /// Every algorithm table a config may hold (exactly one of them).
-pub const ALGORITHMS: &[&str] = &["ppo", "sac", "dqn", "es"];
+pub const ALGORITHMS: &[&str] = &["ppo", "sac", "dqn", "es", "neat"];
 
 impl AlgoConfig {
     /// The table's name.
@@ -67,6 +69,7 @@ impl AlgoConfig {
             AlgoConfig::Sac(_) => "sac",
             AlgoConfig::Dqn(_) => "dqn",
             AlgoConfig::Es(_) => "es",
+            AlgoConfig::Neat(_) => "neat",
         }
     }
 
@@ -77,6 +80,7 @@ impl AlgoConfig {
             "sac" => AlgoConfig::Sac(value.try_into().map_err(err)?),
             "dqn" => AlgoConfig::Dqn(value.try_into().map_err(err)?),
             "es" => AlgoConfig::Es(value.try_into().map_err(err)?),
+            "neat" => AlgoConfig::Neat(value.try_into().map_err(err)?),
             other => return Err(Error::Config(format!("[{other}]: this build has no trainer for it"))),
         };
         cfg.validate()?;
@@ -89,6 +93,7 @@ impl AlgoConfig {
             AlgoConfig::Sac(c) => c.validate(),
             AlgoConfig::Dqn(c) => c.validate(),
             AlgoConfig::Es(c) => c.validate(),
+            AlgoConfig::Neat(c) => c.validate(),
         }
     }
 
@@ -99,6 +104,7 @@ impl AlgoConfig {
             AlgoConfig::Sac(c) => c.num_envs,
             AlgoConfig::Dqn(c) => c.num_envs,
             AlgoConfig::Es(c) => c.num_envs(),
+            AlgoConfig::Neat(c) => c.num_envs(),
         }
     }
 
@@ -112,6 +118,7 @@ impl AlgoConfig {
             // One decision per instance per generation at the least; the trainer knows the
             // episode length (`Trainer::total_steps`).
             AlgoConfig::Es(c) => c.generations as u64 * c.num_envs() as u64,
+            AlgoConfig::Neat(c) => c.generations as u64 * c.num_envs() as u64,
         }
     }
 
@@ -225,6 +232,7 @@ impl Serialize for TrainConfig {
             AlgoConfig::Sac(c) => t.serialize_field("sac", c)?,
             AlgoConfig::Dqn(c) => t.serialize_field("dqn", c)?,
             AlgoConfig::Es(c) => t.serialize_field("es", c)?,
+            AlgoConfig::Neat(c) => t.serialize_field("neat", c)?,
         }
         t.serialize_field("run", &self.run)?;
         t.end()

@@ -16,7 +16,10 @@
 //!   [`train_until`], the loop that drives it;
 //! - [`replay`], [`offpolicy`]: the replay buffer and what the off-policy learners share.
 //!
-//! The algorithms are siblings on top: [`ppo`], [`sac`], [`dqn`]. Adding one is a folder
+//! - [`population`]: a population of networks evaluated on the batch, one genome or member
+//!   per group of instances (the neuroevolution trainers').
+//!
+//! The algorithms are siblings on top: [`ppo`], [`sac`], [`dqn`], [`es`], [`neat`]. Adding one is a folder
 //! beside them, a variant of [`config::AlgoConfig`] and an arm in [`open_trainer`] (see
 //! `ARCHITECTURE.md`). The
 //! device is chosen by the caller (the binary): library code never picks one.
@@ -28,12 +31,14 @@ pub mod dist;
 pub mod dqn;
 pub mod es;
 pub mod eval;
+pub mod neat;
 pub mod nets;
 pub mod obs;
 pub mod offpolicy;
 pub mod optim;
 pub mod plot;
 pub mod policy;
+pub mod population;
 pub mod ppo;
 pub mod replay;
 pub mod report;
@@ -70,6 +75,7 @@ pub fn open_trainer(
         AlgoConfig::Sac(_) => Box::new(sac::Sac::open(cfg, sim, device, ck.as_ref(), replay)?),
         AlgoConfig::Dqn(_) => Box::new(dqn::Dqn::open(cfg, sim, device, ck.as_ref(), replay)?),
         AlgoConfig::Es(_) => Box::new(es::Es::open(cfg, sim, ck.as_ref())?),
+        AlgoConfig::Neat(_) => Box::new(neat::Neat::open(cfg, sim, ck.as_ref())?),
     })
 }
 
@@ -110,6 +116,7 @@ pub fn train_until(
         let stopping = stop.load(Ordering::SeqCst);
         if stopping || trainer.iteration().is_multiple_of(cfg.run.checkpoint_every.max(1)) || trainer.finished() {
             save_checkpoint(trainer, cfg, run)?;
+            trainer.write_artifacts(&run.path)?;
             run.plot(cfg)?;
         }
         if stopping {

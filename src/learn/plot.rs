@@ -11,7 +11,7 @@ use std::path::Path;
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Register the embedded font once, as plotters' `sans-serif`.
-fn font() -> Result<()> {
+pub fn font() -> Result<()> {
     static DONE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = DONE.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
     if *ok { Ok(()) } else { Err(Error::Config("the embedded plot font does not load".into())) }
@@ -211,13 +211,18 @@ pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel], top: Opti
         }
         root.present().map_err(|e| err(e.to_string()))?;
     }
+    write_png(path, w, h, &buf)
+}
+
+/// An RGB buffer `[h, w, 3]` as a PNG at `path`, written atomically.
+pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
     let mut bytes = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut bytes, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let e = |e: png::EncodingError| Error::Config(format!("writing {}: {e}", path.display()));
-        enc.write_header().map_err(e)?.write_image_data(&buf).map_err(e)?;
+        enc.write_header().map_err(e)?.write_image_data(rgb).map_err(e)?;
     }
     super::checkpoint::write_atomic(path, &bytes)
 }

@@ -64,6 +64,14 @@ pub fn write_report(run: &RunDir, cfg: &TrainConfig, evals: &[EvalReport]) -> Re
             data_url(&curve, "image/png")?
         );
     }
+    let network = run.path.join("network.png");
+    if network.exists() {
+        let _ = write!(
+            w,
+            "<h2>Best network</h2>\n<img class=\"curve\" alt=\"the best genome's network\" src=\"{}\">\n",
+            data_url(&network, "image/png")?
+        );
+    }
     if !evals.is_empty() {
         let _ = write!(
             w,

@@ -49,6 +49,12 @@ pub trait Trainer {
     fn total_steps(&self) -> Option<u64> {
         None
     }
+    /// Write what a person looks at besides the curve into the run directory (NEAT: the
+    /// best genome's `network.png` and `best_genome.json`), beside each checkpoint; returns
+    /// the files written.
+    fn write_artifacts(&self, _dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
+        Ok(Vec::new())
+    }
     /// Lines saying how the rollout runs (where observations and actions live).
     fn notes(&self) -> Vec<String> {
         Vec::new()

@@ -3,6 +3,7 @@
 //! Hansen 2008: CMA-ES with a diagonal covariance, linear in the parameter count).
 
 use crate::error::{Error, Result};
+pub use crate::learn::population::Fitness;
 use serde::{Deserialize, Serialize};
 
 /// Which strategy moves the search distribution.
@@ -18,17 +19,6 @@ pub enum Strategy {
     /// population (weighted recombination, cumulative step-size adaptation).
     #[serde(rename = "sep_cmaes")]
     SepCmaEs,
-}
-
-/// What a member's fitness is.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Fitness {
-    /// The episode return.
-    #[default]
-    Return,
-    /// The env's own metric (moon hits, lander landings).
-    Metric,
 }
 
 /// `[es]`.

@@ -1,9 +1,6 @@
-//! Evolution strategies on fixed-shape MLP policies, evaluated on the batch: a generation is
-//! one batch run in which instance `i` plays member `i / episodes_per_member` until every
-//! instance has finished one episode; a member's fitness is the mean return (or the env's
-//! metric) of its episodes. Instances that finished are held (`VecEnv::step_holding`), so
-//! they neither step nor cost a forward pass. The population's networks run in plain Rust
-//! on the host (rayon over members).
+//! Evolution strategies on fixed-shape MLP policies, evaluated on the batch
+//! ([`population::play`]: instance `i` plays member `i / episodes_per_member`, one episode
+//! each, finished instances held; the networks run on the host).
 //!
 //! Read top to bottom: [`Es::open`] (fresh, or from a checkpoint: the search state), then
 //! [`Es::iterate`] (ask, evaluate, tell, metrics).
@@ -16,16 +13,16 @@ use crate::error::{Error, Result};
 use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
 use crate::learn::dist::Sampling;
-use crate::learn::nets::{Activation, dense_into, fast_tanh};
-use crate::learn::obs::read_obs;
+use crate::learn::nets::{Activation, dense_into};
 use crate::learn::policy::Policy;
+use crate::learn::population::{self, BoxOutput, Generation, Population, output_width, to_actions};
 use crate::learn::run::Metrics;
 use crate::learn::trainer::{SimBackend, Trainer};
 use crate::sim::VecEnv;
 use config::{EsConfig, Fitness};
+
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use strategy::Search;
 
@@ -74,54 +71,30 @@ impl MlpShape {
 pub struct Scratch {
     a: Vec<f32>,
     b: Vec<f32>,
-    y: Vec<f32>,
 }
 
-/// Members one parallel task evaluates in a row, sharing its buffers.
-const MEMBERS_PER_TASK: usize = 32;
+/// The population a search asked for: `[members, D]` parameters of one MLP shape.
+pub struct MlpPopulation<'a> {
+    pub shape: &'a MlpShape,
+    pub params: &'a [f32],
+}
 
-/// Network outputs to env actions: argmax (discrete), or tanh scaled into the box.
-fn to_actions(space: &ActionSpace, y: &[f32], out: &mut [f32]) {
-    match space {
-        ActionSpace::Discrete(k) => {
-            for (row, a) in y.chunks_exact(*k as usize).zip(out.iter_mut()) {
-                let best = row.iter().enumerate().fold(0, |b, (i, &v)| if v > row[b] { i } else { b });
-                *a = best as f32;
-            }
-        }
-        ActionSpace::Box { low, high } => {
-            let d = low.len();
-            for (row, a) in y.chunks_exact(d).zip(out.chunks_exact_mut(d)) {
-                for j in 0..d {
-                    a[j] = low[j] + (high[j] - low[j]) * 0.5 * (fast_tanh(row[j]) + 1.0);
-                }
-            }
-        }
+impl Population for MlpPopulation<'_> {
+    type Scratch = Scratch;
+    fn members(&self) -> usize {
+        self.params.len() / self.shape.params()
     }
-}
-
-fn output_width(space: &ActionSpace) -> usize {
-    match space {
-        ActionSpace::Discrete(k) => *k as usize,
-        ActionSpace::Box { low, .. } => low.len(),
+    fn forward(&self, m: usize, obs: &[f32], n: usize, y: &mut [f32], s: &mut Scratch) {
+        let d = self.shape.params();
+        self.shape.forward_with(&self.params[m * d..(m + 1) * d], obs, n, y, s);
     }
-}
-
-/// What a generation measured.
-#[derive(Clone, Debug, Default)]
-pub struct Generation {
-    /// Per member.
-    pub fitness: Vec<f64>,
-    /// Per instance: its first episode's return, length (physics steps) and metric.
-    pub returns: Vec<f64>,
-    pub lengths: Vec<f64>,
-    pub metrics: Vec<f64>,
-    /// Decisions taken (instances still playing, summed over batch steps).
-    pub decisions: u64,
+    fn box_output(&self) -> BoxOutput {
+        BoxOutput::Tanh
+    }
 }
 
 /// Play one episode per instance: instance `i` acts with member `i / per` of `params`
-/// (`[members, D]`), from the batch's reset. Finished instances are held.
+/// (`[members, D]`), from the batch's reset ([`population::play`]).
 pub fn play_population(
     env: &mut dyn VecEnv,
     shape: &MlpShape,
@@ -129,8 +102,7 @@ pub fn play_population(
     per: usize,
     fitness: Fitness,
 ) -> Result<Generation> {
-    let n = env.num_envs();
-    let d = shape.params();
+    let (n, d) = (env.num_envs(), shape.params());
     if !params.len().is_multiple_of(d) || params.len() / d * per != n {
         return Err(Error::Shape {
             what: "population".into(),
@@ -138,61 +110,7 @@ pub fn play_population(
             got: format!("{} parameters", params.len()),
         });
     }
-    let space = env.action_space().clone();
-    let (od, ad, yw) = (env.obs_dim(), space.dim(), output_width(&space));
-    env.reset()?;
-    let mut obs = Vec::new();
-    let mut done = vec![0u8; n];
-    let mut g =
-        Generation { returns: vec![0.0; n], lengths: vec![0.0; n], metrics: vec![0.0; n], ..Generation::default() };
-    let mut actions = vec![0.0f32; n * ad];
-    let mut left = n;
-    // A cap in case an env never ends (every env truncates; this is a guard, not a rule).
-    let cap = env.max_episode_steps() as usize + 1;
-    for _ in 0..cap {
-        read_obs(env, &mut obs)?;
-        let g_ = MEMBERS_PER_TASK;
-        actions
-            .par_chunks_mut(g_ * per * ad)
-            .zip(obs.par_chunks(g_ * per * od))
-            .zip(params.par_chunks(g_ * d))
-            .zip(done.par_chunks(g_ * per))
-            .for_each(|(((a, o), p), dn)| {
-                let mut s = Scratch::default();
-                let members = a.chunks_mut(per * ad).zip(o.chunks(per * od)).zip(p.chunks(d)).zip(dn.chunks(per));
-                for (((a, o), p), dn) in members {
-                    if dn.iter().all(|&x| x != 0) {
-                        continue;
-                    }
-                    let mut y = std::mem::take(&mut s.y);
-                    y.resize(per * yw, 0.0);
-                    shape.forward_with(p, o, per, &mut y, &mut s);
-                    to_actions(&space, &y, a);
-                    s.y = y;
-                }
-            });
-        g.decisions += left as u64;
-        env.step_holding(&actions, &done)?;
-        for ep in env.episodes() {
-            let i = ep.env_index;
-            if done[i] == 0 {
-                done[i] = 1;
-                left -= 1;
-                g.returns[i] = ep.ret as f64;
-                g.lengths[i] = ep.length as f64;
-                g.metrics[i] = ep.metric as f64;
-            }
-        }
-        if left == 0 {
-            break;
-        }
-    }
-    if left > 0 {
-        return Err(Error::Config(format!("{left} instances did not finish an episode in {cap} steps")));
-    }
-    let score = if fitness == Fitness::Metric { &g.metrics } else { &g.returns };
-    g.fitness = score.chunks_exact(per).map(|c| c.iter().sum::<f64>() / per as f64).collect();
-    Ok(g)
+    population::play(env, &MlpPopulation { shape, params }, per, fitness)
 }
 
 /// Counters a checkpoint keeps besides the search state.
@@ -292,19 +210,14 @@ impl Es {
         let best_ever = f64::from_bits(self.counters.best_fitness_bits).max(best);
         self.counters.best_fitness_bits = best_ever.to_bits();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-        let secs = start.elapsed().as_secs_f64().max(1e-9);
-        let values = vec![
-            ("charts/episodic_return", mean(&g.returns)),
-            ("charts/episodic_length", mean(&g.lengths)),
-            ("charts/episodes", g.returns.len() as f64),
-            ("charts/episodic_metric", mean(&g.metrics)),
-            ("charts/SPS", g.decisions as f64 / secs),
+        let mut values = population::chart_values(&g, start.elapsed().as_secs_f64());
+        values.extend([
             ("es/fitness_best", best),
             ("es/fitness_mean", mean(&g.fitness)),
             ("es/fitness_best_ever", best_ever),
             ("es/sigma", self.search.sigma),
             ("es/mean_norm", self.search.mean.iter().map(|x| x * x).sum::<f64>().sqrt()),
-        ];
+        ]);
         Ok(Metrics { global_step: self.counters.global_step, update: self.counters.iteration, values })
     }
 }
@@ -385,7 +298,7 @@ impl Policy for MlpPolicy {
         let mut y = vec![0.0f32; n * output_width(&self.space)];
         self.shape.forward(&self.params, obs, n, &mut y);
         let mut a = vec![0.0f32; n * self.space.dim()];
-        to_actions(&self.space, &y, &mut a);
+        to_actions(&self.space, &y, &mut a, BoxOutput::Tanh);
         Ok(a)
     }
 }

@@ -4,16 +4,10 @@
 
 use super::config::{EsConfig, Strategy};
 use crate::error::{Error, Result};
-use rand::RngExt;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
-/// One standard normal draw (Box-Muller on two open-interval uniforms).
-pub fn normal(rng: &mut StdRng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
+pub use crate::learn::population::normal;
 
 /// Centred ranks in [-0.5, 0.5] (Salimans et al.): the worst member gets -0.5, the best
 /// 0.5; equal fitnesses share their mean rank (so a population that all scored the same

@@ -1,0 +1,180 @@
+//! A population of policies evaluated on the batch, shared by the neuroevolution trainers
+//! (ES, NEAT): a generation is one batch run in which instance `i` plays member
+//! `i / per` until every instance has finished one episode; a member's fitness is the mean
+//! return (or the env's metric) of its episodes. Instances that finished are held
+//! (`VecEnv::step_holding`), so they neither step nor cost a forward pass. The networks run
+//! in plain Rust on the host (rayon over groups of members).
+
+use crate::envs::ActionSpace;
+use crate::error::{Error, Result};
+use crate::learn::nets::fast_tanh;
+use crate::learn::obs::read_obs;
+use crate::sim::VecEnv;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// What a member's fitness is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fitness {
+    /// The episode return.
+    #[default]
+    Return,
+    /// The env's own metric (moon hits, lander landings).
+    Metric,
+}
+
+/// How a network's outputs become a box action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BoxOutput {
+    /// Raw outputs, tanh-squashed into [-1, 1] (ES's MLPs end in a linear layer).
+    Tanh,
+    /// Outputs already activated (NEAT's output nodes), clamped to [-1, 1].
+    Clamp,
+}
+
+/// Networks, one per member, that map observation rows to output rows.
+pub trait Population: Sync {
+    /// Buffers one task reuses across its members' forward passes.
+    type Scratch: Default;
+    fn members(&self) -> usize;
+    /// `y [n, outputs]` for `n` observation rows `obs [n, obs_dim]` of member `m`.
+    fn forward(&self, m: usize, obs: &[f32], n: usize, y: &mut [f32], s: &mut Self::Scratch);
+    fn box_output(&self) -> BoxOutput;
+}
+
+/// One standard normal draw (Box-Muller on two open-interval uniforms).
+pub fn normal(rng: &mut rand::rngs::StdRng) -> f64 {
+    use rand::RngExt;
+    let u1: f64 = 1.0 - rng.random::<f64>();
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Members one parallel task evaluates in a row, sharing its buffers.
+const MEMBERS_PER_TASK: usize = 32;
+
+/// Network outputs to env actions: argmax (discrete), or [-1, 1] scaled into the box.
+pub fn to_actions(space: &ActionSpace, y: &[f32], out: &mut [f32], squash: BoxOutput) {
+    match space {
+        ActionSpace::Discrete(k) => {
+            for (row, a) in y.chunks_exact(*k as usize).zip(out.iter_mut()) {
+                let best = row.iter().enumerate().fold(0, |b, (i, &v)| if v > row[b] { i } else { b });
+                *a = best as f32;
+            }
+        }
+        ActionSpace::Box { low, high } => {
+            let d = low.len();
+            for (row, a) in y.chunks_exact(d).zip(out.chunks_exact_mut(d)) {
+                for j in 0..d {
+                    let u = match squash {
+                        BoxOutput::Tanh => fast_tanh(row[j]),
+                        BoxOutput::Clamp => row[j].clamp(-1.0, 1.0),
+                    };
+                    a[j] = low[j] + (high[j] - low[j]) * 0.5 * (u + 1.0);
+                }
+            }
+        }
+    }
+}
+
+/// Outputs a policy network needs for the action space: one per action (discrete: logits
+/// or scores, argmax), one per box dimension.
+pub fn output_width(space: &ActionSpace) -> usize {
+    match space {
+        ActionSpace::Discrete(k) => *k as usize,
+        ActionSpace::Box { low, .. } => low.len(),
+    }
+}
+
+/// What a generation measured.
+#[derive(Clone, Debug, Default)]
+pub struct Generation {
+    /// Per member.
+    pub fitness: Vec<f64>,
+    /// Per instance: its first episode's return, length (physics steps) and metric.
+    pub returns: Vec<f64>,
+    pub lengths: Vec<f64>,
+    pub metrics: Vec<f64>,
+    /// Decisions taken (instances still playing, summed over batch steps).
+    pub decisions: u64,
+}
+
+/// Play one episode per instance: instance `i` acts with member `i / per` of `pop`, from the
+/// batch's reset. Finished instances are held.
+pub fn play<P: Population>(env: &mut dyn VecEnv, pop: &P, per: usize, fitness: Fitness) -> Result<Generation> {
+    let n = env.num_envs();
+    if pop.members() * per != n {
+        return Err(Error::Shape {
+            what: "population".into(),
+            expected: format!("{n} instances = members x {per} episodes"),
+            got: format!("{} members", pop.members()),
+        });
+    }
+    let space = env.action_space().clone();
+    let (od, ad, yw) = (env.obs_dim(), space.dim(), output_width(&space));
+    let squash = pop.box_output();
+    env.reset()?;
+    let mut obs = Vec::new();
+    let mut done = vec![0u8; n];
+    let mut g =
+        Generation { returns: vec![0.0; n], lengths: vec![0.0; n], metrics: vec![0.0; n], ..Generation::default() };
+    let mut actions = vec![0.0f32; n * ad];
+    let mut left = n;
+    // A cap in case an env never ends (every env truncates; this is a guard, not a rule).
+    let cap = env.max_episode_steps() as usize + 1;
+    let t = MEMBERS_PER_TASK;
+    for _ in 0..cap {
+        read_obs(env, &mut obs)?;
+        actions
+            .par_chunks_mut(t * per * ad)
+            .zip(obs.par_chunks(t * per * od))
+            .zip(done.par_chunks(t * per))
+            .enumerate()
+            .for_each(|(task, ((a, o), dn))| {
+                let mut s = P::Scratch::default();
+                let mut y = vec![0.0f32; per * yw];
+                let members = a.chunks_mut(per * ad).zip(o.chunks(per * od)).zip(dn.chunks(per));
+                for (k, ((a, o), dn)) in members.enumerate() {
+                    if dn.iter().all(|&x| x != 0) {
+                        continue;
+                    }
+                    pop.forward(task * t + k, o, per, &mut y, &mut s);
+                    to_actions(&space, &y, a, squash);
+                }
+            });
+        g.decisions += left as u64;
+        env.step_holding(&actions, &done)?;
+        for ep in env.episodes() {
+            let i = ep.env_index;
+            if done[i] == 0 {
+                done[i] = 1;
+                left -= 1;
+                g.returns[i] = ep.ret as f64;
+                g.lengths[i] = ep.length as f64;
+                g.metrics[i] = ep.metric as f64;
+            }
+        }
+        if left == 0 {
+            break;
+        }
+    }
+    if left > 0 {
+        return Err(Error::Config(format!("{left} instances did not finish an episode in {cap} steps")));
+    }
+    let score = if fitness == Fitness::Metric { &g.metrics } else { &g.returns };
+    g.fitness = score.chunks_exact(per).map(|c| c.iter().sum::<f64>() / per as f64).collect();
+    Ok(g)
+}
+
+/// The metrics every neuroevolution generation reports, CleanRL's chart keys first.
+pub fn chart_values(g: &Generation, secs: f64) -> Vec<(&'static str, f64)> {
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    vec![
+        ("charts/episodic_return", mean(&g.returns)),
+        ("charts/episodic_length", mean(&g.lengths)),
+        ("charts/episodes", g.returns.len() as f64),
+        ("charts/episodic_metric", mean(&g.metrics)),
+        ("charts/SPS", g.decisions as f64 / secs.max(1e-9)),
+    ]
+}
