@@ -109,7 +109,12 @@ fn a_network_computes_what_neat_python_computes() {
 #[test]
 fn crossover_aligns_genes_by_innovation_and_keeps_the_fitter_parents_structure() {
     let nodes = || vec![node(0, Activation::Tanh, 0.0), node(3, Activation::Tanh, 0.0)];
-    let a = genome(1, nodes(), vec![conn(-1, 0, 1, 1.0), conn(-2, 0, 2, 1.0), conn(-1, 3, 7, 1.0), conn(3, 0, 8, 1.0)], 10.0);
+    let a = genome(
+        1,
+        nodes(),
+        vec![conn(-1, 0, 1, 1.0), conn(-2, 0, 2, 1.0), conn(-1, 3, 7, 1.0), conn(3, 0, 8, 1.0)],
+        10.0,
+    );
     let b = genome(2, nodes(), vec![conn(-1, 0, 1, -1.0), conn(-2, 0, 2, -1.0), conn(-3, 0, 9, -1.0)], 5.0);
     let mut mixed = [0, 0];
     for seed in 0..200 {
@@ -151,7 +156,13 @@ fn innovations_are_shared_within_a_generation() {
 /// order in which each enabled connection runs forward.
 #[test]
 fn mutations_keep_networks_feed_forward() {
-    let mut c = NeatConfig { node_add_prob: 0.5, conn_add_prob: 0.9, conn_delete_prob: 0.1, node_delete_prob: 0.05, ..NeatConfig::default() };
+    let mut c = NeatConfig {
+        node_add_prob: 0.5,
+        conn_add_prob: 0.9,
+        conn_delete_prob: 0.1,
+        node_delete_prob: 0.05,
+        ..NeatConfig::default()
+    };
     c.initial_connection = "partial_direct 0.5".into();
     let r = c.resolve().unwrap();
     let ctx = Ctx::new(&c, &r, 4, 3);
@@ -162,7 +173,8 @@ fn mutations_keep_networks_feed_forward() {
         let mut g = Genome::new(key, &ctx, &mut inn, &mut rng);
         for _ in 0..60 {
             g.mutate(&ctx, &mut inn, &mut rng);
-            let enabled: Vec<(i64, i64)> = g.conns.values().filter(|x| x.enabled).map(|x| (x.input, x.output)).collect();
+            let enabled: Vec<(i64, i64)> =
+                g.conns.values().filter(|x| x.enabled).map(|x| (x.input, x.output)).collect();
             let all: Vec<(i64, i64)> = g.conns.keys().copied().collect();
             for (k, &e) in all.iter().enumerate() {
                 let rest: Vec<(i64, i64)> = all.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, &x)| x).collect();
@@ -179,13 +191,23 @@ fn mutations_keep_networks_feed_forward() {
             assert!(g.conns.keys().all(|(i, o)| (*i < 0 || g.nodes.contains_key(i)) && g.nodes.contains_key(o)));
         }
         grown += usize::from(g.nodes.len() > 3);
+        if key == 19 {
+            // A grown genome draws: hidden nodes between the inputs and the outputs.
+            let path = tmp("neat-draw").with_extension("png");
+            gpugym::learn::neat::draw::draw_network(&g, &ctx, "grown", &path).unwrap();
+            assert_eq!(&std::fs::read(&path).unwrap()[1..4], b"PNG");
+            if std::env::var("GPUGYM_KEEP_DRAWING").is_err() {
+                std::fs::remove_file(&path).ok();
+            }
+        }
     }
     assert!(grown > 10, "add-node mutations ran: {grown} of 20 genomes grew");
 }
 
 #[test]
 fn a_neat_run_resumes_exactly() {
-    let cfg = config("neat_cartpole.toml", &["neat.generations=6", "neat.no_fitness_termination=true", "neat.pop_size=60"]);
+    let cfg =
+        config("neat_cartpole.toml", &["neat.generations=6", "neat.no_fitness_termination=true", "neat.pop_size=60"]);
     let mut run = RunDir::create(Some(tmp("neat-resume")), &cfg).unwrap();
     let sim = SimBackend::cpu();
     let mut a = open_trainer(&cfg, &run, &device(), &sim, false).unwrap();

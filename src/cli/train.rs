@@ -113,7 +113,16 @@ pub fn run(a: TrainArgs) -> Result<()> {
         }
         let sps = m.get("charts/SPS").unwrap_or(0.0);
         bar.set_position(m.global_step);
-        bar.set_message(format!("{sps:.0} steps/s  return {recent:.2}"));
+        // Neuroevolution: the generation's best and mean fitness (and NEAT's species).
+        let key = |k: &str| m.get(&format!("neat/{k}")).or_else(|| m.get(&format!("es/{k}")));
+        let fitness = match (key("fitness_best"), key("fitness_mean")) {
+            (Some(b), Some(mean)) => {
+                let species = m.get("neat/species").map(|s| format!("  species {s:.0}")).unwrap_or_default();
+                format!("  fitness best {b:.2} mean {mean:.2}{species}")
+            }
+            _ => String::new(),
+        };
+        bar.set_message(format!("{sps:.0} steps/s  return {recent:.2}{fitness}"));
         if quiet {
             eprintln!("update {} step {} return {recent:.2} SPS {sps:.0}", m.update, m.global_step);
         }
@@ -126,7 +135,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
             let num = |x: f64| if x.is_finite() { format!("{x:.2}") } else { "-".into() };
             let metric = metric.map(|k| format!(" {k} {}", num(recent_metric))).unwrap_or_default();
             eprintln!(
-                "progress: {} step {}/{total} ({:.0}%) {sps:.0} steps/s return {}{metric} eta {}",
+                "progress: {} step {}/{total} ({:.0}%) {sps:.0} steps/s return {}{metric}{fitness} eta {}",
                 clock(secs),
                 m.global_step,
                 100.0 * m.global_step as f64 / total.max(1) as f64,
@@ -157,7 +166,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
     println!("  gif:        {} (one evaluation episode)", gif.display());
     println!("  checkpoint: {}", run.checkpoint_path().display());
     for path in trainer.write_artifacts(&run.path)? {
-        println!("  {:<11} {}", format!("{}:", path.file_stem().and_then(|s| s.to_str()).unwrap_or("file")), path.display());
+        println!(
+            "  {:<11} {}",
+            format!("{}:", path.file_stem().and_then(|s| s.to_str()).unwrap_or("file")),
+            path.display()
+        );
     }
     // The sampled policy too: it is what the training curve measures, and a pixel policy
     // can act well sampled before its argmax does.

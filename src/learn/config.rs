@@ -55,7 +55,8 @@ pub enum AlgoConfig {
     Sac(SacConfig),
     Dqn(DqnConfig),
     Es(EsConfig),
-    Neat(NeatConfig),
+    /// Boxed: neat-python's knobs make it five times the size of the others.
+    Neat(Box<NeatConfig>),
 }
 
 /// Every algorithm table a config may hold (exactly one of them).
@@ -80,7 +81,7 @@ impl AlgoConfig {
             "sac" => AlgoConfig::Sac(value.try_into().map_err(err)?),
             "dqn" => AlgoConfig::Dqn(value.try_into().map_err(err)?),
             "es" => AlgoConfig::Es(value.try_into().map_err(err)?),
-            "neat" => AlgoConfig::Neat(value.try_into().map_err(err)?),
+            "neat" => AlgoConfig::Neat(Box::new(value.try_into().map_err(err)?)),
             other => return Err(Error::Config(format!("[{other}]: this build has no trainer for it"))),
         };
         cfg.validate()?;

@@ -293,11 +293,18 @@ impl Default for NeatConfig {
 pub enum InitialConnection {
     Unconnected,
     /// One random input to every output (and, `hidden`, every hidden node).
-    FsNeat { hidden: bool },
+    FsNeat {
+        hidden: bool,
+    },
     /// Inputs to hidden to outputs; `direct`: inputs to outputs as well.
-    Full { direct: bool },
+    Full {
+        direct: bool,
+    },
     /// A random fraction of the `Full` set.
-    Partial { direct: bool, fraction: f64 },
+    Partial {
+        direct: bool,
+        fraction: f64,
+    },
 }
 
 /// How a species' fitnesses, or the population's, are reduced to one number.
@@ -380,7 +387,10 @@ impl NeatConfig {
         let fraction = |w: Option<&&str>| -> Result<f64> {
             let p = w.and_then(|w| w.parse::<f64>().ok()).filter(|p| (0.0..=1.0).contains(p));
             p.ok_or_else(|| {
-                bad("initial_connection", format!("\"{}\": expected a fraction in [0, 1] after the name", self.initial_connection))
+                bad(
+                    "initial_connection",
+                    format!("\"{}\": expected a fraction in [0, 1] after the name", self.initial_connection),
+                )
             })
         };
         let initial_connection = match words.first().copied().unwrap_or("") {
@@ -389,12 +399,16 @@ impl NeatConfig {
             "fs_neat_hidden" => InitialConnection::FsNeat { hidden: true },
             "full" | "full_nodirect" => InitialConnection::Full { direct: false },
             "full_direct" => InitialConnection::Full { direct: true },
-            "partial" | "partial_nodirect" => InitialConnection::Partial { direct: false, fraction: fraction(words.get(1))? },
+            "partial" | "partial_nodirect" => {
+                InitialConnection::Partial { direct: false, fraction: fraction(words.get(1))? }
+            }
             "partial_direct" => InitialConnection::Partial { direct: true, fraction: fraction(words.get(1))? },
             other => {
                 return Err(bad(
                     "initial_connection",
-                    format!("\"{other}\"; expected unconnected, fs_neat_nohidden, fs_neat_hidden, full_nodirect, full_direct, partial_nodirect P or partial_direct P"),
+                    format!(
+                        "\"{other}\"; expected unconnected, fs_neat_nohidden, fs_neat_hidden, full_nodirect, full_direct, partial_nodirect P or partial_direct P"
+                    ),
                 ));
             }
         };
@@ -448,9 +462,21 @@ impl NeatConfig {
             } else if t.contains("uniform") {
                 true
             } else {
-                return Err(bad(&format!("{name}_init_type"), format!("\"{init_type}\"; expected gaussian or uniform")));
+                return Err(bad(
+                    &format!("{name}_init_type"),
+                    format!("\"{init_type}\"; expected gaussian or uniform"),
+                ));
             };
-            Ok(FloatKnobs { init_mean, init_stdev, init_uniform, max_value, min_value, mutate_power, mutate_rate, replace_rate })
+            Ok(FloatKnobs {
+                init_mean,
+                init_stdev,
+                init_uniform,
+                max_value,
+                min_value,
+                mutate_power,
+                mutate_rate,
+                replace_rate,
+            })
         };
         let bias = knobs(
             "bias",
@@ -528,16 +554,23 @@ impl NeatConfig {
             toml::Value::String(s) if s == "auto" => self.compatibility_disjoint_coefficient,
             toml::Value::Float(x) if x.is_finite() && *x >= 0.0 => *x,
             toml::Value::Integer(x) if *x >= 0 => *x as f64,
-            toml::Value::String(s) if s.parse::<f64>().is_ok_and(|x| x.is_finite() && x >= 0.0) => s.parse().unwrap_or(0.0),
+            toml::Value::String(s) if s.parse::<f64>().is_ok_and(|x| x.is_finite() && x >= 0.0) => {
+                s.parse().unwrap_or(0.0)
+            }
             other => {
-                return Err(bad("compatibility_excess_coefficient", format!("{other}; expected \"auto\" or a number >= 0")));
+                return Err(bad(
+                    "compatibility_excess_coefficient",
+                    format!("{other}; expected \"auto\" or a number >= 0"),
+                ));
             }
         };
         let structural_surer = match self.structural_mutation_surer.to_ascii_lowercase().as_str() {
             "default" => self.single_structural_mutation,
             "1" | "yes" | "true" | "on" => true,
             "0" | "no" | "false" | "off" => false,
-            other => return Err(bad("structural_mutation_surer", format!("\"{other}\"; expected default, true or false"))),
+            other => {
+                return Err(bad("structural_mutation_surer", format!("\"{other}\"; expected default, true or false")));
+            }
         };
         let reduce = |f: &str, v: &str, median: bool| -> Result<Reduce> {
             Ok(match v {
@@ -554,7 +587,10 @@ impl NeatConfig {
         let species_fitness = reduce("species_fitness_func", &self.species_fitness_func, true)?;
         let fitness_criterion = reduce("fitness_criterion", &self.fitness_criterion, false)?;
         if fitness_criterion == Reduce::Min {
-            return Err(bad("fitness_criterion", "\"min\"; fitness is a return here, higher is better: max or mean".into()));
+            return Err(bad(
+                "fitness_criterion",
+                "\"min\"; fitness is a return here, higher is better: max or mean".into(),
+            ));
         }
         if self.fitness_threshold.is_nan() {
             return Err(bad("fitness_threshold", "NaN; expected a number".into()));
@@ -573,7 +609,10 @@ impl NeatConfig {
             return Err(bad("min_species_size", "0; expected >= 1".into()));
         }
         if self.elitism.max(self.min_species_size) > self.pop_size {
-            return Err(bad("elitism", format!("{} (or min_species_size) exceeds pop_size {}", self.elitism, self.pop_size)));
+            return Err(bad(
+                "elitism",
+                format!("{} (or min_species_size) exceeds pop_size {}", self.elitism, self.pop_size),
+            ));
         }
         Ok(Resolved {
             initial_connection,

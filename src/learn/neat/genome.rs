@@ -72,6 +72,9 @@ impl From<Genome> for GenomeFile {
     }
 }
 
+/// A split connection's new node and the innovations of its two new connections.
+pub type Split = (i64, u64, u64);
+
 /// The innovation history (neat-python's `InnovationTracker`, after Stanley and Miikkulainen
 /// 2002): a global counter, and this generation's structural mutations, so that the same
 /// mutation arising twice in one generation gets the same numbers (and a split, the same
@@ -84,11 +87,11 @@ pub struct Innovations {
     /// `(input, output, kind)` -> innovation; kind 0 = initial, 1 = added connection.
     pub connections: Vec<((i64, i64, u8), u64)>,
     /// `(input, output)` of a split connection -> (new node, its in- and out-innovations).
-    pub splits: Vec<((i64, i64), (i64, u64, u64))>,
+    pub splits: Vec<((i64, i64), Split)>,
     #[serde(skip)]
     index: HashMap<(i64, i64, u8), u64>,
     #[serde(skip)]
-    split_index: HashMap<(i64, i64), (i64, u64, u64)>,
+    split_index: HashMap<(i64, i64), Split>,
 }
 
 impl Innovations {
@@ -112,7 +115,7 @@ impl Innovations {
         self.counter
     }
 
-    pub fn split(&mut self, input: i64, output: i64) -> (i64, u64, u64) {
+    pub fn split(&mut self, input: i64, output: i64) -> Split {
         if let Some(&s) = self.split_index.get(&(input, output)) {
             return s;
         }
@@ -217,7 +220,8 @@ impl NodeGene {
 
     fn distance(&self, o: &NodeGene, c: &Ctx) -> f64 {
         let mut d = (self.bias - o.bias).abs() + (self.response - o.response).abs();
-        d += f64::from(u8::from(self.activation != o.activation)) + f64::from(u8::from(self.aggregation != o.aggregation));
+        d += f64::from(u8::from(self.activation != o.activation))
+            + f64::from(u8::from(self.aggregation != o.aggregation));
         d * c.cfg.compatibility_weight_coefficient
     }
 
@@ -325,7 +329,8 @@ pub fn feed_forward_layers(inputs: &[i64], outputs: &[i64], conns: &[(i64, i64)]
         layers.push(bias);
     }
     loop {
-        let c: BTreeSet<i64> = conns.iter().filter(|(a, b)| potential.contains(a) && !potential.contains(b)).map(|c| c.1).collect();
+        let c: BTreeSet<i64> =
+            conns.iter().filter(|(a, b)| potential.contains(a) && !potential.contains(b)).map(|c| c.1).collect();
         let next: Vec<i64> = c
             .into_iter()
             .filter(|n| {
@@ -595,7 +600,8 @@ impl Genome {
         }
         let max_conn = a.len().max(b.len()) as f64;
         node_distance
-            + (homologous + cfg.compatibility_disjoint_coefficient * disjoint + c.r.excess_coefficient * excess) / max_conn
+            + (homologous + cfg.compatibility_disjoint_coefficient * disjoint + c.r.excess_coefficient * excess)
+                / max_conn
     }
 
     /// (nodes, enabled connections): neat-python's `size`.

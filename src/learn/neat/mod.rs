@@ -73,9 +73,10 @@ impl Neat {
         }
         let space = env.action_space().clone();
         let pins = (env.obs_dim(), output_width(&space));
-        for (field, given, want, what) in
-            [("num_inputs", c.num_inputs, pins.0, "observation width"), ("num_outputs", c.num_outputs, pins.1, "outputs its action space needs")]
-        {
+        for (field, given, want, what) in [
+            ("num_inputs", c.num_inputs, pins.0, "observation width"),
+            ("num_outputs", c.num_outputs, pins.1, "outputs its action space needs"),
+        ] {
             if let Some(n) = given.filter(|&n| n != want) {
                 return Err(Error::invalid(
                     format!("neat.{field}"),
@@ -86,7 +87,9 @@ impl Neat {
         let (pool, counters) = match ck {
             Some(ck) => {
                 let st = &ck.learner.state;
-                let read = |k: &str| st.get(k).cloned().ok_or_else(|| Error::Config(format!("the checkpoint's NEAT state has no `{k}`")));
+                let read = |k: &str| {
+                    st.get(k).cloned().ok_or_else(|| Error::Config(format!("the checkpoint's NEAT state has no `{k}`")))
+                };
                 let counters: Counters = serde_json::from_value(read("counters")?)
                     .map_err(|e| Error::Config(format!("the checkpoint's NEAT counters: {e}")))?;
                 let mut pool: Pool = serde_json::from_value(read("pool")?)
@@ -102,7 +105,7 @@ impl Neat {
             }
         };
         Ok(Self {
-            cfg: c.clone(),
+            cfg: c.as_ref().clone(),
             knobs,
             env,
             space,
@@ -142,7 +145,8 @@ impl Neat {
             self.counters.solved = true;
         }
         let species_before = self.pool.species.len();
-        let mut rng = StdRng::seed_from_u64(self.counters.seed ^ (generation as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng =
+            StdRng::seed_from_u64(self.counters.seed ^ (generation as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let dropped = self.pool.reproduce(&c, &mut rng)?;
         self.counters.global_step += g.decisions;
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
@@ -189,7 +193,10 @@ fn check_pool(pool: &Pool, c: &NeatConfig, (ni, no): (usize, usize)) -> Result<(
         for x in g.conns.values() {
             let known = |k: i64| (k < 0 && k >= -(ni as i64)) || g.nodes.contains_key(&k);
             if !known(x.input) || !g.nodes.contains_key(&x.output) || !x.weight.is_finite() {
-                return bad(format!("genome {} has a connection ({}, {}) this env's {ni} inputs cannot hold", g.key, x.input, x.output));
+                return bad(format!(
+                    "genome {} has a connection ({}, {}) this env's {ni} inputs cannot hold",
+                    g.key, x.input, x.output
+                ));
             }
         }
     }

@@ -189,7 +189,8 @@ impl Pool {
             return Ok(dropped);
         }
         // Fitness sharing: each species' mean member fitness, normalised over the range.
-        let mean_fitness = |s: &Species| s.members.iter().map(|&g| self.fitness_of(g)).sum::<f64>() / s.members.len() as f64;
+        let mean_fitness =
+            |s: &Species| s.members.iter().map(|&g| self.fitness_of(g)).sum::<f64>() / s.members.len() as f64;
         let mut adjusted: Vec<f64> = remaining.iter().map(|sid| mean_fitness(&self.species[sid])).collect();
         if c.r.canonical_sharing {
             let min = adjusted.iter().copied().fold(f64::INFINITY, f64::min);
@@ -197,7 +198,10 @@ impl Pool {
                 adjusted.iter_mut().for_each(|a| *a += min.abs() + 1e-6);
             }
         } else {
-            let all: Vec<f64> = remaining.iter().flat_map(|sid| self.species[sid].members.iter().map(|&g| self.fitness_of(g))).collect();
+            let all: Vec<f64> = remaining
+                .iter()
+                .flat_map(|sid| self.species[sid].members.iter().map(|&g| self.fitness_of(g)))
+                .collect();
             let min = all.iter().copied().fold(f64::INFINITY, f64::min);
             let max = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let range = (max - min).max(1.0);
@@ -301,7 +305,11 @@ fn spawn_proportional(adjusted: &[f64], pop_size: usize, min_size: usize) -> Vec
     let sum: f64 = adjusted.iter().sum();
     adjusted
         .iter()
-        .map(|&af| if sum > 0.0 { (round_half_even(af / sum * pop_size as f64) as usize).max(min_size) } else { min_size })
+        .map(
+            |&af| {
+                if sum > 0.0 { (round_half_even(af / sum * pop_size as f64) as usize).max(min_size) } else { min_size }
+            },
+        )
         .collect()
 }
 
