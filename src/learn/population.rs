@@ -131,18 +131,19 @@ pub fn play<P: Population>(env: &mut dyn VecEnv, pop: &P, per: usize, fitness: F
             .zip(obs.par_chunks(t * per * od))
             .zip(done.par_chunks(t * per))
             .enumerate()
-            .for_each(|(task, ((a, o), dn))| {
-                let mut s = P::Scratch::default();
-                let mut y = vec![0.0f32; per * yw];
-                let members = a.chunks_mut(per * ad).zip(o.chunks(per * od)).zip(dn.chunks(per));
-                for (k, ((a, o), dn)) in members.enumerate() {
-                    if dn.iter().all(|&x| x != 0) {
-                        continue;
+            .for_each_init(
+                || (P::Scratch::default(), vec![0.0f32; per * yw]),
+                |(s, y), (task, ((a, o), dn))| {
+                    let members = a.chunks_mut(per * ad).zip(o.chunks(per * od)).zip(dn.chunks(per));
+                    for (k, ((a, o), dn)) in members.enumerate() {
+                        if dn.iter().all(|&x| x != 0) {
+                            continue;
+                        }
+                        pop.forward(task * t + k, o, per, y, s);
+                        to_actions(&space, y, a, squash);
                     }
-                    pop.forward(task * t + k, o, per, &mut y, &mut s);
-                    to_actions(&space, &y, a, squash);
-                }
-            });
+                },
+            );
         g.decisions += left as u64;
         env.step_holding(&actions, &done)?;
         for ep in env.episodes() {

@@ -561,51 +561,77 @@ impl Genome {
     /// differences, over the larger genome's node count) plus connection genes by innovation
     /// (homologous differences, disjoint and excess counts, over the larger connection count).
     pub fn distance(&self, o: &Genome, c: &Ctx) -> f64 {
-        let cfg = c.cfg;
-        let mut node_distance = 0.0;
-        if cfg.compatibility_include_node_genes && !(self.nodes.is_empty() && o.nodes.is_empty()) {
-            let mut disjoint = o.nodes.keys().filter(|k| !self.nodes.contains_key(k)).count() as f64;
-            for (k, n1) in &self.nodes {
-                match o.nodes.get(k) {
-                    Some(n2) => node_distance += n1.distance(n2, c),
-                    None => disjoint += 1.0,
-                }
-            }
-            let max_nodes = self.nodes.len().max(o.nodes.len()) as f64;
-            node_distance = (node_distance + cfg.compatibility_disjoint_coefficient * disjoint) / max_nodes;
-        }
-        if self.conns.is_empty() && o.conns.is_empty() {
-            return node_distance;
-        }
-        // Ordered maps: the sums run in one order, so a distance is the same in every run.
-        let a: BTreeMap<u64, &ConnGene> = self.conns.values().map(|g| (g.innovation, g)).collect();
-        let b: BTreeMap<u64, &ConnGene> = o.conns.values().map(|g| (g.innovation, g)).collect();
-        let a_max = a.keys().copied().max().unwrap_or(0);
-        let b_max = b.keys().copied().max().unwrap_or(0);
-        let (mut homologous, mut disjoint, mut excess) = (0.0, 0.0, 0.0);
-        for (inn, c1) in &a {
-            match b.get(inn) {
-                Some(c2) if (c1.input, c1.output) == (c2.input, c2.output) => homologous += c1.distance(c2, c),
-                Some(_) => disjoint += 2.0,
-                None if *inn > b_max => excess += 1.0,
-                None => disjoint += 1.0,
-            }
-        }
-        for inn in b.keys().filter(|k| !a.contains_key(k)) {
-            if *inn > a_max {
-                excess += 1.0;
-            } else {
-                disjoint += 1.0;
-            }
-        }
-        let max_conn = a.len().max(b.len()) as f64;
-        node_distance
-            + (homologous + cfg.compatibility_disjoint_coefficient * disjoint + c.r.excess_coefficient * excess)
-                / max_conn
+        distance(&self.genes_by_innovation(), &o.genes_by_innovation(), self, o, c)
+    }
+
+    /// The connection genes sorted by innovation: what [`distance`] lines up (built once
+    /// per genome when many distances are taken).
+    pub fn genes_by_innovation(&self) -> Vec<&ConnGene> {
+        let mut v: Vec<&ConnGene> = self.conns.values().collect();
+        v.sort_unstable_by_key(|g| g.innovation);
+        v
     }
 
     /// (nodes, enabled connections): neat-python's `size`.
     pub fn size(&self) -> (usize, usize) {
         (self.nodes.len(), self.conns.values().filter(|g| g.enabled).count())
     }
+}
+
+/// [`Genome::distance`] with each genome's connections already sorted by innovation
+/// ([`Genome::genes_by_innovation`]): one merge, no allocation.
+pub fn distance(a: &[&ConnGene], b: &[&ConnGene], ga: &Genome, gb: &Genome, c: &Ctx) -> f64 {
+    let cfg = c.cfg;
+    let mut node_distance = 0.0;
+    if cfg.compatibility_include_node_genes && !(ga.nodes.is_empty() && gb.nodes.is_empty()) {
+        let mut disjoint = gb.nodes.keys().filter(|k| !ga.nodes.contains_key(k)).count() as f64;
+        for (k, n1) in &ga.nodes {
+            match gb.nodes.get(k) {
+                Some(n2) => node_distance += n1.distance(n2, c),
+                None => disjoint += 1.0,
+            }
+        }
+        let max_nodes = ga.nodes.len().max(gb.nodes.len()) as f64;
+        node_distance = (node_distance + cfg.compatibility_disjoint_coefficient * disjoint) / max_nodes;
+    }
+    if a.is_empty() && b.is_empty() {
+        return node_distance;
+    }
+    let a_max = a.last().map_or(0, |g| g.innovation);
+    let b_max = b.last().map_or(0, |g| g.innovation);
+    // Homologous differences summed in `a`'s innovation order; the counts are whole numbers.
+    let (mut homologous, mut disjoint, mut excess) = (0.0, 0.0, 0.0);
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() || j < b.len() {
+        match (a.get(i), b.get(j)) {
+            (Some(x), Some(y)) if x.innovation == y.innovation => {
+                if (x.input, x.output) == (y.input, y.output) {
+                    homologous += x.distance(y, c);
+                } else {
+                    disjoint += 2.0;
+                }
+                (i, j) = (i + 1, j + 1);
+            }
+            (Some(x), y) if y.is_none_or(|y| x.innovation < y.innovation) => {
+                if x.innovation > b_max {
+                    excess += 1.0;
+                } else {
+                    disjoint += 1.0;
+                }
+                i += 1;
+            }
+            (_, Some(y)) => {
+                if y.innovation > a_max {
+                    excess += 1.0;
+                } else {
+                    disjoint += 1.0;
+                }
+                j += 1;
+            }
+            (_, None) => unreachable!("the loop runs while either side has genes"),
+        }
+    }
+    let max_conn = a.len().max(b.len()) as f64;
+    node_distance
+        + (homologous + cfg.compatibility_disjoint_coefficient * disjoint + c.r.excess_coefficient * excess) / max_conn
 }

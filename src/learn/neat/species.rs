@@ -5,7 +5,7 @@
 //! species gets offspring in proportion to its shared (adjusted) fitness, keeps its `elitism`
 //! best, and breeds the rest from its top `survival_threshold`.
 
-use super::genome::{Ctx, Genome, Innovations};
+use super::genome::{ConnGene, Ctx, Genome, Innovations, distance};
 use crate::error::{Error, Result};
 use rand::RngExt;
 use rand::rngs::StdRng;
@@ -69,6 +69,9 @@ impl Pool {
     /// threshold, or founds a species.
     pub fn speciate(&mut self, c: &Ctx) {
         let threshold = c.cfg.compatibility_threshold;
+        // Each genome's genes lined up by innovation once; every distance is then a merge.
+        let genes: BTreeMap<u64, Vec<&ConnGene>> = self.genomes.iter().map(|(&k, g)| (k, g.genes_by_innovation())).collect();
+        let d = |a: u64, b: u64| distance(&genes[&a], &genes[&b], &self.genomes[&a], &self.genomes[&b], c);
         let mut unspeciated: Vec<u64> = self.genomes.keys().copied().collect();
         let mut reps: BTreeMap<u64, u64> = BTreeMap::new();
         let mut members: BTreeMap<u64, Vec<u64>> = BTreeMap::new();
@@ -76,20 +79,20 @@ impl Pool {
             if unspeciated.is_empty() {
                 break;
             }
+            let rep = s.representative.genes_by_innovation();
             let (pos, _) = unspeciated
                 .iter()
                 .enumerate()
-                .map(|(p, k)| (p, s.representative.distance(&self.genomes[k], c)))
+                .map(|(p, k)| (p, distance(&rep, &genes[k], &s.representative, &self.genomes[k], c)))
                 .fold((0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b });
             let gid = unspeciated.remove(pos);
             reps.insert(sid, gid);
             members.insert(sid, vec![gid]);
         }
         for gid in unspeciated {
-            let g = &self.genomes[&gid];
             let closest = reps
                 .iter()
-                .map(|(&sid, rid)| (sid, self.genomes[rid].distance(g, c)))
+                .map(|(&sid, &rid)| (sid, d(rid, gid)))
                 .filter(|x| x.1 < threshold)
                 .fold(None, |b: Option<(u64, f64)>, x| if b.is_none_or(|b| x.1 < b.1) { Some(x) } else { b });
             match closest {
@@ -102,6 +105,7 @@ impl Pool {
                 }
             }
         }
+        drop(genes);
         let generation = self.generation;
         let old = std::mem::take(&mut self.species);
         for (sid, rid) in reps {
