@@ -4,13 +4,13 @@
 
 mod common;
 
-use common::learn::{config, device, tmp};
+use common::learn::{assert_resumes_exactly, config, device, load, open_error, tmp};
 
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::es::config::Fitness;
 use gpugym::learn::es::{MlpShape, play_population};
 use gpugym::learn::run::RunDir;
-use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, save_checkpoint, train};
+use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, train};
 use gpugym::{EnvConfig, sim::make_cpu};
 
 fn train_config(cfg: &TrainConfig, name: &str, episodes: usize) -> gpugym::learn::EvalReport {
@@ -78,46 +78,17 @@ fn a_generation_plays_one_episode_per_instance() {
 fn an_es_run_resumes_exactly() {
     for strategy in ["openes", "sep_cmaes"] {
         let set = format!("es.strategy=\"{strategy}\"");
-        let straight = config("es_cartpole.toml", &[&set, "es.generations=6"]);
-        let mut run = RunDir::create(Some(tmp(&format!("straight-{strategy}"))), &straight).unwrap();
-        let sim = SimBackend::cpu();
-        let mut a = open_trainer(&straight, &run, &device(), &sim, false).unwrap();
-        let mut rows_a = Vec::new();
-        while !a.finished() {
-            rows_a.push(a.iterate().unwrap());
-        }
-        let mut b = open_trainer(&straight, &run, &device(), &sim, false).unwrap();
-        let mut rows_b = Vec::new();
-        for _ in 0..3 {
-            let m = b.iterate().unwrap();
-            run.log(&m).unwrap();
-            rows_b.push(m);
-        }
-        save_checkpoint(b.as_ref(), &straight, &run).unwrap();
-        let mut c = open_trainer(&straight, &run, &device(), &sim, true).unwrap();
-        assert_eq!((c.iteration(), c.global_step()), (3, b.global_step()));
-        while !c.finished() {
-            rows_b.push(c.iterate().unwrap());
-        }
-        let strip = |rows: &[gpugym::learn::run::Metrics]| -> Vec<Vec<(&str, u64)>> {
-            rows.iter()
-                .map(|m| m.values.iter().filter(|(k, _)| *k != "charts/SPS").map(|(k, v)| (*k, v.to_bits())).collect())
-                .collect()
-        };
-        assert_eq!(strip(&rows_a), strip(&rows_b), "{strategy}: a resumed run is the same run");
+        let cfg = config("es_cartpole.toml", &[&set, "es.generations=6"]);
+        let (a, c) = assert_resumes_exactly(&cfg, &format!("resume-{strategy}"), 3);
         let obs = [0.01f32, -0.2, 0.03, 0.1];
         let act = |t: &dyn Trainer| t.policy().act(&obs, 1, gpugym::learn::dist::Sampling::Mode).unwrap();
         assert_eq!(act(a.as_ref()), act(c.as_ref()));
-        std::fs::remove_dir_all(&run.path).ok();
     }
 }
 
 #[test]
 fn es_configs_refuse_what_they_cannot_run() {
-    let load = |sets: &[&str]| {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/es_cartpole.toml");
-        TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
-    };
+    let load = |sets: &[&str]| load("es_cartpole.toml", sets);
     for (set, want) in [
         ("es.population=63", "es.population"),
         ("es.population=2", "es.population"),
@@ -131,13 +102,7 @@ fn es_configs_refuse_what_they_cannot_run() {
         let e = load(&[set]).expect_err(set).to_string();
         assert!(e.contains(want), "{set}: {e}");
     }
-    let run = |cfg: &TrainConfig| {
-        let dir = tmp("refuse");
-        let r = RunDir::create(Some(dir.clone()), cfg).unwrap();
-        let e = open_trainer(cfg, &r, &device(), &SimBackend::cpu(), false).err().map(|e| e.to_string());
-        std::fs::remove_dir_all(&dir).ok();
-        e.unwrap_or_default()
-    };
+    let run = open_error;
     let metric = load(&["es.fitness=\"metric\""]).unwrap();
     assert!(run(&metric).contains("es.fitness"), "cartpole has no metric");
     let pixels = load(&["env.obs=\"pixels\""]).unwrap();

@@ -6,14 +6,14 @@
 
 mod common;
 
-use common::learn::{config, device, tmp};
+use common::learn::{assert_resumes_exactly, config, device, load, open_error, tmp};
 
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::neat::config::{Activation, Aggregation, NeatConfig};
 use gpugym::learn::neat::genome::{ConnGene, Ctx, Genome, Innovations, NodeGene, creates_cycle, feed_forward_layers};
 use gpugym::learn::neat::network::Network;
 use gpugym::learn::run::RunDir;
-use gpugym::learn::{SimBackend, evaluate, open_trainer, save_checkpoint, train};
+use gpugym::learn::{SimBackend, evaluate, open_trainer, train};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use std::collections::BTreeMap;
@@ -208,42 +208,13 @@ fn mutations_keep_networks_feed_forward() {
 fn a_neat_run_resumes_exactly() {
     let cfg =
         config("neat_cartpole.toml", &["neat.generations=6", "neat.no_fitness_termination=true", "neat.pop_size=60"]);
-    let mut run = RunDir::create(Some(tmp("neat-resume")), &cfg).unwrap();
-    let sim = SimBackend::cpu();
-    let mut a = open_trainer(&cfg, &run, &device(), &sim, false).unwrap();
-    let mut rows_a = Vec::new();
-    while !a.finished() {
-        rows_a.push(a.iterate().unwrap());
-    }
-    let mut b = open_trainer(&cfg, &run, &device(), &sim, false).unwrap();
-    let mut rows_b = Vec::new();
-    for _ in 0..3 {
-        let m = b.iterate().unwrap();
-        run.log(&m).unwrap();
-        rows_b.push(m);
-    }
-    save_checkpoint(b.as_ref(), &cfg, &run).unwrap();
-    let mut c = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
-    assert_eq!((c.iteration(), c.global_step()), (3, b.global_step()));
-    while !c.finished() {
-        rows_b.push(c.iterate().unwrap());
-    }
-    let strip = |rows: &[gpugym::learn::run::Metrics]| -> Vec<Vec<(&str, u64)>> {
-        rows.iter()
-            .map(|m| m.values.iter().filter(|(k, _)| *k != "charts/SPS").map(|(k, v)| (*k, v.to_bits())).collect())
-            .collect()
-    };
-    assert_eq!(strip(&rows_a), strip(&rows_b), "a resumed run is the same run");
+    let (a, c) = assert_resumes_exactly(&cfg, "neat-resume", 3);
     assert_eq!(a.save().unwrap().state, c.save().unwrap().state, "the same population, species and history");
-    std::fs::remove_dir_all(&run.path).ok();
 }
 
 #[test]
 fn neat_configs_refuse_what_they_cannot_run() {
-    let load = |sets: &[&str]| {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/neat_cartpole.toml");
-        TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
-    };
+    let load = |sets: &[&str]| load("neat_cartpole.toml", sets);
     for (set, want) in [
         ("neat.pop_size=1", "neat.pop_size"),
         ("neat.generations=0", "neat.generations"),
@@ -263,13 +234,7 @@ fn neat_configs_refuse_what_they_cannot_run() {
         let e = load(&[set]).expect_err(set).to_string();
         assert!(e.contains(want), "{set}: {e}");
     }
-    let run = |cfg: &TrainConfig| {
-        let dir = tmp("neat-refuse");
-        let r = RunDir::create(Some(dir.clone()), cfg).unwrap();
-        let e = open_trainer(cfg, &r, &device(), &SimBackend::cpu(), false).err().map(|e| e.to_string());
-        std::fs::remove_dir_all(&dir).ok();
-        e.unwrap_or_default()
-    };
+    let run = open_error;
     assert!(run(&load(&["neat.num_inputs=5"]).unwrap()).contains("neat.num_inputs"));
     assert!(run(&load(&["neat.num_outputs=1"]).unwrap()).contains("neat.num_outputs"));
     assert!(run(&load(&["neat.fitness=\"metric\""]).unwrap()).contains("neat.fitness"));

@@ -179,3 +179,10 @@ pub fn chart_values(g: &Generation, secs: f64) -> Vec<(&'static str, f64)> {
         ("charts/SPS", g.decisions as f64 / secs.max(1e-9)),
     ]
 }
+
+/// A neuroevolution run's budget in decisions, an upper bound: every generation's instances
+/// playing the longest episode the env allows.
+pub fn budget(env: &dyn VecEnv, generations: usize) -> u64 {
+    let per_episode = env.max_episode_steps().div_ceil(env.spec().batch.action_repeat) as u64;
+    generations as u64 * env.num_envs() as u64 * per_episode
+}

@@ -39,10 +39,66 @@ pub mod learn {
         TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
     }
 
+    /// `configs/<name>` with `key=value` overrides, the error kept (the refusal tests).
+    pub fn load(name: &str, sets: &[&str]) -> gpugym::Result<TrainConfig> {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
+        TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    /// Why opening a trainer for `cfg` fails ("" when it opens).
+    pub fn open_error(cfg: &TrainConfig) -> String {
+        use gpugym::learn::run::RunDir;
+        let dir = tmp("refuse");
+        let r = RunDir::create(Some(dir.clone()), cfg).unwrap();
+        let e = gpugym::learn::open_trainer(cfg, &r, &device(), &gpugym::learn::SimBackend::cpu(), false).err();
+        std::fs::remove_dir_all(&dir).ok();
+        e.map(|e| e.to_string()).unwrap_or_default()
+    }
+
     /// A path in the temp dir for this process, removed if it exists.
     pub fn tmp(name: &str) -> std::path::PathBuf {
         let d = std::env::temp_dir().join(format!("gpugym-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
         d
+    }
+
+    /// Train `cfg` straight through, and again stopped after `split` iterations,
+    /// checkpointed and resumed from the checkpoint: the rows of metrics (all but the
+    /// timing) must be bit for bit the same. Returns (straight, resumed) at the end.
+    pub fn assert_resumes_exactly(
+        cfg: &TrainConfig,
+        name: &str,
+        split: usize,
+    ) -> (Box<dyn gpugym::learn::Trainer>, Box<dyn gpugym::learn::Trainer>) {
+        use gpugym::learn::run::{Metrics, RunDir};
+        use gpugym::learn::{SimBackend, open_trainer, save_checkpoint};
+        let mut run = RunDir::create(Some(tmp(name)), cfg).unwrap();
+        let sim = SimBackend::cpu();
+        let mut a = open_trainer(cfg, &run, &device(), &sim, false).unwrap();
+        let mut rows_a = Vec::new();
+        while !a.finished() {
+            rows_a.push(a.iterate().unwrap());
+        }
+        let mut b = open_trainer(cfg, &run, &device(), &sim, false).unwrap();
+        let mut rows_b = Vec::new();
+        for _ in 0..split {
+            let m = b.iterate().unwrap();
+            run.log(&m).unwrap();
+            rows_b.push(m);
+        }
+        save_checkpoint(b.as_ref(), cfg, &run).unwrap();
+        let mut c = open_trainer(cfg, &run, &device(), &sim, true).unwrap();
+        assert_eq!((c.iteration(), c.global_step()), (split, b.global_step()));
+        while !c.finished() {
+            rows_b.push(c.iterate().unwrap());
+        }
+        let strip = |rows: &[Metrics]| -> Vec<Vec<(&str, u64)>> {
+            rows.iter()
+                .map(|m| m.values.iter().filter(|(k, _)| *k != "charts/SPS").map(|(k, v)| (*k, v.to_bits())).collect())
+                .collect()
+        };
+        assert_eq!(strip(&rows_a), strip(&rows_b), "{name}: a resumed run is the same run");
+        std::fs::remove_dir_all(&run.path).ok();
+        (a, c)
     }
 }

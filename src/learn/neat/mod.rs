@@ -233,8 +233,7 @@ impl Trainer for Neat {
         Box::new(NetworkPolicy { net: Network::compile(self.best(), &self.ctx()), space: self.space.clone() })
     }
     fn total_steps(&self) -> Option<u64> {
-        let per_episode = self.env.max_episode_steps().div_ceil(self.env.spec().batch.action_repeat) as u64;
-        Some(self.cfg.generations as u64 * self.cfg.num_envs() as u64 * per_episode)
+        Some(population::budget(self.env.as_ref(), self.cfg.generations))
     }
     fn notes(&self) -> Vec<String> {
         vec![format!(

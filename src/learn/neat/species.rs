@@ -70,7 +70,8 @@ impl Pool {
     pub fn speciate(&mut self, c: &Ctx) {
         let threshold = c.cfg.compatibility_threshold;
         // Each genome's genes lined up by innovation once; every distance is then a merge.
-        let genes: BTreeMap<u64, Vec<&ConnGene>> = self.genomes.iter().map(|(&k, g)| (k, g.genes_by_innovation())).collect();
+        let genes: BTreeMap<u64, Vec<&ConnGene>> =
+            self.genomes.iter().map(|(&k, g)| (k, g.genes_by_innovation())).collect();
         let d = |a: u64, b: u64| distance(&genes[&a], &genes[&b], &self.genomes[&a], &self.genomes[&b], c);
         let mut unspeciated: Vec<u64> = self.genomes.keys().copied().collect();
         let mut reps: BTreeMap<u64, u64> = BTreeMap::new();
