@@ -38,6 +38,8 @@ enum Cmd {
     Render(RenderArgs),
     /// Draw runs' learning curves on one chart (seeds of one config as a mean and a band).
     Plot(PlotArgs),
+    /// Print a neat-python config file as a `gpugym train` config (a `[neat]` table).
+    NeatConfig(cli::neat_config::NeatConfigArgs),
 }
 
 fn main() {
@@ -50,6 +52,7 @@ fn main() {
         Cmd::Eval(a) => cli::eval::run(a),
         Cmd::Render(a) => cli::render::run(a),
         Cmd::Plot(a) => cli::plot::run(a),
+        Cmd::NeatConfig(a) => cli::neat_config::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

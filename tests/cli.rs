@@ -449,3 +449,39 @@ fn plot_overlays_runs_and_groups_seeds_of_one_config() {
     assert!(err.contains("losses/nope") && err.contains("charts/episodic_return"), "{err}");
     std::fs::remove_dir_all(&base).ok();
 }
+
+/// `gpugym neat-config` prints a config that `gpugym train` takes, and a run from it writes
+/// the NEAT run directory: the best network's picture and genes beside the checkpoint.
+#[test]
+fn neat_config_turns_a_neat_python_file_into_a_run() {
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/neat_python_cartpole.cfg");
+    let (code, out, err) = gpugym(&["neat-config", file, "--env", "cartpole", "--generations", "3"], "");
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("[neat]") && out.contains("initial_connection = \"partial_direct 0.5\""), "{out}");
+    let dir = std::env::temp_dir().join(format!("gpugym-neat-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("neat.toml");
+    std::fs::write(&cfg, &out).unwrap();
+    let run = dir.join("run");
+    let (code, _, err) = gpugym(
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "run.eval_episodes=2",
+        ],
+        "",
+    );
+    assert_eq!(code, 0, "{err}");
+    for f in ["network.png", "best_genome.json", "checkpoint.bin", "report.html"] {
+        assert!(run.join(f).exists(), "{f} in the run directory");
+    }
+    let (code, _, err) = gpugym(&["neat-config", file, "--env", "dino"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("neat.num_outputs"), "dino has 4 inputs and 3 outputs: {err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -262,3 +262,29 @@ fn a_neat_generation_on_the_gpu_backend_matches_the_cpu_reference() {
     assert!((x - y).abs() <= 1e-3 * (x.abs() + 1.0), "{x} vs {y}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A neat-python config file reads into the `[neat]` table the shipped TOML spells out.
+#[test]
+fn a_neat_python_config_file_carries_over() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/neat_python_cartpole.cfg"))
+        .unwrap();
+    let mut from_file = NeatConfig::from_neat_python(&text).unwrap();
+    let gpugym::learn::config::AlgoConfig::Neat(shipped) = config("neat_cartpole.toml", &[]).algo else {
+        panic!("a [neat] config")
+    };
+    (from_file.generations, from_file.episodes_per_genome) = (shipped.generations, shipped.episodes_per_genome);
+    // The file states the pins; the shipped config takes them from the env.
+    assert_eq!((from_file.num_inputs, from_file.num_outputs), (Some(4), Some(2)));
+    (from_file.num_inputs, from_file.num_outputs) = (None, None);
+    assert_eq!(&from_file, shipped.as_ref());
+    for (edit, want) in [
+        (("feed_forward            = True", "feed_forward = maybe"), "feed_forward = maybe"),
+        (("[DefaultSpeciesSet]", "[DefaultSpecies]"), "[DefaultSpecies]"),
+        (("max_stagnation       = 20", "max_stagnation = 20\ntarget_num_species = 5"), "target_num_species"),
+        (("pop_size              = 250", "pop_size = many"), "pop_size"),
+        (("activation_options      = sigmoid", "activation_options = sigmoid swish"), "neat.activation_options"),
+    ] {
+        let e = NeatConfig::from_neat_python(&text.replace(edit.0, edit.1)).unwrap_err().to_string();
+        assert!(e.contains(want), "{}: {e}", edit.1);
+    }
+}

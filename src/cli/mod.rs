@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod envs;
 pub mod eval;
+pub mod neat_config;
 pub mod plot;
 pub mod render;
 pub mod step;

@@ -362,6 +362,28 @@ impl NeatConfig {
         self.resolve().map(|_| ())
     }
 
+    /// `num_inputs` / `num_outputs`, where given, against what `env` needs: `(observation
+    /// width, outputs for its action space)`.
+    pub fn check_pins(&self, (inputs, outputs): (usize, usize), env: &str) -> Result<()> {
+        for (field, given, want, what) in [
+            ("num_inputs", self.num_inputs, inputs, "observation width"),
+            (
+                "num_outputs",
+                self.num_outputs,
+                outputs,
+                "outputs its action space needs (one per discrete action or box dimension)",
+            ),
+        ] {
+            if let Some(n) = given.filter(|&n| n != want) {
+                return Err(Error::invalid(
+                    format!("neat.{field}"),
+                    format!("{n}, but {env}'s {what} is {want} (leave it out to take the env's)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Parse and check every knob (each error names its field and what was expected).
     pub fn resolve(&self) -> Result<Resolved> {
         let bad = |f: &str, m: String| Error::invalid(format!("neat.{f}"), m);
@@ -631,5 +653,72 @@ impl NeatConfig {
             proportional_spawn,
             canonical_sharing,
         })
+    }
+}
+
+/// The sections of a neat-python config file whose knobs `[neat]` takes.
+const NEAT_PYTHON_SECTIONS: &[&str] =
+    &["NEAT", "DefaultGenome", "DefaultSpeciesSet", "DefaultStagnation", "DefaultReproduction"];
+
+impl NeatConfig {
+    /// A neat-python config file (its INI text) as a `[neat]` table: every knob under its
+    /// own name, typed as `[neat]` types it (neat-python's `True` / `1` / `yes` booleans
+    /// read as such); `generations`, `episodes_per_genome` and `fitness` keep their defaults.
+    /// A section or knob this implementation does not have is an error naming it.
+    pub fn from_neat_python(text: &str) -> Result<NeatConfig> {
+        let defaults = toml::Value::try_from(NeatConfig::default())
+            .map_err(|e| Error::Config(format!("the [neat] defaults: {e}")))?;
+        let defaults = defaults.as_table().cloned().unwrap_or_default();
+        let mut table = toml::Table::new();
+        let mut section: Option<String> = None;
+        for (n, raw) in text.lines().enumerate() {
+            let line = raw.trim();
+            if line.is_empty() || line.starts_with('#') || line.starts_with(';') {
+                continue;
+            }
+            let at = |m: String| Error::Config(format!("neat-python config, line {}: {m}", n + 1));
+            if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                if !NEAT_PYTHON_SECTIONS.contains(&name) {
+                    return Err(at(format!("section [{name}]; expected one of {NEAT_PYTHON_SECTIONS:?}")));
+                }
+                section = Some(name.to_string());
+                continue;
+            }
+            let Some(sec) = &section else {
+                return Err(at(format!("`{line}` before any [section]")));
+            };
+            let (key, value) = line
+                .split_once('=')
+                .or_else(|| line.split_once(':'))
+                .ok_or_else(|| at(format!("`{line}`; expected key = value")))?;
+            let (key, value) = (key.trim(), value.trim());
+            let typed = match (key, defaults.get(key)) {
+                ("num_inputs" | "num_outputs", _) | (_, Some(toml::Value::Integer(_))) => toml::Value::Integer(
+                    value.parse().map_err(|_| at(format!("{key} = {value}: expected an integer")))?,
+                ),
+                (_, Some(toml::Value::Float(_))) => {
+                    toml::Value::Float(value.parse().map_err(|_| at(format!("{key} = {value}: expected a number")))?)
+                }
+                (_, Some(toml::Value::Boolean(_))) => toml::Value::Boolean(match value.to_ascii_lowercase().as_str() {
+                    "1" | "true" | "yes" | "on" => true,
+                    "0" | "false" | "no" | "off" => false,
+                    _ => return Err(at(format!("{key} = {value}: expected True or False"))),
+                }),
+                // neat-python writes this one as a boolean (or `random`).
+                ("enabled_default", _) => toml::Value::String(value.to_ascii_lowercase()),
+                (_, Some(_)) => toml::Value::String(value.to_string()),
+                (_, None) => {
+                    return Err(at(format!(
+                        "[{sec}] {key} has no counterpart in [neat] (feed-forward NEAT with a fixed compatibility threshold)"
+                    )));
+                }
+            };
+            table.insert(key.to_string(), typed);
+        }
+        let cfg: NeatConfig = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::Config(format!("neat-python config: {}", e.message())))?;
+        cfg.validate()?;
+        Ok(cfg)
     }
 }

@@ -73,17 +73,7 @@ impl Neat {
         }
         let space = env.action_space().clone();
         let pins = (env.obs_dim(), output_width(&space));
-        for (field, given, want, what) in [
-            ("num_inputs", c.num_inputs, pins.0, "observation width"),
-            ("num_outputs", c.num_outputs, pins.1, "outputs its action space needs"),
-        ] {
-            if let Some(n) = given.filter(|&n| n != want) {
-                return Err(Error::invalid(
-                    format!("neat.{field}"),
-                    format!("{n}, but {}'s {what} is {want} (leave it out to take the env's)", cfg.env.env),
-                ));
-            }
-        }
+        c.check_pins(pins, &cfg.env.env)?;
         let (pool, counters) = match ck {
             Some(ck) => {
                 let st = &ck.learner.state;
