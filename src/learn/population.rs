@@ -51,8 +51,12 @@ pub fn normal(rng: &mut rand::rngs::StdRng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// Members one parallel task evaluates in a row, sharing its buffers.
-const MEMBERS_PER_TASK: usize = 32;
+/// Members one parallel task evaluates in a row, sharing its buffers. A member's forward for
+/// one step takes tens of nanoseconds: with a few dozen members per task the pool's wake-ups
+/// cost more than the work (NEAT on CartPole, population 150: 1.2-1.6 M genome-steps/s at 32
+/// per task, 2.9-4.7 M at 256); with a few large tasks the finished (skipped) members leave
+/// the threads unevenly loaded (population 4096: 3.5 M at 1,024 per task, 4.0 M at 256).
+const MEMBERS_PER_TASK: usize = 256;
 
 /// Network outputs to env actions: argmax (discrete), or [-1, 1] scaled into the box.
 pub fn to_actions(space: &ActionSpace, y: &[f32], out: &mut [f32], squash: BoxOutput) {
