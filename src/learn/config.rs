@@ -123,6 +123,16 @@ impl AlgoConfig {
         }
     }
 
+    /// The generation budget of a neuroevolution method (ES, NEAT), whose budget in decisions
+    /// depends on how long the episodes last.
+    pub fn generations(&self) -> Option<usize> {
+        match self {
+            AlgoConfig::Es(c) => Some(c.generations),
+            AlgoConfig::Neat(c) => Some(c.generations),
+            _ => None,
+        }
+    }
+
     /// PPO's settings, if this is PPO.
     pub fn ppo(&self) -> Option<&PpoConfig> {
         match self {

@@ -40,10 +40,17 @@ pub fn write_report(run: &RunDir, cfg: &TrainConfig, evals: &[EvalReport]) -> Re
         format!("{} ({} instances, action repeat {})", cfg.env.env, cfg.algo.num_envs(), cfg.env.action_repeat()),
     );
     let physics = steps * cfg.env.action_repeat() as f64;
-    row(
-        "decisions",
-        format!("{steps:.0} of {} ({} physics steps)", cfg.algo.total_steps(), super::plot::tick(physics)),
-    );
+    match cfg.algo.generations() {
+        Some(total) => {
+            let done = m.series("global_step", "update").last().map(|p| p.1).unwrap_or(0.0);
+            row("generations", format!("{done:.0} of at most {total}"));
+            row("decisions", format!("{steps:.0} ({} physics steps)", super::plot::tick(physics)));
+        }
+        None => row(
+            "decisions",
+            format!("{steps:.0} of {} ({} physics steps)", cfg.algo.total_steps(), super::plot::tick(physics)),
+        ),
+    }
     row("wall time", super::plot::clock_label(seconds));
     if let Some(sps) = last("charts/SPS") {
         row("decisions/s (last iteration)", format!("{sps:.0}"));
