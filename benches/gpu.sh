@@ -22,7 +22,7 @@ build() {
     python3 -c 'import json,sys
 for l in sys.stdin:
     m=json.loads(l)
-    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["name"] in ("train","gpu_parity","gpu_errors"):
+    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["name"] in ("train","gpu_parity","gpu_errors","neat"):
         print(m["target"]["name"], m["executable"])' >"$1/tests.txt"
   cargo bench --bench env_step --no-run
   cp target/release/gpugym "$1/gpugym"
@@ -75,8 +75,23 @@ run() {
     echo "== the same with --learner cpu (burn flex on every core), 45 s"
     timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plc --quiet --learner cpu || true
     cp /tmp/gg-plc/metrics.csv "$out/pixel_lander_cpu_learner_metrics.csv" 2>/dev/null || true
+    # NEAT with the networks on the GPU between its steps (neat/gpu.rs) against the same
+    # population on the CPU: genome-steps/s = global_step / time/time_elapsed of the last row.
+    for backend in gpu cpu; do
+      for pop in 4096 65536; do
+        echo "== NEAT CartPole, population $pop, one episode each, 20 generations, --backend $backend"
+        rm -rf "/tmp/gg-neat-$backend-$pop"
+        timeout 90 "$bin/gpugym" train --config configs/neat_cartpole.toml --backend "$backend" --quiet \
+          --out "/tmp/gg-neat-$backend-$pop" --set neat.pop_size=$pop --set neat.episodes_per_genome=1 \
+          --set neat.generations=20 --set neat.no_fitness_termination=true --set run.eval_episodes=1 >/dev/null || true
+        tail -1 "/tmp/gg-neat-$backend-$pop/metrics.csv" 2>/dev/null | python3 -c 'import sys
+h = open(sys.argv[1]).readline().strip().split(",")
+r = dict(zip(h, sys.stdin.readline().strip().split(",")))
+print("%.0f genome-steps/s" % (int(r["global_step"]) / float(r["time/time_elapsed"])))' "/tmp/gg-neat-$backend-$pop/metrics.csv" || true
+      done
+    done
     # The GPU tests only (the CPU training tests are the ordinary suite's).
-    for t in "test_gpu_parity" "test_gpu_errors" "test_train device wgpu frame_stacks"; do
+    for t in "test_gpu_parity" "test_gpu_errors" "test_train device wgpu frame_stacks" "test_neat device gpu"; do
       echo "== $t"
       # shellcheck disable=SC2086
       timeout 60 $bin/$t 2>&1 | grep -E "^test |test result" | tail -20 || true

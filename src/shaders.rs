@@ -12,6 +12,11 @@ pub const BATCH: &str = include_str!("../shaders/sim/batch.wgsl");
 pub const GATHER: &str = include_str!("../shaders/sim/gather.wgsl");
 /// Uniform noise for the learner's device samplers (composed after [`RNG`]).
 pub const NOISE: &str = include_str!("../shaders/sim/noise.wgsl");
+/// A population's NEAT networks, one invocation per batch row; composed with
+/// [`NEAT_FORWARD`] (their outputs) or [`NEAT_ACT`] (env actions).
+pub const NEAT_NETWORK: &str = include_str!("../shaders/learn/neat_network.wgsl");
+pub const NEAT_FORWARD: &str = include_str!("../shaders/learn/neat_forward.wgsl");
+pub const NEAT_ACT: &str = include_str!("../shaders/learn/neat_act.wgsl");
 
 pub const CARTPOLE: &str = include_str!("../shaders/envs/cartpole.wgsl");
 pub const MOON: &str = include_str!("../shaders/envs/moon.wgsl");

@@ -288,3 +288,140 @@ fn a_neat_python_config_file_carries_over() {
         assert!(e.contains(want), "{}: {e}", edit.1);
     }
 }
+
+/// A population of grown genomes with every activation and aggregation, as networks.
+fn grown_networks(count: usize, inputs: usize, outputs: usize) -> Vec<Network> {
+    let mut c = NeatConfig {
+        node_add_prob: 0.5,
+        conn_add_prob: 0.9,
+        activation_mutate_rate: 0.3,
+        aggregation_mutate_rate: 0.3,
+        ..NeatConfig::default()
+    };
+    c.activation_options =
+        gpugym::learn::neat::config::Options::Words("sigmoid tanh relu identity clamped gauss sin abs".into());
+    c.aggregation_options = gpugym::learn::neat::config::Options::Words("sum product max min maxabs mean".into());
+    let r = c.resolve().unwrap();
+    let ctx = Ctx::new(&c, &r, inputs, outputs);
+    let mut inn = Innovations::new(outputs);
+    let mut rng = StdRng::seed_from_u64(11);
+    (0..count as u64)
+        .map(|key| {
+            let mut g = Genome::new(key, &ctx, &mut inn, &mut rng);
+            for _ in 0..key % 30 {
+                g.mutate(&ctx, &mut inn, &mut rng);
+            }
+            Network::compile(&g, &ctx)
+        })
+        .collect()
+}
+
+/// The device kernel's shader parses and validates (naga, no GPU needed).
+#[test]
+fn the_network_shader_validates() {
+    let module = naga::front::wgsl::parse_str(gpugym::shaders::NEAT_NETWORK).unwrap();
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+        .validate(&module)
+        .unwrap();
+}
+
+/// The padded genomes on the device (lavapipe in CI) compute what the host networks
+/// compute, row for row, within float tolerance (the device's exp / tanh / sin are not the
+/// host's to the last bit).
+#[test]
+fn device_networks_compute_what_the_host_networks_compute() {
+    let Some(ctx) = common::gpu_context() else { return };
+    let (members, per, ni, no) = (40, 3, 5, 3);
+    let nets = grown_networks(members, ni, no);
+    assert!(nets.iter().any(|n| n.nodes.len() > no + 2), "some networks grew hidden nodes");
+    let mut rng = StdRng::seed_from_u64(5);
+    use rand::RngExt;
+    let obs: Vec<f32> = (0..members * per * ni).map(|_| rng.random_range(-2.0f32..2.0)).collect();
+    let space = gpugym::ActionSpace::Discrete(no as u32);
+    let device = gpugym::learn::neat::gpu::DeviceNetworks::new(ctx, &nets, per, &space).unwrap();
+    let got = device.forward(&obs).unwrap();
+    let mut want = vec![0.0f32; members * per * no];
+    for (m, net) in nets.iter().enumerate() {
+        let rows = m * per..(m + 1) * per;
+        net.forward(
+            &obs[rows.start * ni..rows.end * ni],
+            per,
+            &mut want[rows.start * no..rows.end * no],
+            &mut Vec::new(),
+        );
+    }
+    for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert!((g - w).abs() <= 1e-4 * (1.0 + w.abs()), "row {} output {}: device {g}, host {w}", k / no, k % no);
+    }
+    assert!(device.forward(&obs[..ni * 7]).is_err(), "rows that no genome plays are refused");
+}
+
+/// The act kernel writes the actions the host's `to_actions` would (argmax; a box from
+/// clamped outputs), and marks held rows so the batch leaves them.
+#[test]
+fn device_actions_are_the_host_actions() {
+    let Some(ctx) = common::gpu_context() else { return };
+    use gpugym::learn::population::{BoxOutput, to_actions};
+    use rand::RngExt;
+    let (members, per, ni, no) = (24, 2, 4, 3);
+    let nets = grown_networks(members, ni, no);
+    let mut rng = StdRng::seed_from_u64(9);
+    let obs: Vec<f32> = (0..members * per * ni).map(|_| rng.random_range(-2.0f32..2.0)).collect();
+    let rows = members * per;
+    let done: Vec<u8> = (0..rows).map(|r| u8::from(r % 5 == 0)).collect();
+    for space in [
+        gpugym::ActionSpace::Discrete(no as u32),
+        gpugym::ActionSpace::Box { low: vec![-2.0, 0.0, -1.0], high: vec![2.0, 1.0, 3.0] },
+    ] {
+        let device = gpugym::learn::neat::gpu::DeviceNetworks::new(ctx.clone(), &nets, per, &space).unwrap();
+        let obs_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: (obs.len() * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.queue.write_buffer(&obs_buf, 0, bytemuck::cast_slice(&obs));
+        device.set_done(&done);
+        device.act_into(&obs_buf).unwrap();
+        let got = device.read_actions().unwrap();
+        let y = device.forward(&obs).unwrap();
+        let dim = space.dim();
+        let mut want = vec![0.0f32; rows * dim];
+        to_actions(&space, &y, &mut want, BoxOutput::Clamp);
+        for r in 0..rows {
+            let (g, w) = (&got[r * dim..(r + 1) * dim], &want[r * dim..(r + 1) * dim]);
+            if done[r] != 0 {
+                assert_eq!(g[0].to_bits(), gpugym::sim::HOLD, "row {r} is held");
+            } else {
+                for (a, b) in g.iter().zip(w) {
+                    assert!((a - b).abs() <= 1e-5, "{space:?} row {r}: device {g:?}, host {w:?}");
+                }
+            }
+        }
+    }
+}
+
+/// A generation with the networks on the batch's GPU (lavapipe in CI) plays the episodes
+/// the CPU reference plays: the same lengths, instance for instance.
+#[test]
+fn a_device_generation_plays_the_cpu_generation() {
+    let Some(ctx) = common::gpu_context() else { return };
+    let (members, per) = (30, 2);
+    let nets = grown_networks(members, 4, 2);
+    let env = gpugym::EnvConfig::new("cartpole").unwrap();
+    let mut cpu = gpugym::sim::make_cpu(&env, members * per, 4).unwrap();
+    let (mut gpu, _) = gpugym::sim::make(&env, members * per, 4, gpugym::sim::Backend::Gpu, Some(ctx.clone())).unwrap();
+    use gpugym::learn::population::{Fitness, play};
+    let a = play(cpu.as_mut(), &gpugym::learn::neat::network::Networks(nets.clone()), per, Fitness::Return).unwrap();
+    let device = gpugym::learn::neat::gpu::DeviceNetworks::new(ctx, &nets, per, gpu.action_space()).unwrap();
+    let b = gpugym::learn::neat::gpu::play_device(gpu.as_mut(), &device, Fitness::Return).unwrap();
+    assert_eq!(a.lengths, b.lengths);
+    assert_eq!(a.decisions, b.decisions);
+    assert!(
+        a.lengths.iter().any(|&l| l > 2.0 * gpugym::learn::neat::gpu::STEPS_PER_CHUNK as f64),
+        "episodes span chunks"
+    );
+    for (x, y) in a.fitness.iter().zip(&b.fitness) {
+        assert!((x - y).abs() <= 1e-3 * (x.abs() + 1.0), "{x} vs {y}");
+    }
+}

@@ -24,7 +24,7 @@ use std::sync::Arc;
 
 /// One compute pipeline of ours that writes into a learner tensor: a 16-byte uniform at
 /// binding 0, `inputs` read-only storage buffers at 1.., the output tensor's storage last.
-struct Kernel {
+pub(crate) struct Kernel {
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::ComputePipeline,
     uniform: wgpu::Buffer,
@@ -34,7 +34,7 @@ struct Kernel {
 const WORKGROUP: u32 = 64;
 
 impl Kernel {
-    fn new(ctx: &GpuContext, label: &str, source: String, entry_point: &str, inputs: u32) -> Result<Self> {
+    pub(crate) fn new(ctx: &GpuContext, label: &str, source: String, entry_point: &str, inputs: u32) -> Result<Self> {
         let dev = &ctx.device;
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(label),
@@ -70,7 +70,7 @@ impl Kernel {
     }
 
     /// Split `invocations` over a 2-D grid of 64-wide workgroups: (x groups, y groups).
-    fn grid(ctx: &GpuContext, invocations: u64, what: &str) -> Result<(u32, u32)> {
+    pub(crate) fn grid(ctx: &GpuContext, invocations: u64, what: &str) -> Result<(u32, u32)> {
         let groups = invocations.div_ceil(WORKGROUP as u64);
         let max = ctx.device.limits().max_compute_workgroups_per_dimension as u64;
         let x = groups.clamp(1, max);
@@ -86,7 +86,7 @@ impl Kernel {
 
     /// One dispatch of `grid` with `uniform` (its third word is overwritten with the
     /// invocations per grid row), `inputs` and the output range, in its own submission.
-    fn run(
+    pub(crate) fn run(
         &self,
         ctx: &GpuContext,
         mut uniform: [u32; 4],

@@ -120,11 +120,8 @@ pub fn play<P: Population>(env: &mut dyn VecEnv, pop: &P, per: usize, fitness: F
     let squash = pop.box_output();
     env.reset()?;
     let mut obs = Vec::new();
-    let mut done = vec![0u8; n];
-    let mut g =
-        Generation { returns: vec![0.0; n], lengths: vec![0.0; n], metrics: vec![0.0; n], ..Generation::default() };
+    let mut first = FirstEpisodes::new(n);
     let mut actions = vec![0.0f32; n * ad];
-    let mut left = n;
     // A cap in case an env never ends (every env truncates; this is a guard, not a rule).
     let cap = env.max_episode_steps() as usize + 1;
     let t = MEMBERS_PER_TASK;
@@ -133,7 +130,7 @@ pub fn play<P: Population>(env: &mut dyn VecEnv, pop: &P, per: usize, fitness: F
         actions
             .par_chunks_mut(t * per * ad)
             .zip(obs.par_chunks(t * per * od))
-            .zip(done.par_chunks(t * per))
+            .zip(first.done.par_chunks(t * per))
             .enumerate()
             .for_each_init(
                 || (P::Scratch::default(), vec![0.0f32; per * yw]),
@@ -148,28 +145,61 @@ pub fn play<P: Population>(env: &mut dyn VecEnv, pop: &P, per: usize, fitness: F
                     }
                 },
             );
-        g.decisions += left as u64;
-        env.step_holding(&actions, &done)?;
-        for ep in env.episodes() {
-            let i = ep.env_index;
-            if done[i] == 0 {
-                done[i] = 1;
-                left -= 1;
-                g.returns[i] = ep.ret as f64;
-                g.lengths[i] = ep.length as f64;
-                g.metrics[i] = ep.metric as f64;
-            }
-        }
-        if left == 0 {
+        env.step_holding(&actions, &first.done)?;
+        if first.record(&env.episodes()) {
             break;
         }
     }
-    if left > 0 {
-        return Err(Error::Config(format!("{left} instances did not finish an episode in {cap} steps")));
+    first.finish(per, fitness, cap)
+}
+
+/// A generation's bookkeeping: which instances finished their first episode, what it
+/// scored, and the decisions taken by those still playing.
+pub struct FirstEpisodes {
+    /// Per instance: 1 once its first episode ended (it is then held).
+    pub done: Vec<u8>,
+    left: usize,
+    g: Generation,
+}
+
+impl FirstEpisodes {
+    pub fn new(n: usize) -> Self {
+        let g =
+            Generation { returns: vec![0.0; n], lengths: vec![0.0; n], metrics: vec![0.0; n], ..Generation::default() };
+        Self { done: vec![0; n], left: n, g }
     }
-    let score = if fitness == Fitness::Metric { &g.metrics } else { &g.returns };
-    g.fitness = score.chunks_exact(per).map(|c| c.iter().sum::<f64>() / per as f64).collect();
-    Ok(g)
+
+    /// One batch step's finished episodes (every instance not yet done took a decision);
+    /// returns whether every instance has now finished one.
+    pub fn record(&mut self, episodes: &[crate::sim::EpisodeStat]) -> bool {
+        self.g.decisions += self.left as u64;
+        for ep in episodes {
+            let i = ep.env_index;
+            if self.done[i] == 0 {
+                self.done[i] = 1;
+                self.left -= 1;
+                self.g.returns[i] = ep.ret as f64;
+                self.g.lengths[i] = ep.length as f64;
+                self.g.metrics[i] = ep.metric as f64;
+            }
+        }
+        self.left == 0
+    }
+
+    pub fn all_done(&self) -> bool {
+        self.left == 0
+    }
+
+    /// The generation, each member's fitness the mean over its `per` instances; an error if
+    /// some instance never finished in `cap` steps.
+    pub fn finish(mut self, per: usize, fitness: Fitness, cap: usize) -> Result<Generation> {
+        if self.left > 0 {
+            return Err(Error::Config(format!("{} instances did not finish an episode in {cap} steps", self.left)));
+        }
+        let score = if fitness == Fitness::Metric { &self.g.metrics } else { &self.g.returns };
+        self.g.fitness = score.chunks_exact(per).map(|c| c.iter().sum::<f64>() / per as f64).collect();
+        Ok(self.g)
+    }
 }
 
 /// The metrics every neuroevolution generation reports, CleanRL's chart keys first.

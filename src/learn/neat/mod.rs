@@ -9,6 +9,7 @@
 pub mod config;
 pub mod draw;
 pub mod genome;
+pub mod gpu;
 pub mod network;
 pub mod species;
 
@@ -115,10 +116,19 @@ impl Neat {
         let start = std::time::Instant::now();
         let generation = self.pool.generation;
         let c = Ctx::new(&self.cfg, &self.knobs, self.pins.0, self.pins.1);
-        let nets = Networks(self.pool.genomes.values().map(|g| Network::compile(g, &c)).collect());
+        let nets: Vec<Network> = self.pool.genomes.values().map(|g| Network::compile(g, &c)).collect();
         // Fresh episodes every generation, the same for every run of this seed.
         self.env.reseed(self.run_seed.wrapping_add((generation as u32).wrapping_mul(0x9E37_79B9)));
-        let g = population::play(self.env.as_mut(), &nets, self.cfg.episodes_per_genome, self.cfg.fitness)?;
+        let per = self.cfg.episodes_per_genome;
+        // On a GPU batch the networks run there too, between its steps (the WGSL kernel);
+        // on the CPU, in plain Rust.
+        let g = match self.env.device().map(|d| d.context().clone()) {
+            Some(ctx) => {
+                let device = gpu::DeviceNetworks::new(ctx, &nets, per, &self.space)?;
+                gpu::play_device(self.env.as_mut(), &device, self.cfg.fitness)?
+            }
+            None => population::play(self.env.as_mut(), &Networks(nets), per, self.cfg.fitness)?,
+        };
         for (genome, &f) in self.pool.genomes.values_mut().zip(&g.fitness) {
             genome.fitness = Some(f);
         }
@@ -227,13 +237,14 @@ impl Trainer for Neat {
     }
     fn notes(&self) -> Vec<String> {
         vec![format!(
-            "neat: population {} x {} episodes = {} instances, {} inputs, {} outputs, {} species; networks on the host",
+            "neat: population {} x {} episodes = {} instances, {} inputs, {} outputs, {} species; networks {}",
             self.cfg.pop_size,
             self.cfg.episodes_per_genome,
             self.cfg.num_envs(),
             self.pins.0,
             self.pins.1,
-            self.pool.species.len()
+            self.pool.species.len(),
+            if self.env.device().is_some() { "on the batch's GPU (WGSL, between its steps)" } else { "on the host" }
         )]
     }
     fn write_artifacts(&self, dir: &Path) -> Result<Vec<PathBuf>> {

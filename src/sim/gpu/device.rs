@@ -25,6 +25,9 @@ pub trait DeviceBatch {
     /// Where a pixel batch keeps its frames, for on-device copies into a learner's tensors
     /// (`learn::device`); `None` in state mode.
     fn frames(&self) -> Option<DeviceFrames<'_>>;
+    /// The buffer holding a state batch's observations `[N, obs_dim]` f32 after each step
+    /// (a handle to it: the batch keeps writing it); `None` in pixel mode.
+    fn state_obs(&self) -> Option<wgpu::Buffer>;
     /// Step with actions that are already on the device: `[N, action_dim]` f32 at `offset`
     /// bytes into `src`, a buffer of this batch's [`GpuContext`] (a learner's tensor, see
     /// `learn::device::step_with_tensor`); the copy into the batch's action buffer and the

@@ -660,6 +660,10 @@ impl<E: Env> DeviceBatch for GpuVecEnv<E> {
         })
     }
 
+    fn state_obs(&self) -> Option<wgpu::Buffer> {
+        (self.spec.batch.obs == ObsMode::State).then(|| self.buf.obs.clone())
+    }
+
     fn sync(&mut self) -> Result<()> {
         self.ctx.wait()
     }
