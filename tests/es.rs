@@ -131,3 +131,48 @@ fn a_generation_on_the_gpu_backend_matches_the_cpu_reference() {
         assert!((x - y).abs() <= 1e-3 * (x.abs() + 1.0), "{x} vs {y}");
     }
 }
+
+/// An ES member as a padded network (what the device runs) computes its MLP: the same
+/// outputs as `MlpShape::forward` within float tolerance, on the host.
+#[test]
+fn a_member_as_a_network_computes_its_mlp() {
+    use gpugym::learn::neat::network::Network;
+    let shape = MlpShape { widths: vec![5, 7, 6, 3] };
+    let d = shape.params();
+    let p: Vec<f32> = (0..d).map(|k| ((k * 7919 % 200) as f32 / 100.0 - 1.0) * 0.8).collect();
+    let x: Vec<f32> = (0..4 * 5).map(|k| (k as f32 * 0.37).sin() * 2.0).collect();
+    let mut want = vec![0.0f32; 4 * 3];
+    shape.forward(&p, &x, 4, &mut want);
+    for squash in [false, true] {
+        let net = Network::from_mlp(&shape, &p, squash);
+        let mut got = vec![0.0f32; 4 * 3];
+        net.forward(&x, 4, &mut got, &mut Vec::new());
+        for (g, w) in got.iter().zip(&want) {
+            let w = if squash { w.tanh() } else { *w };
+            assert!((g - w).abs() <= 1e-5 * (1.0 + w.abs()), "squash {squash}: {g} vs {w}");
+        }
+    }
+}
+
+/// A generation with the members on the batch's GPU (lavapipe in CI), as padded networks
+/// in the device kernel, plays the episodes the CPU reference plays.
+#[test]
+fn a_device_generation_plays_the_cpu_generation() {
+    let Some(ctx) = common::gpu_context() else { return };
+    use gpugym::learn::neat::gpu::{DeviceNetworks, play_device};
+    use gpugym::learn::neat::network::Network;
+    let shape = MlpShape { widths: vec![4, 8, 2] };
+    let d = shape.params();
+    let (members, per) = (16, 2);
+    let params: Vec<f32> = (0..members * d).map(|k| ((k * 7919 % 200) as f32 / 100.0 - 1.0) * 0.9).collect();
+    let env = EnvConfig::new("cartpole").unwrap();
+    let mut cpu = make_cpu(&env, members * per, 8).unwrap();
+    let (mut gpu, _) = gpugym::sim::make(&env, members * per, 8, gpugym::sim::Backend::Gpu, Some(ctx.clone())).unwrap();
+    let a = play_population(cpu.as_mut(), &shape, &params, per, Fitness::Return).unwrap();
+    let nets: Vec<Network> = params.chunks(d).map(|p| Network::from_mlp(&shape, p, false)).collect();
+    let device = DeviceNetworks::new(ctx, &nets, per, gpu.action_space()).unwrap();
+    let b = play_device(gpu.as_mut(), &device, Fitness::Return).unwrap();
+    assert_eq!(a.lengths, b.lengths);
+    assert!(a.lengths.iter().any(|&l| l > 40.0), "some members balance a while: {:?}", a.lengths);
+    assert_eq!(a.fitness, b.fitness, "CartPole pays 1 a step: equal lengths, equal returns");
+}

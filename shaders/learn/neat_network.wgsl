@@ -62,7 +62,11 @@ fn activate(kind: u32, z: f32) -> f32 {
         case 4u: { return clamp(z, -1.0, 1.0); }                            // clamped
         case 5u: { let c = clamp(z, -3.4, 3.4); return exp(-5.0 * c * c); } // gauss
         case 6u: { return sin(clamp(5.0 * z, -60.0, 60.0)); }               // sin
-        default: { return abs(z); }                                         // abs
+        case 7u: { return abs(z); }                                         // abs
+        default: {                                  // an ES layer's tanh (nets.rs's fast_tanh)
+            let x = clamp(z, -15.0, 15.0);
+            return 1.0 - 2.0 / (exp(2.0 * x) + 1.0);
+        }
     }
 }
 

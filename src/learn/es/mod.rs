@@ -13,6 +13,8 @@ use crate::error::{Error, Result};
 use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
 use crate::learn::dist::Sampling;
+use crate::learn::neat::gpu::{DeviceNetworks, MAX_SLOTS, play_device};
+use crate::learn::neat::network::Network;
 use crate::learn::nets::{Activation, dense_into};
 use crate::learn::policy::Policy;
 use crate::learn::population::{self, BoxOutput, Generation, Population, output_width, to_actions};
@@ -193,6 +195,13 @@ impl Es {
         Ok(Self { cfg: c.clone(), env, shape, space, search, counters, run_seed: cfg.run.seed as u32 })
     }
 
+    /// The batch's GPU when the members can run there (the device kernel holds up to
+    /// `neat::gpu::MAX_SLOTS` values a network: inputs and every layer's width).
+    fn device_context(&self) -> Option<std::sync::Arc<crate::sim::gpu::GpuContext>> {
+        let slots: usize = self.shape.widths.iter().sum();
+        self.env.device().map(|d| d.context().clone()).filter(|_| slots <= MAX_SLOTS)
+    }
+
     pub fn iterate(&mut self) -> Result<Metrics> {
         let start = std::time::Instant::now();
         let mut rng = StdRng::seed_from_u64(
@@ -201,8 +210,20 @@ impl Es {
         let params = self.search.ask(&self.cfg, &mut rng);
         // Fresh episodes every generation, the same for every run of this seed.
         self.env.reseed(self.run_seed.wrapping_add((self.counters.iteration as u32).wrapping_mul(0x9E37_79B9)));
-        let g =
-            play_population(self.env.as_mut(), &self.shape, &params, self.cfg.episodes_per_member, self.cfg.fitness)?;
+        let per = self.cfg.episodes_per_member;
+        let g = match self.device_context() {
+            // On a GPU batch the members run there too, as padded networks in NEAT's kernel.
+            Some(ctx) => {
+                let squash = !self.space.is_discrete();
+                let nets: Vec<Network> = params
+                    .chunks_exact(self.shape.params())
+                    .map(|p| Network::from_mlp(&self.shape, p, squash))
+                    .collect();
+                let device = DeviceNetworks::new(ctx, &nets, per, &self.space)?;
+                play_device(self.env.as_mut(), &device, self.cfg.fitness)?
+            }
+            None => play_population(self.env.as_mut(), &self.shape, &params, per, self.cfg.fitness)?,
+        };
         self.search.tell(&self.cfg, &g.fitness);
         self.counters.iteration += 1;
         self.counters.global_step += g.decisions;
@@ -274,13 +295,18 @@ impl Trainer for Es {
     }
     fn notes(&self) -> Vec<String> {
         vec![format!(
-            "es: {:?}, population {} x {} episodes = {} instances, MLP {:?} ({} parameters), policies on the host",
+            "es: {:?}, population {} x {} episodes = {} instances, MLP {:?} ({} parameters), policies {}",
             self.cfg.strategy,
             self.cfg.population,
             self.cfg.episodes_per_member,
             self.cfg.num_envs(),
             self.shape.widths,
-            self.shape.params()
+            self.shape.params(),
+            if self.device_context().is_some() {
+                "on the batch's GPU (WGSL, between its steps)"
+            } else {
+                "on the host"
+            }
         )]
     }
 }

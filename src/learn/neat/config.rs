@@ -22,6 +22,13 @@ pub enum Activation {
     Gauss,
     Sin,
     Abs,
+    /// Plain tanh (the host MLPs' one-`exp` form, not neat-python's 2.5x): the layers of an
+    /// ES policy run as a padded network on the device ([`Network::from_mlp`]). Not a
+    /// `[neat]` option.
+    ///
+    /// [`Network::from_mlp`]: crate::learn::neat::network::Network::from_mlp
+    #[serde(skip)]
+    MlpTanh,
 }
 
 impl Activation {
@@ -35,6 +42,7 @@ impl Activation {
             Activation::Gauss => (-5.0 * z.clamp(-3.4, 3.4).powi(2)).exp(),
             Activation::Sin => (5.0 * z).clamp(-60.0, 60.0).sin(),
             Activation::Abs => z.abs(),
+            Activation::MlpTanh => crate::learn::nets::fast_tanh(z),
         }
     }
 }

@@ -66,6 +66,42 @@ impl Network {
         net
     }
 
+    /// An ES member's MLP (`shape`, parameters `p`: per layer `[in, out]` weights then the
+    /// biases) as a network: tanh layers, and outputs that are the logits (`squash` false:
+    /// argmax picks the same action) or tanh-squashed (a box). The device runs it with the
+    /// NEAT kernel; its sums associate as neat-python's (bias + the links' sum), so it agrees
+    /// with `MlpShape::forward` within float tolerance, not bit for bit.
+    pub fn from_mlp(shape: &crate::learn::es::MlpShape, p: &[f32], squash: bool) -> Self {
+        let ni = shape.widths[0];
+        let layers = shape.widths.len() - 1;
+        let mut net = Network { num_inputs: ni, nodes: Vec::new(), links: Vec::new(), outputs: Vec::new() };
+        let (mut prev, mut off) = ((0..ni as u32).collect::<Vec<u32>>(), 0);
+        for (l, w) in shape.widths.windows(2).enumerate() {
+            let (din, dout) = (w[0], w[1]);
+            let (wt, b) = (&p[off..off + din * dout], &p[off + din * dout..off + din * dout + dout]);
+            off += din * dout + dout;
+            let last = l + 1 == layers;
+            let activation = if last && !squash { Activation::Identity } else { Activation::MlpTanh };
+            let mut this = Vec::with_capacity(dout);
+            for o in 0..dout {
+                let first = net.links.len() as u32;
+                net.links.extend((0..din).map(|k| (prev[k], wt[k * dout + o])));
+                net.nodes.push(NodeEval {
+                    activation,
+                    aggregation: Aggregation::Sum,
+                    bias: b[o],
+                    response: 1.0,
+                    first,
+                    count: din as u32,
+                });
+                this.push((ni + net.nodes.len() - 1) as u32);
+            }
+            prev = this;
+        }
+        net.outputs = prev.into_iter().map(Some).collect();
+        net
+    }
+
     /// `y [n, outputs]` for `x [n, num_inputs]`; `v` is the value buffer, reused.
     pub fn forward(&self, x: &[f32], n: usize, y: &mut [f32], v: &mut Vec<f32>) {
         let (ni, no) = (self.num_inputs, self.outputs.len());
