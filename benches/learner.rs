@@ -1,18 +1,18 @@
 //! The pixel CNNs, Nature and Fine (the unfold + GEMM formulation of `learn::nets`) on burn's CPU backend (flex),
 //! batch 256 of `[4, 64, 64]` stacks: training samples/s (forward + backward + Adam) and
-//! inference samples/s. Run: `cargo bench --bench learner`.
+//! inference samples/s, burn's and the host copy's (`HostActorCritic`, what a CPU rollout runs). Run: `cargo bench --bench learner`.
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use gpugym::learn::nets::{ActorCritic, CnnArch, PIXEL_OBS};
+use gpugym::learn::nets::{ActorCritic, CnnArch, HostActorCritic, PIXEL_OBS};
 use std::time::Duration;
 
 fn cnn(c: &mut Criterion) {
     let device = Device::flex().autodiff();
     let b = 256;
     let data: Vec<f32> = (0..b * PIXEL_OBS).map(|i| [0.0, 128.0, 255.0][i % 7 % 3]).collect();
-    let x = Tensor::<2>::from_data(TensorData::new(data, [b, PIXEL_OBS]), &device);
+    let x = Tensor::<2>::from_data(TensorData::new(data.clone(), [b, PIXEL_OBS]), &device);
     let mut g = c.benchmark_group("cnn_flex");
     g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(5));
     g.throughput(Throughput::Elements(b as u64));
@@ -28,6 +28,9 @@ fn cnn(c: &mut Criterion) {
             })
         });
         let valid = model.valid();
+        // What rollouts and evaluation run on a CPU learner: the host copy of the network.
+        let host = HostActorCritic::new(&valid);
+        g.bench_function(format!("{name}/infer_host_batch256"), |bench| bench.iter(|| host.forward(&data, b)));
         let xv = x.clone().inner();
         g.bench_function(format!("{name}/infer_batch256"), |bench| {
             bench.iter(|| {

@@ -42,6 +42,11 @@ impl Mlp {
         self.layers.first().map_or(0, |l| l.weight.val().dims()[0])
     }
 
+    /// The device its weights are on.
+    pub fn device(&self) -> Device {
+        self.layers[0].weight.val().device()
+    }
+
     pub fn new(d_in: usize, hidden: &[usize], d_out: usize, out_gain: f64, device: &Device) -> Self {
         let mut dims = vec![d_in];
         dims.extend_from_slice(hidden);
@@ -77,6 +82,15 @@ impl Mlp {
         }
         x
     }
+}
+
+mod host;
+pub use host::HostCnn;
+
+/// Whether tensors on `device` live in host memory (burn's CPU backend, flex), where host
+/// copies of the networks run inference faster than burn's per-op path.
+pub fn on_host(device: &Device) -> bool {
+    matches!(device.as_dispatch().clone().inner(), burn::backend::DispatchDevice::Flex(_))
 }
 
 /// Which convolutional torso a pixel policy uses (`ppo.cnn`).
@@ -464,6 +478,57 @@ impl HostMlp {
     }
 }
 
+/// An [`ActorCritic`] on the host for inference: its MLPs, and its pixel torsos as
+/// [`HostCnn`]s. Same outputs as [`ActorCritic::policy_value`] within float rounding.
+pub struct HostActorCritic {
+    cnn: Option<HostCnn>,
+    critic_cnn: Option<HostCnn>,
+    actor: HostMlp,
+    critic: HostMlp,
+}
+
+impl HostActorCritic {
+    pub fn new(model: &ActorCritic) -> Self {
+        Self {
+            cnn: model.cnn.as_ref().map(HostCnn::new),
+            critic_cnn: model.critic_cnn.as_ref().map(HostCnn::new),
+            actor: HostMlp::new(&model.actor),
+            critic: HostMlp::new(&model.critic),
+        }
+    }
+
+    /// `[n, obs]` -> (`[n, outputs]`, `[n]`).
+    pub fn forward(&self, obs: &[f32], n: usize) -> (Vec<f32>, Vec<f32>) {
+        let f = self.cnn.as_ref().map(|c| c.forward(obs, n));
+        let f = f.as_deref().unwrap_or(obs);
+        let fc = self.critic_cnn.as_ref().map(|c| c.forward(obs, n));
+        (self.actor.forward(f, n), self.critic.forward(fc.as_deref().unwrap_or(f), n))
+    }
+}
+
+/// A pixel torso (or none) and an MLP on it, on the host, for acting: DQN's Q-network,
+/// SAC's actor. Same outputs as the burn network within float rounding.
+pub struct HostNet {
+    cnn: Option<HostCnn>,
+    mlp: HostMlp,
+}
+
+impl HostNet {
+    /// `None` for a network whose pixel torso should stay in burn: on a GPU learner, where
+    /// the observations are on the device.
+    pub fn new(cnn: Option<&Cnn>, mlp: &Mlp) -> Option<Self> {
+        (cnn.is_none() || on_host(&mlp.device())).then(|| Self { cnn: cnn.map(HostCnn::new), mlp: HostMlp::new(mlp) })
+    }
+
+    /// `[n, obs]` -> `[n, outputs]`.
+    pub fn forward(&self, obs: &[f32], n: usize) -> Vec<f32> {
+        match &self.cnn {
+            Some(c) => self.mlp.forward(&c.forward(obs, n), n),
+            None => self.mlp.forward(obs, n),
+        }
+    }
+}
+
 /// One dense layer on the host: `[n, d_in]` times `w` `[d_in, d_out]` (row-major) plus `b`,
 /// then the activation if any, into `next` (`[n, d_out]`). Shared by every host-side MLP
 /// (rollout copies, ES members).
@@ -566,6 +631,41 @@ mod tests {
             assert!(scale > 0.1, "{arch:?}: the features are not all zero");
             for (i, (g, w)) in got.iter().zip(&want).enumerate() {
                 assert!((g - w).abs() <= 1e-4 * scale, "{arch:?} feature {i}: {g} vs {w}");
+            }
+        }
+    }
+
+    /// The host copy gives burn's outputs: every architecture, with and without a critic
+    /// torso of its own, nonzero biases, a batch that is not a multiple of the host's
+    /// stacks per task.
+    #[test]
+    fn the_host_actor_critic_equals_burns() {
+        let device = Device::flex();
+        for arch in [CnnArch::Nature, CnnArch::Fine, CnnArch::Spatial] {
+            let mut model = ActorCritic::new(0, &[], 3, false, Some(arch), &device).with_critic_torso(&device);
+            for cnn in model.cnn.iter_mut().chain(model.critic_cnn.iter_mut()) {
+                for l in cnn.convs.iter_mut().chain([&mut cnn.fc]) {
+                    let bias = l.bias.take().unwrap().val();
+                    l.bias = Some(Param::from_tensor(bias.add_scalar(0.05)));
+                }
+            }
+            let b = 11;
+            let pixels: Vec<f32> = (0..b * PIXEL_OBS).map(|i| ((i * 7919) % 251) as f32).collect();
+            let x = Tensor::<2>::from_data(TensorData::new(pixels.clone(), [b, PIXEL_OBS]), &device);
+            // The critic on its own torso, then on the policy's.
+            for own_critic in [true, false] {
+                if !own_critic {
+                    model.critic_cnn = None;
+                }
+                let (p, v) = model.policy_value(x.clone());
+                let (p, v) = (p.into_data().try_to_vec::<f32>().unwrap(), v.into_data().try_to_vec::<f32>().unwrap());
+                let (hp, hv) = HostActorCritic::new(&model).forward(&pixels, b);
+                assert_eq!((hp.len(), hv.len()), (p.len(), v.len()));
+                let scale = p.iter().chain(&v).fold(0.0f32, |m, x| m.max(x.abs()));
+                assert!(scale > 1e-3, "{arch:?}: outputs not all zero");
+                for (i, (g, w)) in hp.iter().chain(&hv).zip(p.iter().chain(&v)).enumerate() {
+                    assert!((g - w).abs() <= 1e-4 * scale, "{arch:?} own critic {own_critic}, output {i}: {g} vs {w}");
+                }
             }
         }
     }

@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::TrainConfig;
 use crate::learn::dist::Sampling;
-use crate::learn::nets::{CNN_FEATURES, Cnn, HostMlp, Mlp, seeded};
+use crate::learn::nets::{CNN_FEATURES, Cnn, HostNet, Mlp, seeded};
 use crate::learn::obs::obs_len;
 use crate::learn::offpolicy::{
     Collector, Counters, OffPolicy, Schedule, load_module, module_bytes, polyak, run_iteration, tensor1, tensor2,
@@ -64,15 +64,20 @@ impl QNetwork {
     }
 }
 
-/// Q-values for acting: a host copy of a state network's MLP, or the burn network.
+/// Q-values for acting: a host copy of the network (state networks; pixel networks on a
+/// CPU learner), or the burn network (pixels on a GPU learner).
 enum QInfer {
-    Host(HostMlp),
+    Host(Box<HostNet>),
     Burn(Box<QNetwork>),
 }
 
 impl QInfer {
     fn new(q: &QNetwork) -> Self {
-        if q.cnn.is_some() { QInfer::Burn(Box::new(q.valid())) } else { QInfer::Host(HostMlp::new(&q.head)) }
+        let q = q.valid();
+        match HostNet::new(q.cnn.as_ref(), &q.head) {
+            Some(h) => QInfer::Host(Box::new(h)),
+            None => QInfer::Burn(Box::new(q)),
+        }
     }
 
     fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> Vec<f32> {

@@ -2,7 +2,7 @@
 
 use crate::error::Result;
 use crate::learn::dist::{ActionDist, Sampling};
-use crate::learn::nets::{ActorCritic, HostMlp};
+use crate::learn::nets::{ActorCritic, HostActorCritic, on_host};
 use crate::learn::policy::Policy;
 use burn::prelude::*;
 
@@ -14,22 +14,20 @@ pub(super) fn host1(t: Tensor<1>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().unwrap_or_default()
 }
 
-/// The network for inference: the burn model (pixel policies), or for state policies host
-/// copies of its MLPs (a dozen burn ops per step cost more than the arithmetic), taken once
-/// per rollout, after the last optimiser step.
+/// The network for inference, taken once per rollout, after the last optimiser step: host
+/// copies of its layers (for state policies a dozen burn ops per step cost more than the
+/// arithmetic; for pixel policies on the CPU, see `HostCnn`), or the burn model itself for a
+/// pixel policy on a GPU learner (its observations stay on the device).
 pub enum Infer {
     Burn(Box<ActorCritic>),
-    Host(HostMlp, HostMlp),
+    Host(Box<HostActorCritic>),
 }
 
 impl Infer {
     pub fn new(model: &ActorCritic) -> Self {
         let valid = model.valid();
-        if valid.cnn.is_some() {
-            Infer::Burn(Box::new(valid))
-        } else {
-            Infer::Host(HostMlp::new(&valid.actor), HostMlp::new(&valid.critic))
-        }
+        let on_gpu = valid.cnn.as_ref().is_some_and(|_| !on_host(&valid.actor.device()));
+        if on_gpu { Infer::Burn(Box::new(valid)) } else { Infer::Host(Box::new(HostActorCritic::new(&valid))) }
     }
 
     /// `[n, outputs]` policy outputs and `[n]` values of observations already in a tensor
@@ -40,10 +38,9 @@ impl Infer {
                 let (p, v) = m.policy_value(obs);
                 (host2(p), host1(v))
             }
-            Infer::Host(actor, critic) => {
+            Infer::Host(m) => {
                 let n = obs.dims()[0];
-                let x = host2(obs);
-                (actor.forward(&x, n), critic.forward(&x, n))
+                m.forward(&host2(obs), n)
             }
         }
     }
@@ -55,7 +52,7 @@ impl Infer {
                 let (p, v) = m.policy_value(Tensor::from_data(TensorData::new(obs.to_vec(), [n, od]), device));
                 (host2(p), host1(v))
             }
-            Infer::Host(actor, critic) => (actor.forward(obs, n), critic.forward(obs, n)),
+            Infer::Host(m) => m.forward(obs, n),
         }
     }
 }

@@ -26,7 +26,7 @@ use crate::error::{Error, Result};
 use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
 use crate::learn::dist::{ActionDist, Sampling, TanhGaussian};
-use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, HostMlp, Mlp, seeded};
+use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, HostNet, Mlp, seeded};
 use crate::learn::obs::obs_len;
 use crate::learn::offpolicy::{
     Collector, Counters, OffPolicy, Schedule, load_module, module_bytes, polyak, run_iteration, tensor1, tensor2,
@@ -92,18 +92,19 @@ enum Kind {
     Discrete(usize),
 }
 
-/// The actor for acting: a host copy of a state actor's MLP, or the burn network.
+/// The actor for acting: a host copy of it (state actors; pixel actors on a CPU learner),
+/// or the burn network (pixels on a GPU learner).
 enum ActorInfer {
-    Host(HostMlp),
+    Host(Box<HostNet>),
     Burn(Box<Net>),
 }
 
 impl ActorInfer {
     fn new(actor: &Net) -> Self {
-        if actor.cnn.is_some() {
-            ActorInfer::Burn(Box::new(actor.valid()))
-        } else {
-            ActorInfer::Host(HostMlp::new(&actor.mlp))
+        let actor = actor.valid();
+        match HostNet::new(actor.cnn.as_ref(), &actor.mlp) {
+            Some(h) => ActorInfer::Host(Box::new(h)),
+            None => ActorInfer::Burn(Box::new(actor)),
         }
     }
 

@@ -1,0 +1,237 @@
+//! A host copy of a pixel torso for inference on the CPU (rollouts, action selection,
+//! evaluation): the same network as [`Cnn::forward`], but each convolution is one
+//! patch gather (runs of consecutive floats) into a small per-thread buffer and one `gemm` call with the 1/255 scale,
+//! the bias and the ReLU applied in place, a few frame stacks at a time on each core. burn's
+//! CPU backend spends most of an inference batch outside its matrix products (a gather
+//! into a fresh tens-of-MB tensor per layer, then a bias add, a ReLU and the copies between
+//! them, each a full pass over memory); here the patches of a few stacks stay in cache.
+
+use super::{CNN_FEATURES, Cnn, CnnArch, ConvSpec, PIXEL_OBS};
+use burn::prelude::*;
+use rayon::prelude::*;
+
+/// Frame stacks per task: enough rows for the GEMMs of the small later layers (8 stacks:
+/// 128-1800 rows), few enough that 16 stacks (a typical rollout step) keep both cores busy.
+const STACKS_PER_TASK: usize = 8;
+
+struct HostConv {
+    spec: ConvSpec,
+    /// `[c_in * k * k, c_out]` row-major, its rows in the order of the patches below.
+    w: Vec<f32>,
+    b: Vec<f32>,
+    /// A patch is runs of `run` consecutive input floats: per output position (row-major)
+    /// the start of each of its runs in one input map. On the NCHW stack (first layer) a
+    /// run is one kernel row of one channel (`k` floats, the burn layer's `(ch, ky, kx)`
+    /// order); on the NHWC maps after it, one kernel row across every channel (`k * c_in`
+    /// floats, `(ky, kx, ch)` order, the weight rows reordered to match).
+    starts: Vec<u32>,
+    run: usize,
+    /// Applied to the product (the first layer's 1/255).
+    scale: f32,
+}
+
+impl HostConv {
+    fn new(spec: ConvSpec, w: Vec<f32>, b: Vec<f32>, nchw: bool, scale: f32) -> Self {
+        let ConvSpec { c_in: c, hw, k, s, c_out } = spec;
+        let o = spec.out_hw();
+        let mut starts = Vec::new();
+        for oy in 0..o {
+            for ox in 0..o {
+                if nchw {
+                    for ch in 0..c {
+                        for ky in 0..k {
+                            starts.push(((ch * hw + oy * s + ky) * hw + ox * s) as u32);
+                        }
+                    }
+                } else {
+                    for ky in 0..k {
+                        starts.push((((oy * s + ky) * hw + ox * s) * c) as u32);
+                    }
+                }
+            }
+        }
+        let (w, run) = if nchw {
+            (w, k)
+        } else {
+            let mut host = vec![0.0; w.len()];
+            for ch in 0..c {
+                for ky in 0..k {
+                    for kx in 0..k {
+                        let (from, to) = (((ch * k + ky) * k + kx) * c_out, ((ky * k + kx) * c + ch) * c_out);
+                        host[to..to + c_out].copy_from_slice(&w[from..from + c_out]);
+                    }
+                }
+            }
+            (host, k * c)
+        };
+        Self { spec, w, b, starts, run, scale }
+    }
+}
+
+/// See the module documentation. Built from a [`Cnn`] once per rollout (after the last
+/// optimiser step); [`HostCnn::forward`] gives what [`Cnn::forward`] gives within float
+/// rounding (the tests compare them for every architecture).
+pub struct HostCnn {
+    convs: Vec<HostConv>,
+    /// `[flat, 512]`, its rows reordered to the NHWC order the last map is stored in (the
+    /// burn layer reads PyTorch's NCHW flatten); the keypoint net's input as burn's.
+    fc_w: Vec<f32>,
+    fc_b: Vec<f32>,
+    arch: CnnArch,
+}
+
+fn host(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap_or_default()
+}
+
+fn host_bias(l: &burn::nn::Linear, n: usize) -> Vec<f32> {
+    l.bias.as_ref().map_or(vec![0.0; n], |b| b.val().into_data().try_to_vec::<f32>().unwrap_or_default())
+}
+
+impl HostCnn {
+    pub fn new(cnn: &Cnn) -> Self {
+        let arch = cnn.arch;
+        let specs = arch.convs();
+        let convs = cnn
+            .convs
+            .iter()
+            .zip(specs)
+            .enumerate()
+            .map(|(i, (l, &spec))| {
+                let scale = if i == 0 { 1.0 / 255.0 } else { 1.0 };
+                HostConv::new(spec, host(l.weight.val()), host_bias(l, spec.c_out), i == 0, scale)
+            })
+            .collect();
+        let fc = host(cnn.fc.weight.val());
+        let fc_w = match arch {
+            CnnArch::Spatial => fc,
+            _ => {
+                // Row `(ch, pos)` of the NCHW flatten goes to row `(pos, ch)`.
+                let last = specs[specs.len() - 1];
+                let (c, p) = (last.c_out, last.out_hw() * last.out_hw());
+                let mut w = vec![0.0; fc.len()];
+                for ch in 0..c {
+                    for pos in 0..p {
+                        let (from, to) = ((ch * p + pos) * CNN_FEATURES, (pos * c + ch) * CNN_FEATURES);
+                        w[to..to + CNN_FEATURES].copy_from_slice(&fc[from..from + CNN_FEATURES]);
+                    }
+                }
+                w
+            }
+        };
+        Self { convs, fc_w, fc_b: host_bias(&cnn.fc, CNN_FEATURES), arch }
+    }
+
+    /// `[n, 4 * 64 * 64]` flattened NCHW stacks (u8-valued floats) -> `[n, 512]` features.
+    pub fn forward(&self, x: &[f32], n: usize) -> Vec<f32> {
+        assert_eq!(x.len(), n * PIXEL_OBS, "host CNN input: {} floats for {n} stacks", x.len());
+        let mut out = vec![0.0f32; n * CNN_FEATURES];
+        out.par_chunks_mut(STACKS_PER_TASK * CNN_FEATURES)
+            .zip(x.par_chunks(STACKS_PER_TASK * PIXEL_OBS))
+            .for_each_init(|| (Vec::new(), Vec::new()), |(patches, maps), (out, x)| self.stacks(x, out, patches, maps));
+        out
+    }
+
+    /// A few stacks through the torso, with the caller's scratch buffers.
+    fn stacks(&self, x: &[f32], out: &mut [f32], patches: &mut Vec<f32>, maps: &mut Vec<f32>) {
+        let m = x.len() / PIXEL_OBS;
+        let mut input: Vec<f32> = Vec::new();
+        let mut in_len = PIXEL_OBS;
+        for (i, l) in self.convs.iter().enumerate() {
+            let src: &[f32] = if i == 0 { x } else { &input };
+            let ckk = l.spec.c_in * l.spec.k * l.spec.k;
+            let per_stack = l.starts.len() * l.run;
+            let positions = per_stack / ckk;
+            patches.resize(m * per_stack, 0.0);
+            for (j, dst) in patches.chunks_exact_mut(per_stack).enumerate() {
+                let map = &src[j * in_len..(j + 1) * in_len];
+                for (d, &at) in dst.chunks_exact_mut(l.run).zip(&l.starts) {
+                    d.copy_from_slice(&map[at as usize..at as usize + l.run]);
+                }
+            }
+            let rows = m * positions;
+            maps.resize(rows * l.spec.c_out, 0.0);
+            gemm_rows(rows, ckk, l.spec.c_out, patches, &l.w, maps, l.scale);
+            bias_relu(maps, &l.b);
+            in_len = positions * l.spec.c_out;
+            std::mem::swap(&mut input, maps);
+        }
+        let flat = match self.arch {
+            CnnArch::Spatial => {
+                let last = self.convs[self.convs.len() - 1].spec;
+                keypoints(&input, m, last.out_hw(), last.c_out)
+            }
+            _ => input,
+        };
+        let width = flat.len() / m;
+        gemm_rows(m, width, CNN_FEATURES, &flat, &self.fc_w, out, 1.0);
+        bias_relu(out, &self.fc_b);
+    }
+}
+
+/// `dst [m, n] = scale * a [m, k] @ b [k, n]`, all row-major, on this thread.
+fn gemm_rows(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], dst: &mut [f32], scale: f32) {
+    assert!(a.len() >= m * k && b.len() >= k * n && dst.len() >= m * n);
+    // SAFETY: the three slices hold at least the `m x k`, `k x n` and `m x n` row-major
+    // matrices the strides describe (asserted above), and `dst` does not alias `a` or `b`.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            a.as_ptr(),
+            1,
+            k as isize,
+            b.as_ptr(),
+            1,
+            n as isize,
+            0.0,
+            scale,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+/// Rows of `x` (width `b.len()`) plus `b`, then the ReLU, in place.
+fn bias_relu(x: &mut [f32], b: &[f32]) {
+    for row in x.chunks_exact_mut(b.len()) {
+        for (v, &bv) in row.iter_mut().zip(b) {
+            *v = (*v + bv).max(0.0);
+        }
+    }
+}
+
+/// `m` NHWC maps `[o * o, c]` -> `[m, 2c]`: per map the softmax over its positions and the
+/// expected x then y coordinate in [-1, 1] (the keypoint net's features, as
+/// `spatial_softmax`).
+fn keypoints(maps: &[f32], m: usize, o: usize, c: usize) -> Vec<f32> {
+    let step = 2.0 / (o - 1) as f32;
+    let mut out = vec![0.0f32; m * 2 * c];
+    let mut e = vec![0.0f32; o * o];
+    for j in 0..m {
+        let map = &maps[j * o * o * c..(j + 1) * o * o * c];
+        for ch in 0..c {
+            let top = (0..o * o).map(|p| map[p * c + ch]).fold(f32::NEG_INFINITY, f32::max);
+            let mut z = 0.0;
+            for (p, ev) in e.iter_mut().enumerate() {
+                *ev = (map[p * c + ch] - top).exp();
+                z += *ev;
+            }
+            let (mut x, mut y) = (0.0, 0.0);
+            for (p, &ev) in e.iter().enumerate() {
+                x += ev / z * (-1.0 + step * (p % o) as f32);
+                y += ev / z * (-1.0 + step * (p / o) as f32);
+            }
+            out[j * 2 * c + 2 * ch] = x;
+            out[j * 2 * c + 2 * ch + 1] = y;
+        }
+    }
+    out
+}
