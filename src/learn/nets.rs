@@ -84,6 +84,7 @@ impl Mlp {
     }
 }
 
+mod conv_op;
 mod host;
 pub use host::HostCnn;
 
@@ -270,7 +271,14 @@ impl Cnn {
     }
 
     /// `[b, 4 * 64 * 64]` (flattened NCHW stacks) -> `[b, 512]`.
-    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let fused = on_host(&x.device());
+        self.forward_with(x, fused)
+    }
+
+    /// `fused`: the convolutions as [`conv_op`]'s op (burn's CPU backend only), else as
+    /// `select` + `matmul` (any backend; the same function).
+    fn forward_with(&self, mut x: Tensor<2>, fused: bool) -> Tensor<2> {
         let [b, _] = x.dims();
         let (specs, idx) = (self.arch.convs(), self.arch.unfold_indices());
         for (i, (layer, spec)) in self.convs.iter().zip(specs).enumerate() {
@@ -278,7 +286,12 @@ impl Cnn {
             // a smaller tensor than the input.
             let scale = if i == 0 { 1.0 / 255.0 } else { 1.0 };
             let o = spec.out_hw();
-            x = relu(conv_gemm(x, &idx[i], layer, scale)).reshape([b, o * o * spec.c_out]); // NHWC
+            let y = match &layer.bias {
+                // burn's CPU backend: the convolution as one op with its own backward.
+                Some(bias) if fused => conv_op::unfold_conv(x, layer.weight.val(), bias.val(), *spec, i == 0, scale),
+                _ => conv_gemm(x, &idx[i], layer, scale),
+            };
+            x = relu(y).reshape([b, o * o * spec.c_out]); // NHWC
         }
         let last = specs[specs.len() - 1];
         let (o, c) = (last.out_hw(), last.c_out);
@@ -665,6 +678,53 @@ mod tests {
                 assert!(scale > 1e-3, "{arch:?}: outputs not all zero");
                 for (i, (g, w)) in hp.iter().chain(&hv).zip(p.iter().chain(&v)).enumerate() {
                     assert!((g - w).abs() <= 1e-4 * scale, "{arch:?} own critic {own_critic}, output {i}: {g} vs {w}");
+                }
+            }
+        }
+    }
+
+    /// The fused convolution op (flex) is the `select` + `matmul` formulation: the same
+    /// features and the same gradients for every parameter and for the input, every
+    /// architecture, a batch that is not a multiple of the op's stacks per tile.
+    #[test]
+    fn the_fused_convolutions_have_the_same_gradients() {
+        let device = Device::flex().autodiff();
+        for arch in [CnnArch::Nature, CnnArch::Fine, CnnArch::Spatial] {
+            let mut cnn = Cnn::new(arch, &device);
+            for l in cnn.convs.iter_mut().chain([&mut cnn.fc]) {
+                let bias = l.bias.take().unwrap().val();
+                l.bias = Some(Param::from_tensor(bias.add_scalar(0.05).detach()));
+            }
+            let b = 9;
+            let pixels: Vec<f32> = (0..b * PIXEL_OBS).map(|i| ((i * 7919) % 251) as f32).collect();
+            let run = |fused: bool| {
+                let x = Tensor::<2>::from_data(TensorData::new(pixels.clone(), [b, PIXEL_OBS]), &device).require_grad();
+                let f = cnn.forward_with(x.clone(), fused);
+                let w = Tensor::<2>::from_data(
+                    TensorData::new(
+                        (0..b * CNN_FEATURES).map(|i| ((i % 13) as f32 - 6.0) / 6.0).collect::<Vec<_>>(),
+                        [b, CNN_FEATURES],
+                    ),
+                    &device,
+                );
+                let grads = (f.clone() * w).sum().backward();
+                let mut out = vec![f.inner().into_data().try_to_vec::<f32>().unwrap()];
+                out.push(x.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap());
+                for l in cnn.convs.iter().chain([&cnn.fc]) {
+                    out.push(l.weight.val().grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap());
+                    out.push(
+                        l.bias.as_ref().unwrap().val().grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap(),
+                    );
+                }
+                out
+            };
+            let (got, want) = (run(true), run(false));
+            for (t, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(g.len(), w.len());
+                let scale = w.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                assert!(scale > 0.0, "{arch:?} tensor {t}: all zero");
+                for (i, (a, e)) in g.iter().zip(w).enumerate() {
+                    assert!((a - e).abs() <= 1e-4 * scale, "{arch:?} tensor {t} element {i}: {a} vs {e}");
                 }
             }
         }

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 /// Frame stacks per task: enough rows for the GEMMs of the small later layers (8 stacks:
 /// 128-1800 rows), few enough that 16 stacks (a typical rollout step) keep both cores busy.
-const STACKS_PER_TASK: usize = 8;
+pub(super) const TILE_STACKS: usize = 8;
 
 struct HostConv {
     spec: ConvSpec,
@@ -30,41 +30,50 @@ struct HostConv {
     scale: f32,
 }
 
-impl HostConv {
-    fn new(spec: ConvSpec, w: Vec<f32>, b: Vec<f32>, nchw: bool, scale: f32) -> Self {
-        let ConvSpec { c_in: c, hw, k, s, c_out } = spec;
-        let o = spec.out_hw();
-        let mut starts = Vec::new();
-        for oy in 0..o {
-            for ox in 0..o {
-                if nchw {
-                    for ch in 0..c {
-                        for ky in 0..k {
-                            starts.push(((ch * hw + oy * s + ky) * hw + ox * s) as u32);
-                        }
-                    }
-                } else {
+/// A layer's patches as runs of consecutive input floats (see [`HostConv`]): per output
+/// position the start of each run, the run length, and `perm[patch row] = burn weight row`.
+pub(super) fn runs(spec: ConvSpec, nchw: bool) -> (Vec<u32>, usize, Vec<usize>) {
+    let ConvSpec { c_in: c, hw, k, s, .. } = spec;
+    let o = spec.out_hw();
+    let mut starts = Vec::new();
+    for oy in 0..o {
+        for ox in 0..o {
+            if nchw {
+                for ch in 0..c {
                     for ky in 0..k {
-                        starts.push((((oy * s + ky) * hw + ox * s) * c) as u32);
+                        starts.push(((ch * hw + oy * s + ky) * hw + ox * s) as u32);
                     }
+                }
+            } else {
+                for ky in 0..k {
+                    starts.push((((oy * s + ky) * hw + ox * s) * c) as u32);
                 }
             }
         }
-        let (w, run) = if nchw {
-            (w, k)
-        } else {
-            let mut host = vec![0.0; w.len()];
-            for ch in 0..c {
-                for ky in 0..k {
-                    for kx in 0..k {
-                        let (from, to) = (((ch * k + ky) * k + kx) * c_out, ((ky * k + kx) * c + ch) * c_out);
-                        host[to..to + c_out].copy_from_slice(&w[from..from + c_out]);
-                    }
-                }
+    }
+    if nchw {
+        return (starts, k, (0..c * k * k).collect());
+    }
+    let mut perm = vec![0; c * k * k];
+    for ch in 0..c {
+        for ky in 0..k {
+            for kx in 0..k {
+                perm[(ky * k + kx) * c + ch] = (ch * k + ky) * k + kx;
             }
-            (host, k * c)
-        };
-        Self { spec, w, b, starts, run, scale }
+        }
+    }
+    (starts, k * c, perm)
+}
+
+impl HostConv {
+    fn new(spec: ConvSpec, w: Vec<f32>, b: Vec<f32>, nchw: bool, scale: f32) -> Self {
+        let (starts, run, perm) = runs(spec, nchw);
+        let n = spec.c_out;
+        let mut host = vec![0.0; w.len()];
+        for (h, &from) in perm.iter().enumerate() {
+            host[h * n..(h + 1) * n].copy_from_slice(&w[from * n..(from + 1) * n]);
+        }
+        Self { spec, w: host, b, starts, run, scale }
     }
 }
 
@@ -125,15 +134,47 @@ impl HostCnn {
     /// `[n, 4 * 64 * 64]` flattened NCHW stacks (u8-valued floats) -> `[n, 512]` features.
     pub fn forward(&self, x: &[f32], n: usize) -> Vec<f32> {
         assert_eq!(x.len(), n * PIXEL_OBS, "host CNN input: {} floats for {n} stacks", x.len());
+        let width = self.fc_w.len() / CNN_FEATURES;
+        // The convolutions a few stacks per task; the fully connected layer over the whole
+        // batch at once (its 2 MB of weights read once, not once per task).
+        let mut flat = vec![0.0f32; n * width];
+        flat.par_chunks_mut(TILE_STACKS * width).zip(x.par_chunks(TILE_STACKS * PIXEL_OBS)).for_each_init(
+            || (Vec::new(), Vec::new()),
+            |(patches, maps), (flat, x)| self.stacks(x, flat, patches, maps),
+        );
         let mut out = vec![0.0f32; n * CNN_FEATURES];
-        out.par_chunks_mut(STACKS_PER_TASK * CNN_FEATURES)
-            .zip(x.par_chunks(STACKS_PER_TASK * PIXEL_OBS))
-            .for_each_init(|| (Vec::new(), Vec::new()), |(patches, maps), (out, x)| self.stacks(x, out, patches, maps));
+        // SAFETY: `flat` is `[n, width]`, `fc_w` `[width, 512]` and `out` `[n, 512]`, all
+        // row-major and separate.
+        unsafe {
+            gemm::gemm(
+                n,
+                CNN_FEATURES,
+                width,
+                out.as_mut_ptr(),
+                1,
+                CNN_FEATURES as isize,
+                false,
+                flat.as_ptr(),
+                1,
+                width as isize,
+                self.fc_w.as_ptr(),
+                1,
+                CNN_FEATURES as isize,
+                1.0,
+                1.0,
+                false,
+                false,
+                false,
+                gemm::Parallelism::Rayon(0),
+            );
+        }
+        bias_relu(&mut out, &self.fc_b);
         out
     }
 
-    /// A few stacks through the torso, with the caller's scratch buffers.
-    fn stacks(&self, x: &[f32], out: &mut [f32], patches: &mut Vec<f32>, maps: &mut Vec<f32>) {
+    /// A few stacks through the convolutions into `flat` (the fully connected layer's input),
+    /// with the caller's scratch buffers.
+    fn stacks(&self, x: &[f32], flat: &mut [f32], patches: &mut Vec<f32>, maps: &mut Vec<f32>) {
         let m = x.len() / PIXEL_OBS;
         let mut input: Vec<f32> = Vec::new();
         let mut in_len = PIXEL_OBS;
@@ -156,24 +197,42 @@ impl HostCnn {
             in_len = positions * l.spec.c_out;
             std::mem::swap(&mut input, maps);
         }
-        let flat = match self.arch {
+        match self.arch {
             CnnArch::Spatial => {
                 let last = self.convs[self.convs.len() - 1].spec;
-                keypoints(&input, m, last.out_hw(), last.c_out)
+                flat.copy_from_slice(&keypoints(&input, m, last.out_hw(), last.c_out));
             }
-            _ => input,
-        };
-        let width = flat.len() / m;
-        gemm_rows(m, width, CNN_FEATURES, &flat, &self.fc_w, out, 1.0);
-        bias_relu(out, &self.fc_b);
+            _ => flat.copy_from_slice(&input),
+        }
     }
 }
 
 /// `dst [m, n] = scale * a [m, k] @ b [k, n]`, all row-major, on this thread.
 fn gemm_rows(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], dst: &mut [f32], scale: f32) {
-    assert!(a.len() >= m * k && b.len() >= k * n && dst.len() >= m * n);
-    // SAFETY: the three slices hold at least the `m x k`, `k x n` and `m x n` row-major
-    // matrices the strides describe (asserted above), and `dst` does not alias `a` or `b`.
+    gemm_strided(m, k, n, a, (k, 1), b, (n, 1), dst, false, scale);
+}
+
+/// `dst [m, n] (row-major) = scale * a @ b (+ dst if read_dst)`, `a` `[m, k]` and `b`
+/// `[k, n]` given by their (row, column) strides, on this thread.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn gemm_strided(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    (a_rs, a_cs): (usize, usize),
+    b: &[f32],
+    (b_rs, b_cs): (usize, usize),
+    dst: &mut [f32],
+    read_dst: bool,
+    scale: f32,
+) {
+    let last = |rows: usize, cols: usize, rs: usize, cs: usize| {
+        if rows == 0 || cols == 0 { 0 } else { (rows - 1) * rs + (cols - 1) * cs + 1 }
+    };
+    assert!(a.len() >= last(m, k, a_rs, a_cs) && b.len() >= last(k, n, b_rs, b_cs) && dst.len() >= m * n);
+    // SAFETY: every element the strides reach lies in its slice (asserted above), and `dst`
+    // does not alias `a` or `b` (a `&mut` beside two `&`).
     unsafe {
         gemm::gemm(
             m,
@@ -182,14 +241,14 @@ fn gemm_rows(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], dst: &mut [f32]
             dst.as_mut_ptr(),
             1,
             n as isize,
-            false,
+            read_dst,
             a.as_ptr(),
-            1,
-            k as isize,
+            a_cs as isize,
+            a_rs as isize,
             b.as_ptr(),
-            1,
-            n as isize,
-            0.0,
+            b_cs as isize,
+            b_rs as isize,
+            1.0,
             scale,
             false,
             false,
