@@ -8,7 +8,7 @@
 #![allow(clippy::too_many_arguments)]
 
 use super::ConvSpec;
-use super::host::{TILE_STACKS, gemm_strided};
+use super::host::{TILE_STACKS, gather_runs, gemm_strided};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -65,16 +65,9 @@ impl Plan {
         }
     }
 
-    /// The patches of `m` stacks of `x` into `dst` `[m * positions, ckk]`.
+    /// The patches of the stacks in `x` into `dst` `[stacks * positions, ckk]`.
     fn gather(&self, x: &[f32], dst: &mut Vec<f32>) {
-        let m = x.len() / self.in_len;
-        dst.resize(m * self.positions * self.ckk, 0.0);
-        for (j, d) in dst.chunks_exact_mut(self.positions * self.ckk).enumerate() {
-            let map = &x[j * self.in_len..(j + 1) * self.in_len];
-            for (d, &at) in d.chunks_exact_mut(self.run).zip(&self.starts) {
-                d.copy_from_slice(&map[at as usize..at as usize + self.run]);
-            }
-        }
+        gather_runs(x, self.in_len, &self.starts, self.run, dst);
     }
 
     /// `dx` (`m` stacks) += the patches' gradient `dp` `[m * positions, ckk]` put back.

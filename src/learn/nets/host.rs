@@ -183,13 +183,7 @@ impl HostCnn {
             let ckk = l.spec.c_in * l.spec.k * l.spec.k;
             let per_stack = l.starts.len() * l.run;
             let positions = per_stack / ckk;
-            patches.resize(m * per_stack, 0.0);
-            for (j, dst) in patches.chunks_exact_mut(per_stack).enumerate() {
-                let map = &src[j * in_len..(j + 1) * in_len];
-                for (d, &at) in dst.chunks_exact_mut(l.run).zip(&l.starts) {
-                    d.copy_from_slice(&map[at as usize..at as usize + l.run]);
-                }
-            }
+            gather_runs(&src[..m * in_len], in_len, &l.starts, l.run, patches);
             let rows = m * positions;
             maps.resize(rows * l.spec.c_out, 0.0);
             gemm_rows(rows, ckk, l.spec.c_out, patches, &l.w, maps, l.scale);
@@ -203,6 +197,19 @@ impl HostCnn {
                 flat.copy_from_slice(&keypoints(&input, m, last.out_hw(), last.c_out));
             }
             _ => flat.copy_from_slice(&input),
+        }
+    }
+}
+
+/// The patches of the maps in `x` (each `in_len` floats) into `dst`: per map, for each run
+/// start, `run` consecutive floats (see [`runs`]). Shared by the host copy and the
+/// training op.
+pub(super) fn gather_runs(x: &[f32], in_len: usize, starts: &[u32], run: usize, dst: &mut Vec<f32>) {
+    let per_map = starts.len() * run;
+    dst.resize(x.len() / in_len * per_map, 0.0);
+    for (map, d) in x.chunks_exact(in_len).zip(dst.chunks_exact_mut(per_map)) {
+        for (d, &at) in d.chunks_exact_mut(run).zip(starts) {
+            d.copy_from_slice(&map[at as usize..at as usize + run]);
         }
     }
 }
