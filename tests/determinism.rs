@@ -141,3 +141,32 @@ fn thread_count_does_not_change_results() {
         assert!(one == two, "{env}: 1 and 2 threads disagree");
     }
 }
+
+/// The CPU's SIMD path (`sim::lanes`, full blocks of 16 instances in state mode) gives the
+/// scalar loop's results bit for bit: a plain `step` takes it, a `step_holding` that holds
+/// nothing takes the one-at-a-time loop, and 53 instances are three blocks and a tail.
+#[test]
+fn the_lane_step_equals_the_one_at_a_time_step() {
+    for &(env, sets, _) in VARIANTS {
+        let cfg = config(env, sets, ObsMode::State);
+        let n = 53;
+        let mut lanes = make_cpu(&cfg, n, 3).unwrap();
+        let mut scalar = make_cpu(&cfg, n, 3).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let mut a = vec![0.0; n * lanes.action_space().dim()];
+        let (hold, mut ends) = (vec![0u8; n], 0);
+        for t in 0..2100 {
+            lanes.action_space().sample(&mut rng, &mut a);
+            lanes.step(&a).unwrap();
+            scalar.step_holding(&a, &hold).unwrap();
+            let bits = |e: &dyn VecEnv| {
+                let mut v: Vec<u32> = e.obs().iter().chain(e.rewards()).map(|x| x.to_bits()).collect();
+                v.extend(e.terminated().iter().chain(e.truncated()).map(|&x| x as u32));
+                v
+            };
+            assert!(bits(lanes.as_ref()) == bits(scalar.as_ref()), "{env} {sets:?}: step {t} differs");
+            ends += lanes.terminated().iter().chain(lanes.truncated()).filter(|&&x| x != 0).count();
+        }
+        assert!(ends > 0, "{env} {sets:?}: no episode ended, the resets were not compared");
+    }
+}

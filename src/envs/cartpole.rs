@@ -84,6 +84,7 @@ impl Env for CartPole {
     const WGSL: &'static [&'static str] = &[crate::shaders::CARTPOLE];
     type Params = CartPoleParams;
     type State = CartPoleState;
+    const LANE_STEP: bool = true;
 
     fn validate(p: &CartPoleParams) -> Result<()> {
         super::check_positive(&[

@@ -160,11 +160,18 @@ impl Lander {
     }
 }
 
+/// A landing: count it and start a new rocket.
+fn score_landing(s: &mut LanderState, rng: &mut Rng, p: &LanderParams) {
+    s.landings += 1;
+    spawn_rocket(s, rng, p);
+}
+
 impl Env for Lander {
     const NAME: &'static str = "lander";
     const WGSL: &'static [&'static str] = &[crate::shaders::ROCKET, crate::shaders::LANDER];
     type Params = LanderParams;
     type State = LanderState;
+    const LANE_STEP: bool = true;
 
     fn preset(name: &str) -> Option<LanderParams> {
         match name {
@@ -230,7 +237,18 @@ impl Env for Lander {
         s
     }
 
+    #[inline(always)]
     fn step(s: &mut LanderState, action: &[f32], rng: &mut Rng, p: &LanderParams) -> StepOut {
+        let (out, landed) = Self::advance(s, action, rng, p);
+        if landed {
+            score_landing(s, rng, p);
+        }
+        out
+    }
+
+    /// The step up to a landing; the landing's new rocket (the only draws) is [`score_landing`].
+    #[inline(always)]
+    fn advance(s: &mut LanderState, action: &[f32], _rng: &mut Rng, p: &LanderParams) -> (StepOut, bool) {
         let (left, right, thrust) = switches(action, p.action_mode);
         let (cx, cy) = Self::platform_centre(s, p);
         let d_prev = math::length(cx - s.x, cy - s.y);
@@ -254,8 +272,10 @@ impl Env for Lander {
         let mut reward = d_prev - d;
 
         // Circle-rectangle touch: nearest point of the platform to the rocket's centre.
-        let qx = s.x.clamp(s.platform_x, s.platform_x + p.platform_width);
-        let qy = s.y.clamp(p.platform_y, p.platform_y + p.platform_height);
+        // WGSL's clamp (max, then min): `f32::clamp`'s bounds check would stop the lane step
+        // from vectorising.
+        let qx = s.x.max(s.platform_x).min(s.platform_x + p.platform_width);
+        let qy = s.y.max(p.platform_y).min(p.platform_y + p.platform_height);
         let touch = (s.x - qx) * (s.x - qx) + (s.y - qy) * (s.y - qy) <= p.rocket_radius * p.rocket_radius;
         let off_screen = s.x < 0.0 || s.x > p.width || s.y < 0.0 || s.y > p.height;
         s.slow_steps = if speed < p.slow_speed { s.slow_steps + 1 } else { 0 };
@@ -263,11 +283,11 @@ impl Env for Lander {
         let stalled = s.slow_steps > p.stall_steps_limit || s.still_steps > p.stall_steps_limit;
 
         let mut crash = off_screen || stalled;
+        let mut landed = false;
         if touch && !crash {
             if s.angle.abs() < p.max_landing_angle && speed < p.max_landing_speed {
                 reward += 1000.0;
-                s.landings += 1;
-                spawn_rocket(s, rng, p);
+                landed = true;
             } else {
                 crash = true;
             }
@@ -275,7 +295,7 @@ impl Env for Lander {
         if crash {
             reward -= 100.0;
         }
-        StepOut { reward: reward * p.reward_scale, terminated: crash }
+        (StepOut { reward: reward * p.reward_scale, terminated: crash }, landed)
     }
 
     fn observe(s: &LanderState, p: &LanderParams, out: &mut [f32]) {

@@ -124,6 +124,20 @@ pub trait Env: Sized + Send + Sync + 'static {
     fn obs_dim(p: &Self::Params) -> usize {
         Self::obs_bounds(p).0.len()
     }
+    /// Whether the CPU steps this env [`crate::sim::lanes::LANES`] instances at a time in
+    /// vector registers (state observations): true where [`Env::advance`] is branch-free
+    /// enough for the compiler to vectorise it (see [`crate::sim::lanes`]); the results are
+    /// the same either way.
+    const LANE_STEP: bool = false;
+    /// `step`, except for its rare part that draws random numbers (a respawn): when that
+    /// part is due, `advance` returns `true` and may leave the state and the outputs
+    /// unfinished, and the lane step runs `step` again on that instance from its state before
+    /// the step. Splitting the rare part off lets the rest vectorise (see
+    /// [`crate::sim::lanes`]). The default is the whole step, never due.
+    #[inline(always)]
+    fn advance(s: &mut Self::State, action: &[f32], rng: &mut Rng, p: &Self::Params) -> (StepOut, bool) {
+        (Self::step(s, action, rng, p), false)
+    }
     /// A fresh episode's start state. Draws come from stream 0 of the episode key.
     fn reset(rng: &mut Rng, p: &Self::Params) -> Self::State;
     /// Advance one step in place. `action` has `action_space(p).dim()` floats, already checked.

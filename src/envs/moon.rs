@@ -162,11 +162,18 @@ fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
     }
 }
 
+/// A hit: count it and put the moon somewhere new.
+fn score_hit(s: &mut MoonState, rng: &mut Rng, p: &MoonParams) {
+    s.hits += 1;
+    spawn_moon(s, rng, p);
+}
+
 impl Env for Moon {
     const NAME: &'static str = "moon";
     const WGSL: &'static [&'static str] = &[crate::shaders::ROCKET, crate::shaders::MOON];
     type Params = MoonParams;
     type State = MoonState;
+    const LANE_STEP: bool = true;
 
     fn preset(name: &str) -> Option<MoonParams> {
         match name {
@@ -228,6 +235,16 @@ impl Env for Moon {
 
     #[inline(always)]
     fn step(s: &mut MoonState, action: &[f32], rng: &mut Rng, p: &MoonParams) -> StepOut {
+        let (out, hit) = Self::advance(s, action, rng, p);
+        if hit {
+            score_hit(s, rng, p);
+        }
+        out
+    }
+
+    /// The step up to a moon hit; the hit's respawn (the only draws) is [`score_hit`].
+    #[inline(always)]
+    fn advance(s: &mut MoonState, action: &[f32], _rng: &mut Rng, p: &MoonParams) -> (StepOut, bool) {
         let (right, left, thrust) = controls(action, p.action_mode);
         s.steps_since_spawn += 1;
         let d_prev = math::length(s.moon_x - s.x, s.moon_y - s.y);
@@ -271,10 +288,9 @@ impl Env for Moon {
             let lag = s.steps_since_spawn as f32 - s.spawn_dist * (1.0 / p.max_speed);
             reward += (-0.01 * lag).clamp(-1.0, 0.0);
         }
-        if d < p.rocket_radius + p.moon_radius {
+        let hit = d < p.rocket_radius + p.moon_radius;
+        if hit {
             reward += 1000.0 + (2000.0 - 2.0 * s.steps_since_spawn as f32).max(0.0);
-            s.hits += 1;
-            spawn_moon(s, rng, p);
         }
         let moving = math::length(s.vx, s.vy) >= p.slow_speed;
         s.slow_steps = if moving { 0 } else { s.slow_steps + 1 };
@@ -282,7 +298,7 @@ impl Env for Moon {
         if terminated && p.shaped {
             reward -= 100.0;
         }
-        StepOut { reward: reward * p.reward_scale, terminated }
+        (StepOut { reward: reward * p.reward_scale, terminated }, hit)
     }
 
     #[inline(always)]

@@ -209,6 +209,7 @@ impl Env for Quadcopter {
         s
     }
 
+    #[inline(always)]
     fn step(s: &mut QuadcopterState, action: &[f32], _rng: &mut Rng, p: &QuadcopterParams) -> StepOut {
         match p.mode {
             QuadMode::OneD => {
@@ -242,6 +243,7 @@ impl Env for Quadcopter {
         }
     }
 
+    #[inline(always)]
     fn observe(s: &QuadcopterState, p: &QuadcopterParams, out: &mut [f32]) {
         match p.mode {
             QuadMode::OneD => {

@@ -1,6 +1,7 @@
 //! The CPU reference backend: the batch pipeline of [`crate::sim`] on plain Rust, split over
 //! all cores with `rayon::join` (contiguous chunks, so each core streams its own memory).
 
+use super::lanes;
 use super::outputs::{Meta, StepOutputs};
 use super::vec_env::{BatchConfig, BatchSpec, HOLD, VecEnv, check_actions, hold_actions};
 use crate::envs::{Env, ObsMode};
@@ -244,22 +245,70 @@ impl<E: Env> Ctx<'_, E> {
     ///
     /// Pass 1 steps every instance and writes its observation (or frame) as if nothing
     /// finished: a short loop without a data-dependent branch, which the CPU overlaps across
-    /// instances. Pass 2 visits only the finished instances (rare): it keeps what pass 1
-    /// wrote as the final observation, resets, and writes the new episode's first one.
-    /// `HOLDING`: an instance whose action starts with [`HOLD`] is left as it is (reward 0,
-    /// not done, its observation or frame stack unchanged).
+    /// instances (in state mode, for an env with [`Env::LANE_STEP`], [`lanes::LANES`] at a
+    /// time in vector registers). Pass 2 visits only the finished instances (rare): it keeps
+    /// what pass 1 wrote as the final observation, resets, and writes the new episode's first
+    /// one. `HOLDING`: an instance whose action starts with [`HOLD`] is left as it is (reward
+    /// 0, not done, its observation or frame stack unchanged).
     #[inline(always)]
-    fn step_lanes_mode<const PIXELS: bool, const HOLDING: bool>(&self, l: Lanes<'_, E::State>) {
+    fn step_lanes_mode<const PIXELS: bool, const HOLDING: bool>(&self, mut l: Lanes<'_, E::State>) {
+        let simd = !PIXELS
+            && !HOLDING
+            && E::LANE_STEP
+            && self.repeat == 1
+            && self.ad <= lanes::MAX_ACTION_DIM
+            && self.od <= lanes::MAX_OBS_DIM;
+        let blocked = if simd { l.len() / lanes::LANES * lanes::LANES } else { 0 };
+        if blocked > 0 {
+            lanes::with_simd(
+                #[inline(always)]
+                || self.step_blocks(&mut l, blocked),
+            );
+        }
+        self.step_each::<PIXELS, HOLDING>(&mut l, blocked);
+        self.finish::<PIXELS>(&mut l);
+    }
+
+    /// Pass 1 for instances `0..end` (a multiple of [`lanes::LANES`]), a block at a time.
+    #[inline(always)]
+    fn step_blocks(&self, l: &mut Lanes<'_, E::State>, end: usize) {
+        const L: usize = lanes::LANES;
+        let (od, ad) = (self.od, self.ad);
+        for b in (0..end).step_by(L) {
+            let c = lanes::BlockCtx {
+                params: self.params,
+                seed: self.seed,
+                max_steps: self.max_steps,
+                first: (l.first + b) as u32,
+                ad,
+                od,
+            };
+            let block = lanes::Block {
+                states: &mut l.states[b..b + L],
+                meta: &mut l.meta[b..b + L],
+                actions: &l.actions[b * ad..(b + L) * ad],
+                rewards: &mut l.rewards[b..b + L],
+                terminated: &mut l.terminated[b..b + L],
+                truncated: &mut l.truncated[b..b + L],
+                obs: &mut l.obs[b * od..(b + L) * od],
+            };
+            lanes::step_block::<E>(&c, block);
+        }
+    }
+
+    /// Pass 1 for instances `from..`, one at a time.
+    #[inline(always)]
+    fn step_each<const PIXELS: bool, const HOLDING: bool>(&self, l: &mut Lanes<'_, E::State>, from: usize) {
         let (od, ad, rb) = (self.od, self.ad, self.rb);
-        let rows = l
-            .states
+        let rows = l.states[from..]
             .iter_mut()
-            .zip(l.meta.iter_mut())
-            .zip(l.rewards.iter_mut())
-            .zip(l.terminated.iter_mut())
-            .zip(l.truncated.iter_mut())
-            .zip(l.actions.chunks_exact(ad));
+            .zip(l.meta[from..].iter_mut())
+            .zip(l.rewards[from..].iter_mut())
+            .zip(l.terminated[from..].iter_mut())
+            .zip(l.truncated[from..].iter_mut())
+            .zip(l.actions[from * ad..].chunks_exact(ad));
         for (k, (((((s, m), reward), term), trunc), action)) in rows.enumerate() {
+            let k = from + k;
             if HOLDING && action[0].to_bits() == HOLD {
                 (*reward, *term, *trunc) = (0.0, 0, 0);
                 continue;
@@ -288,27 +337,47 @@ impl<E: Env> Ctx<'_, E> {
                 E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
             }
         }
-        for k in 0..l.states.len() {
-            if l.terminated[k] | l.truncated[k] == 0 {
+    }
+
+    /// Pass 2: the finished instances' final observations, then their resets.
+    #[inline(always)]
+    fn finish<const PIXELS: bool>(&self, l: &mut Lanes<'_, E::State>) {
+        let n = l.states.len();
+        let flags = |f: &[u8], k: usize| u64::from_ne_bytes(f[k..k + 8].try_into().unwrap());
+        let mut k = 0;
+        while k < n {
+            // Eight instances' flags at a time: most steps finish few episodes.
+            if k + 8 <= n && flags(l.terminated, k) | flags(l.truncated, k) == 0 {
+                k += 8;
                 continue;
             }
-            let i = (l.first + k) as u32;
-            let (s, m) = (&mut l.states[k], &mut l.meta[k]);
-            l.final_states[k] = *s;
-            l.final_meta[k] = *m;
-            l.final_metric[k] = E::metric(s);
-            m.episode += 1;
-            m.t = 0;
-            m.ep_return = 0.0;
-            *s = E::reset(&mut Rng::new(episode_key(self.seed, i, m.episode), 0), self.params);
-            if PIXELS {
-                let view = StackView(m.stack).restart();
-                self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
-                m.stack = view.0;
-            } else {
-                l.final_obs[k * od..(k + 1) * od].copy_from_slice(&l.obs[k * od..(k + 1) * od]);
-                E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
+            if l.terminated[k] | l.truncated[k] != 0 {
+                self.restart::<PIXELS>(l, k);
             }
+            k += 1;
+        }
+    }
+
+    /// Keep instance `k`'s final state, meta and observation, and start its next episode.
+    #[inline(always)]
+    fn restart<const PIXELS: bool>(&self, l: &mut Lanes<'_, E::State>, k: usize) {
+        let (od, rb) = (self.od, self.rb);
+        let i = (l.first + k) as u32;
+        let (s, m) = (&mut l.states[k], &mut l.meta[k]);
+        l.final_states[k] = *s;
+        l.final_meta[k] = *m;
+        l.final_metric[k] = E::metric(s);
+        m.episode += 1;
+        m.t = 0;
+        m.ep_return = 0.0;
+        *s = E::reset(&mut Rng::new(episode_key(self.seed, i, m.episode), 0), self.params);
+        if PIXELS {
+            let view = StackView(m.stack).restart();
+            self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
+            m.stack = view.0;
+        } else {
+            l.final_obs[k * od..(k + 1) * od].copy_from_slice(&l.obs[k * od..(k + 1) * od]);
+            E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
         }
     }
 }

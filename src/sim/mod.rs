@@ -18,6 +18,7 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod lanes;
 pub mod make;
 pub mod outputs;
 #[allow(clippy::module_inception)]

@@ -210,15 +210,18 @@ pub fn check_actions(space: &ActionSpace, n: usize, actions: &[f32]) -> Result<(
         });
     }
     // A branch-free pass (it vectorises); the failing instance is looked for only on failure.
-    let ok = match space {
-        ActionSpace::Discrete(k) => {
-            let k = *k as f32;
-            actions.iter().fold(true, |ok, &a| ok & (a >= 0.0) & (a < k) & (a as u32 as f32 == a))
-        }
-        ActionSpace::Box { low, high } => actions.chunks_exact(ad).fold(true, |ok, a| {
-            a.iter().zip(low.iter().zip(high)).fold(ok, |ok, (&v, (&l, &h))| ok & (v >= l) & (v <= h))
-        }),
-    };
+    let ok = crate::sim::lanes::with_simd(
+        #[inline(always)]
+        || match space {
+            ActionSpace::Discrete(k) => {
+                let k = *k as f32;
+                actions.iter().fold(true, |ok, &a| ok & (a >= 0.0) & (a < k) & (a.trunc() == a))
+            }
+            ActionSpace::Box { low, high } => actions.chunks_exact(ad).fold(true, |ok, a| {
+                a.iter().zip(low.iter().zip(high)).fold(ok, |ok, (&v, (&l, &h))| ok & (v >= l) & (v <= h))
+            }),
+        },
+    );
     if !ok {
         for (i, a) in actions.chunks_exact(ad).enumerate() {
             space.check(i, a)?;

@@ -1,0 +1,344 @@
+//! The CPU's SIMD step for state observations: [`LANES`] instances at once.
+//!
+//! A block of instances is transposed into structure-of-arrays form (field `j` of every
+//! instance side by side), stepped by a loop over the lanes that calls the env's own scalar
+//! code ([`Env::advance`]: the step without its rare random part), and transposed back; an
+//! instance whose rare part is due (a moon hit's respawn) is stepped again from its state
+//! before the step, by `Env::step`, one at a time. The loop body is the reference code itself, so the results are the scalar path's
+//! bit for bit (IEEE arithmetic is exact whatever the vector width, and Rust never contracts
+//! a product and a sum into an FMA); what changes is that the compiler, seeing the same
+//! branch-free code applied to 16 adjacent floats, runs it as vector instructions.
+//! [`with_simd`] compiles that loop for AVX-512 and for AVX2 and picks one at run time (the
+//! build itself targets baseline x86-64).
+//!
+//! An env opts in with [`Env::LANE_STEP`] when its `advance` vectorises; the others (the dino
+//! runner, whose obstacle spawn sits in the middle of its step) keep the one-at-a-time loop.
+
+use crate::envs::Env;
+use crate::rng::Rng;
+use crate::sim::Meta;
+use std::mem::MaybeUninit;
+
+/// Instances per block: one AVX-512 register of f32, two AVX2 ones.
+pub const LANES: usize = 16;
+/// The most 4-byte fields a state may have to take the lane path.
+const MAX_WORDS: usize = 24;
+/// The most action floats per instance on the lane path.
+pub const MAX_ACTION_DIM: usize = 4;
+
+/// The most observation floats per instance on the lane path.
+pub const MAX_OBS_DIM: usize = 8;
+
+/// `$body` with `$N` a constant equal to `$n` (1..=8; 0 does nothing), so that loops over
+/// `$N` unroll.
+macro_rules! by_width {
+    ($n:expr, $N:ident => $body:expr) => {
+        match $n {
+            0 => Default::default(),
+            1 => {
+                const $N: usize = 1;
+                $body
+            }
+            2 => {
+                const $N: usize = 2;
+                $body
+            }
+            3 => {
+                const $N: usize = 3;
+                $body
+            }
+            4 => {
+                const $N: usize = 4;
+                $body
+            }
+            5 => {
+                const $N: usize = 5;
+                $body
+            }
+            6 => {
+                const $N: usize = 6;
+                $body
+            }
+            7 => {
+                const $N: usize = 7;
+                $body
+            }
+            _ => {
+                const $N: usize = 8;
+                $body
+            }
+        }
+    };
+}
+
+/// What the lane step needs to know about the batch besides the block's slices.
+pub struct BlockCtx<'a, P> {
+    pub params: &'a P,
+    pub seed: u32,
+    pub max_steps: u32,
+    /// Index of the block's first instance (keys its random streams).
+    pub first: u32,
+    /// Action floats per instance (<= [`MAX_ACTION_DIM`]).
+    pub ad: usize,
+    /// Observation floats per instance (<= [`MAX_OBS_DIM`]).
+    pub od: usize,
+}
+
+/// One block's slices: `LANES` instances (`LANES * ad` action and `LANES * od` obs floats).
+pub struct Block<'a, S> {
+    pub states: &'a mut [S],
+    pub meta: &'a mut [Meta],
+    pub actions: &'a [f32],
+    pub rewards: &'a mut [f32],
+    pub terminated: &'a mut [u8],
+    pub truncated: &'a mut [u8],
+    pub obs: &'a mut [f32],
+}
+
+/// Pass 1 of a step (see `sim::cpu`) for one block of `LANES` instances: step each (its
+/// random stream keyed by its meta; [`Env::advance`] in the vector loop, `Env::step` again
+/// for an instance whose rare part is due), advance its meta, write its reward, terminated
+/// and truncated flags and its observation.
+#[inline(always)]
+pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) {
+    let words = const {
+        let size = std::mem::size_of::<E::State>();
+        assert!(size % 4 == 0 && size <= MAX_WORDS * 4 && std::mem::align_of::<E::State>() >= 4);
+        size / 4
+    };
+    let (ad, od) = (c.ad, c.od);
+    assert!((1..=MAX_ACTION_DIM).contains(&ad) && od <= MAX_OBS_DIM);
+    let aos: &mut [u32] = bytemuck::cast_slice_mut(&mut b.states[..LANES]);
+    let meta: &mut [Meta; LANES] = (&mut b.meta[..LANES]).try_into().unwrap();
+    // Field `j` of lane `i` at `soa[j][i]`; only the state's `words` rows are written and read.
+    let mut soa = [[MaybeUninit::<u32>::uninit(); LANES]; MAX_WORDS];
+    for (j, field) in soa.iter_mut().enumerate().take(words) {
+        for (i, v) in field.iter_mut().enumerate() {
+            v.write(aos[i * words + j]);
+        }
+    }
+    let act = by_width!(ad, AD => gather::<AD>(&b.actions[..LANES * ad]));
+    let (mut reward, mut terminated, mut due) = ([0f32; LANES], [false; LANES], [false; LANES]);
+    let mut obs = [[0f32; LANES]; MAX_OBS_DIM];
+    for i in 0..LANES {
+        let mut s = <E::State as bytemuck::Zeroable>::zeroed();
+        let sp = &mut s as *mut E::State as *mut u32;
+        for (j, field) in soa.iter().enumerate().take(words) {
+            // SAFETY: `E::State` is `Pod`, 4-byte aligned and `words` 4-byte fields long
+            // (checked above); rows `0..words` of `soa` were written above.
+            unsafe { sp.add(j).write(field[i].assume_init()) };
+        }
+        let a = [act[0][i], act[1][i], act[2][i], act[3][i]];
+        let mut rng = Rng::for_episode(c.seed, c.first + i as u32, meta[i].episode, meta[i].t + 1);
+        let out;
+        (out, due[i]) = E::advance(&mut s, &a[..], &mut rng, c.params);
+        let mut o = [0f32; MAX_OBS_DIM];
+        E::observe(&s, c.params, &mut o);
+        for (j, field) in soa.iter_mut().enumerate().take(words) {
+            // SAFETY: as above.
+            field[i].write(unsafe { sp.add(j).read() });
+        }
+        for (j, v) in o.iter().enumerate() {
+            obs[j][i] = *v;
+        }
+        reward[i] = out.reward;
+        terminated[i] = out.terminated;
+    }
+    for (j, field) in soa.iter().enumerate().take(words) {
+        for (i, v) in field.iter().enumerate() {
+            // SAFETY: rows `0..words` were written above. A lane whose rare part is due keeps
+            // its state from before the step.
+            aos[i * words + j] = if due[i] { aos[i * words + j] } else { unsafe { v.assume_init() } };
+        }
+    }
+    by_width!(od, OD => scatter::<OD>(&obs, &mut b.obs[..LANES * od]));
+    // The lanes whose rare part (a respawn) is due: the whole step again, one at a time.
+    if due.iter().any(|&d| d) {
+        for i in (0..LANES).filter(|&i| due[i]) {
+            let mut rng = Rng::for_episode(c.seed, c.first + i as u32, meta[i].episode, meta[i].t + 1);
+            let out = E::step(&mut b.states[i], &b.actions[i * ad..(i + 1) * ad], &mut rng, c.params);
+            E::observe(&b.states[i], c.params, &mut b.obs[i * od..(i + 1) * od]);
+            (reward[i], terminated[i]) = (out.reward, out.terminated);
+        }
+    }
+    let rewards: &mut [f32; LANES] = (&mut b.rewards[..LANES]).try_into().unwrap();
+    let term: &mut [u8; LANES] = (&mut b.terminated[..LANES]).try_into().unwrap();
+    let trunc: &mut [u8; LANES] = (&mut b.truncated[..LANES]).try_into().unwrap();
+    for i in 0..LANES {
+        let m = &mut meta[i];
+        m.t += 1;
+        m.ep_return += reward[i];
+        rewards[i] = reward[i];
+        term[i] = terminated[i] as u8;
+        trunc[i] = (m.t >= c.max_steps) as u8;
+    }
+}
+
+/// The block's actions (`[LANES, N]`) as rows `[MAX_ACTION_DIM][LANES]`, the unused rows zero.
+#[inline(always)]
+fn gather<const N: usize>(actions: &[f32]) -> [[f32; LANES]; MAX_ACTION_DIM] {
+    let mut act = [[0f32; LANES]; MAX_ACTION_DIM];
+    let (rows, _) = actions.as_chunks::<N>();
+    for (i, a) in rows.iter().enumerate().take(LANES) {
+        for j in 0..N.min(MAX_ACTION_DIM) {
+            act[j][i] = a[j];
+        }
+    }
+    act
+}
+
+/// Rows `[MAX_OBS_DIM][LANES]` back to `[LANES, N]` observations.
+#[inline(always)]
+fn scatter<const N: usize>(obs: &[[f32; LANES]; MAX_OBS_DIM], out: &mut [f32]) {
+    let (rows, _) = out.as_chunks_mut::<N>();
+    for (i, o) in rows.iter_mut().enumerate().take(LANES) {
+        for j in 0..N.min(MAX_OBS_DIM) {
+            o[j] = obs[j][i];
+        }
+    }
+}
+
+/// Run `f` compiled for the widest vector instructions this CPU has (AVX-512, AVX2, else the
+/// build's baseline). `f` must be `#[inline(always)]` down to the loop that should vectorise.
+#[inline(always)]
+pub fn with_simd<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the features the function is compiled for (checked).
+            return unsafe { x86::avx512(f) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { x86::avx2(f) };
+        }
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl,avx2,avx,sse4.1,sse4.2,bmi1,bmi2")]
+    pub unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
+        f()
+    }
+    #[target_feature(enable = "avx2,avx,sse4.1,sse4.2,bmi1,bmi2")]
+    pub unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
+        f()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::REGISTRY;
+    use crate::rng::episode_key;
+
+    /// For every env (whether or not it opts in): `step_block` on 16 instances equals 16
+    /// scalar steps, state, reward and terminated flag, bit for bit, over 300 steps of
+    /// random actions (respawns and their draws included; finished instances carry on).
+    fn block_equals_scalar<E: Env>() {
+        let p = E::Params::default();
+        let ad = E::action_space(&p).dim();
+        let mut states: Vec<E::State> =
+            (0..LANES as u32).map(|i| E::reset(&mut Rng::new(episode_key(9, i, 0), 0), &p)).collect();
+        let mut reference = states.clone();
+        let mut meta: Vec<Meta> = (0..LANES).map(|_| Meta::default()).collect();
+        let mut rng = Rng::new(77, 0);
+        let mut actions = vec![0f32; LANES * ad];
+        for t in 0..300 {
+            match E::action_space(&p) {
+                crate::envs::ActionSpace::Discrete(n) => {
+                    actions.iter_mut().for_each(|a| *a = (rng.next_u32() % n) as f32)
+                }
+                crate::envs::ActionSpace::Box { low, high } => {
+                    for (k, a) in actions.iter_mut().enumerate() {
+                        *a = low[k % ad] + (high[k % ad] - low[k % ad]) * rng.uniform();
+                    }
+                }
+            }
+            let od = E::obs_dim(&p);
+            let c = BlockCtx { params: &p, seed: 9, max_steps: u32::MAX, first: 0, ad, od };
+            let before = meta.clone();
+            let (mut reward, mut terminated, mut truncated) = ([0f32; LANES], [0u8; LANES], [0u8; LANES]);
+            let mut obs = vec![0f32; LANES * od];
+            let b = Block {
+                states: &mut states,
+                meta: &mut meta,
+                actions: &actions,
+                rewards: &mut reward,
+                terminated: &mut terminated,
+                truncated: &mut truncated,
+                obs: &mut obs,
+            };
+            step_block::<E>(&c, b);
+            for i in 0..LANES {
+                let m = before[i];
+                let mut r = Rng::for_episode(9, i as u32, m.episode, m.t + 1);
+                let out = E::step(&mut reference[i], &actions[i * ad..(i + 1) * ad], &mut r, &p);
+                let name = E::NAME;
+                assert_eq!(
+                    bytemuck::bytes_of(&states[i]),
+                    bytemuck::bytes_of(&reference[i]),
+                    "{name} lane {i} step {t}"
+                );
+                assert_eq!(reward[i].to_bits(), out.reward.to_bits(), "{name} lane {i} step {t}: reward");
+                assert_eq!(terminated[i], out.terminated as u8, "{name} lane {i} step {t}: terminated");
+                assert_eq!(
+                    (meta[i].t, meta[i].ep_return),
+                    (m.t + 1, m.ep_return + out.reward),
+                    "{name} lane {i}: meta"
+                );
+                let mut o = vec![0f32; od];
+                E::observe(&reference[i], &p, &mut o);
+                assert_eq!(
+                    bytemuck::cast_slice::<f32, u32>(&obs[i * od..(i + 1) * od]),
+                    bytemuck::cast_slice::<f32, u32>(&o)
+                );
+            }
+        }
+    }
+
+    /// Lanes 3 and 7 start on the moon: their hit's respawn is due, so they are stepped
+    /// again one at a time, and must end as the scalar step leaves them.
+    #[test]
+    fn a_hit_in_a_block_respawns_the_moon_as_the_scalar_step_does() {
+        use crate::envs::moon::Moon;
+        let p = <Moon as Env>::Params::default();
+        let mut states: Vec<_> =
+            (0..LANES as u32).map(|i| Moon::reset(&mut Rng::new(episode_key(4, i, 0), 0), &p)).collect();
+        for i in [3, 7] {
+            (states[i].moon_x, states[i].moon_y) = (states[i].x, states[i].y);
+        }
+        let mut reference = states.clone();
+        let mut meta: Vec<Meta> = (0..LANES).map(|_| Meta::default()).collect();
+        let actions = vec![0f32; LANES * 3];
+        let c = BlockCtx { params: &p, seed: 4, max_steps: 2000, first: 0, ad: 3, od: 8 };
+        let (mut r, mut term, mut trunc, mut obs) = ([0f32; LANES], [0u8; LANES], [0u8; LANES], vec![0f32; LANES * 8]);
+        let b = Block {
+            states: &mut states,
+            meta: &mut meta,
+            actions: &actions,
+            rewards: &mut r,
+            terminated: &mut term,
+            truncated: &mut trunc,
+            obs: &mut obs,
+        };
+        step_block::<Moon>(&c, b);
+        for i in 0..LANES {
+            Moon::step(&mut reference[i], &actions[..3], &mut Rng::for_episode(4, i as u32, 0, 1), &p);
+            let mut o = [0f32; 8];
+            Moon::observe(&reference[i], &p, &mut o);
+            assert_eq!(states[i], reference[i], "lane {i}");
+            assert_eq!(obs[i * 8..(i + 1) * 8], o, "lane {i}: observation");
+        }
+        assert_eq!((states[3].hits, states[7].hits, states[0].hits), (1, 1, 0));
+    }
+
+    #[test]
+    fn a_block_steps_as_sixteen_scalar_steps_for_every_env() {
+        for info in REGISTRY {
+            crate::with_env!(info.name, E => block_equals_scalar::<E>()).unwrap();
+        }
+    }
+}
