@@ -240,3 +240,30 @@ fn held_instances_stay_as_they_are_and_the_others_step_as_in_a_plain_step() {
         assert!(held.step_holding(&a, &[0u8; 2]).unwrap_err().to_string().contains("hold"));
     }
 }
+
+/// A batch whose frame rings pass the size at which frames are written with non-temporal
+/// stores (64 MiB: 3,300 instances of 20 KiB) holds the same frames: the newest frame of
+/// every stack is the state drawn by the reference rasteriser, after each of a few steps
+/// with episodes ending (the final stacks included).
+#[test]
+fn large_batches_write_the_same_frames() {
+    let p = MoonParams { max_episode_steps: 3, ..Default::default() };
+    let n = 3300;
+    let mut env = CpuVecEnv::<Moon>::new("moon", p.clone(), batch(n, 2, ObsMode::Pixels)).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let mut px = vec![0u8; n * 4 * FRAME_PIXELS];
+    let mut fin = vec![0u8; 4 * FRAME_PIXELS];
+    for t in 0..4 {
+        let a: Vec<f32> = (0..n * 3).map(|_| rng.random_range(0.0..1.0)).collect();
+        env.step(&a).unwrap();
+        env.pixels_into(&mut px).unwrap();
+        for i in (0..n).step_by(97) {
+            let newest = &px[(i * 4 + 3) * FRAME_PIXELS..(i * 4 + 4) * FRAME_PIXELS];
+            assert_eq!(newest, draw(&env.states()[i], &p).as_slice(), "step {t}, instance {i}");
+            if env.truncated()[i] == 1 {
+                env.final_pixels_into(i, &mut fin).unwrap();
+                assert_eq!(&fin[3 * FRAME_PIXELS..], draw(&env.final_states()[i], &p).as_slice());
+            }
+        }
+    }
+}

@@ -69,16 +69,17 @@ impl Shape {
     #[inline(always)]
     pub fn covers(&self, x: f32, y: f32) -> bool {
         match *self {
-            Shape::Rect { x0, y0, x1, y1 } => x >= x0 && x < x1 && y >= y0 && y < y1,
+            // `&`, not `&&`: no branch per comparison, so the pixel loops vectorise.
+            Shape::Rect { x0, y0, x1, y1 } => (x >= x0) & (x < x1) & (y >= y0) & (y < y1),
             Shape::Disc { cx, cy, rx, ry } => {
                 let (dx, dy) = (x - cx, y - cy);
                 let (rx2, ry2) = (rx * rx, ry * ry);
                 dx * dx * ry2 + dy * dy * rx2 <= rx2 * ry2
             }
             Shape::Tri { ax, ay, bx, by, cx, cy } => {
-                edge(ax, ay, bx, by, x, y) >= 0.0
-                    && edge(bx, by, cx, cy, x, y) >= 0.0
-                    && edge(cx, cy, ax, ay, x, y) >= 0.0
+                (edge(ax, ay, bx, by, x, y) >= 0.0)
+                    & (edge(bx, by, cx, cy, x, y) >= 0.0)
+                    & (edge(cx, cy, ax, ay, x, y) >= 0.0)
             }
         }
     }
@@ -177,34 +178,86 @@ impl Scene {
 }
 
 /// Draw `scene` into `frame` (`FRAME_PIXELS` bytes): background 0, then each shape over
-/// its bounding box, testing each pixel centre with [`Shape::covers`].
-#[inline]
+/// its bounding box, testing each pixel centre with [`Shape::covers`]. The pixel loops are
+/// branch-free (a select per pixel), so that under [`crate::sim::lanes::with_simd`] they
+/// run 16 or 64 pixels at a time.
+#[inline(always)]
 pub fn rasterize(scene: &Scene, frame: &mut [u8]) {
-    frame[..FRAME_PIXELS].fill(0);
+    let frame = &mut frame[..FRAME_PIXELS];
+    frame.fill(0);
     for &(shape, level) in scene.shapes() {
         let (px0, py0, px1, py1) = shape.bbox();
-        // One loop per kind, so that the kind is not re-tested per pixel.
-        let mut fill = |covers: &dyn Fn(f32, f32) -> bool| {
-            for py in py0..py1 {
-                let y = py as f32 + 0.5;
-                let row = &mut frame[py * FRAME_SIDE..(py + 1) * FRAME_SIDE];
-                for (px, p) in row[..px1].iter_mut().enumerate().skip(px0) {
-                    if covers(px as f32 + 0.5, y) {
-                        *p = level;
-                    }
-                }
-            }
-        };
         match shape {
             Shape::Rect { .. } => {
                 for py in py0..py1 {
                     frame[py * FRAME_SIDE + px0..py * FRAME_SIDE + px1].fill(level);
                 }
             }
-            Shape::Disc { .. } => fill(&|x, y| shape.covers(x, y)),
-            Shape::Tri { .. } => fill(&|x, y| shape.covers(x, y)),
+            // One loop per kind, so that the kind is not re-tested per pixel.
+            Shape::Disc { .. } => fill(frame, (px0, py0, px1, py1), level, |x, y| shape.covers(x, y)),
+            Shape::Tri { .. } => fill(frame, (px0, py0, px1, py1), level, |x, y| shape.covers(x, y)),
         }
     }
+}
+
+/// Set the pixels of rows `[py0, py1)` whose centres `covers` accepts to `level`. Whole
+/// rows, not just the box's columns: a fixed 64-pixel loop vectorises, and no pixel outside
+/// the bounding box is covered, so the frame is the same. (Only the 16-column groups that
+/// overlap the box, with a variable trip count, measured slower: moon 2.7 M vs 4.4 M.)
+#[inline(always)]
+fn fill(
+    frame: &mut [u8],
+    (_, py0, _, py1): (usize, usize, usize, usize),
+    level: u8,
+    covers: impl Fn(f32, f32) -> bool,
+) {
+    for py in py0..py1 {
+        let y = py as f32 + 0.5;
+        let row: &mut [u8; FRAME_SIDE] = (&mut frame[py * FRAME_SIDE..(py + 1) * FRAME_SIDE]).try_into().unwrap();
+        for (px, p) in row.iter_mut().enumerate() {
+            *p = if covers(px as f32 + 0.5, y) { level } else { *p };
+        }
+    }
+}
+
+/// A frame buffer on the stack, aligned to a cache line: where a frame is rasterised before
+/// [`stream_frame`] moves it into its ring slot.
+#[repr(C, align(64))]
+pub struct FrameBuf(pub [u8; FRAME_PIXELS]);
+
+/// Copy a finished frame into its ring slot (`FRAME_PIXELS` bytes) with non-temporal stores
+/// on x86-64: a ring slot is written once per step and not read back by this core, so the
+/// stores skip the read-for-ownership a plain store makes (half the memory traffic) and the
+/// frames stop evicting the cache. A slot that is not 16-byte aligned gets a plain copy.
+/// [`stream_fence`] must run before another thread reads the slots.
+#[inline(always)]
+pub fn stream_frame(src: &FrameBuf, dst: &mut [u8]) {
+    let dst = &mut dst[..FRAME_PIXELS];
+    #[cfg(target_arch = "x86_64")]
+    if (dst.as_ptr() as usize).is_multiple_of(16) {
+        use std::arch::x86_64::{__m128i, _mm_load_si128, _mm_stream_si128};
+        for k in (0..FRAME_PIXELS).step_by(16) {
+            // SAFETY: SSE2 is part of x86-64; `k + 16 <= FRAME_PIXELS` for both buffers, the
+            // source is 64-byte aligned (`FrameBuf`) and the destination 16-byte aligned.
+            unsafe {
+                let v = _mm_load_si128(src.0.as_ptr().add(k) as *const __m128i);
+                _mm_stream_si128(dst.as_mut_ptr().add(k) as *mut __m128i, v);
+            }
+        }
+        return;
+    }
+    dst.copy_from_slice(&src.0);
+}
+
+/// Make this thread's [`stream_frame`] writes visible to the others (x86's `sfence`: the
+/// non-temporal stores are not ordered by the usual release / acquire).
+#[inline(always)]
+pub fn stream_fence() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is part of x86-64.
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
 }
 
 #[cfg(test)]

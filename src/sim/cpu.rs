@@ -6,12 +6,16 @@ use super::outputs::{Meta, StepOutputs};
 use super::vec_env::{BatchConfig, BatchSpec, HOLD, VecEnv, check_actions, hold_actions};
 use crate::envs::{Env, ObsMode};
 use crate::error::{Error, Result};
+use crate::render::raster::{FrameBuf, stream_fence, stream_frame};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
 use crate::rng::{Rng, episode_key};
 use bytemuck::Zeroable;
 
 /// Bytes of one instance's frame ring.
 const RING_BYTES: usize = RING_SLOTS * FRAME_PIXELS;
+/// Frame rings at least this large (all instances together) are written with non-temporal
+/// stores: past the last-level cache of the machines we measure.
+const STREAM_RING_BYTES: usize = 64 << 20;
 
 /// N instances of env `E` on the CPU.
 pub struct CpuVecEnv<E: Env> {
@@ -159,6 +163,7 @@ impl<E: Env> CpuVecEnv<E> {
             od,
             ad,
             rb,
+            stream: self.ring.len() >= STREAM_RING_BYTES,
         };
         let lanes = Lanes {
             first: 0,
@@ -186,6 +191,9 @@ impl<E: Env> CpuVecEnv<E> {
                     Pass::Step => ctx.step_lanes::<false>(lanes),
                     Pass::StepHolding => ctx.step_lanes::<true>(lanes),
                 }
+                if ctx.stream {
+                    stream_fence();
+                }
             }
         }
         go(&ctx, lanes, grain, pass);
@@ -211,13 +219,22 @@ struct Ctx<'a, E: Env> {
     od: usize,
     ad: usize,
     rb: usize,
+    /// Write frames with non-temporal stores ([`stream_frame`]): when the rings are larger
+    /// than the caches, so that a frame would leave the cache before it is read.
+    stream: bool,
 }
 
 impl<E: Env> Ctx<'_, E> {
     #[inline(always)]
     fn draw(&self, s: &E::State, ring: &mut [u8], view: StackView) {
-        let slot = view.head() as usize * FRAME_PIXELS;
-        crate::render::rasterize(&E::draw(s, self.params), &mut ring[slot..slot + FRAME_PIXELS]);
+        let slot = &mut ring[view.head() as usize * FRAME_PIXELS..(view.head() as usize + 1) * FRAME_PIXELS];
+        if self.stream {
+            let mut frame = FrameBuf([0; FRAME_PIXELS]);
+            crate::render::rasterize(&E::draw(s, self.params), &mut frame.0);
+            stream_frame(&frame, slot);
+        } else {
+            crate::render::rasterize(&E::draw(s, self.params), slot);
+        }
     }
 
     fn reset_lanes(&self, l: Lanes<'_, E::State>) {
@@ -265,8 +282,15 @@ impl<E: Env> Ctx<'_, E> {
                 || self.step_blocks(&mut l, blocked),
             );
         }
-        self.step_each::<PIXELS, HOLDING>(&mut l, blocked);
-        self.finish::<PIXELS>(&mut l);
+        // The one-at-a-time loop and the resets compiled for the widest vectors too: the
+        // rasteriser's pixel loops vectorise.
+        lanes::with_simd(
+            #[inline(always)]
+            || {
+                self.step_each::<PIXELS, HOLDING>(&mut l, blocked);
+                self.finish::<PIXELS>(&mut l);
+            },
+        );
     }
 
     /// Pass 1 for instances `0..end` (a multiple of [`lanes::LANES`]), a block at a time.
