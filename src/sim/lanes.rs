@@ -4,15 +4,18 @@
 //! instance side by side), stepped by a loop over the lanes that calls the env's own scalar
 //! code ([`Env::advance`]: the step without its rare random part), and transposed back; an
 //! instance whose rare part is due (a moon hit's respawn) is stepped again from its state
-//! before the step, by `Env::step`, one at a time. The loop body is the reference code itself, so the results are the scalar path's
-//! bit for bit (IEEE arithmetic is exact whatever the vector width, and Rust never contracts
-//! a product and a sum into an FMA); what changes is that the compiler, seeing the same
-//! branch-free code applied to 16 adjacent floats, runs it as vector instructions.
-//! [`with_simd`] compiles that loop for AVX-512 and for AVX2 and picks one at run time (the
-//! build itself targets baseline x86-64).
+//! before the step, by `Env::step`, one at a time. The loop body is the reference code
+//! itself, so the results are the scalar path's bit for bit (IEEE arithmetic is exact
+//! whatever the vector width, and Rust never contracts a product and a sum into an FMA);
+//! what changes is that the compiler, seeing the same branch-free code applied to 16
+//! adjacent floats, runs it as vector instructions. [`with_simd`] compiles that loop for
+//! AVX-512 and for AVX2 and picks one at run time (the build itself targets baseline x86-64).
 //!
-//! An env opts in with [`Env::LANE_STEP`] when its `advance` vectorises; the others (the dino
-//! runner, whose obstacle spawn sits in the middle of its step) keep the one-at-a-time loop.
+//! An env opts in with [`Env::LANE_STEP`] where that measured faster (cartpole, moon,
+//! lander). The others keep the one-at-a-time loop: the dino runner's observation searches
+//! its obstacle slots by index and does not vectorise well (0.65x through the lanes), and
+//! the 1-D quadcopter's step touches 2 of its 6 fields, so the transposes cost more than
+//! they save (0.9x).
 
 use crate::envs::Env;
 use crate::rng::Rng;
