@@ -194,28 +194,74 @@ pub fn rasterize(scene: &Scene, frame: &mut [u8]) {
                 }
             }
             // One loop per kind, so that the kind is not re-tested per pixel.
-            Shape::Disc { .. } => fill(frame, (px0, py0, px1, py1), level, |x, y| shape.covers(x, y)),
+            // Discs over whole rows (through `fill`'s chunks, moon measured 10 % slower).
+            Shape::Disc { .. } => fill_rows(frame, (py0, py1), level, |x, y| shape.covers(x, y)),
             Shape::Tri { .. } => fill(frame, (px0, py0, px1, py1), level, |x, y| shape.covers(x, y)),
         }
     }
 }
 
-/// Set the pixels of rows `[py0, py1)` whose centres `covers` accepts to `level`. Whole
-/// rows, not just the box's columns: a fixed 64-pixel loop vectorises, and no pixel outside
-/// the bounding box is covered, so the frame is the same. (Only the 16-column groups that
-/// overlap the box, with a variable trip count, measured slower: moon 2.7 M vs 4.4 M.)
+/// Set the pixels of the box `[px0, px1) x [py0, py1)` whose centres `covers` accepts to
+/// `level`, 16 pixels at a time. A box at most 16 (32) pixels wide is visited as one (two)
+/// chunks of 16 per row starting at `px0`, a wider one as whole rows ([`fill_rows`]); a chunk that would
+/// leave the row slides left, so two chunks may overlap (repainting the same pixels with the
+/// same level). The chunk count is a constant of each loop, so LLVM turns a chunk into one
+/// 16-lane test and blend with no per-row branch; a thin box (a pole, a rotor) costs one
+/// chunk per row instead of four. No pixel outside the box is covered, so the frame is the
+/// one the per-pixel predicate gives.
 #[inline(always)]
 fn fill(
     frame: &mut [u8],
-    (_, py0, _, py1): (usize, usize, usize, usize),
+    (px0, py0, px1, py1): (usize, usize, usize, usize),
     level: u8,
     covers: impl Fn(f32, f32) -> bool,
 ) {
+    match px1.saturating_sub(px0) {
+        0 => {}
+        1..=CHUNK => fill_chunks::<1>(frame, px0, (py0, py1), level, covers),
+        17..=32 => fill_chunks::<2>(frame, px0, (py0, py1), level, covers),
+        _ => fill_rows(frame, (py0, py1), level, covers),
+    }
+}
+
+/// Set the pixels of rows `[py0, py1)` whose centres `covers` accepts to `level`, over whole
+/// rows: a fixed 64-pixel loop vectorises (faster than four chunks of [`fill_chunks`],
+/// which LLVM compiles less well: moon 0.6 M vs 1.0 M frames/s), and no pixel outside the
+/// bounding box is covered, so the frame is the same.
+#[inline(always)]
+fn fill_rows(frame: &mut [u8], (py0, py1): (usize, usize), level: u8, covers: impl Fn(f32, f32) -> bool) {
     for py in py0..py1 {
         let y = py as f32 + 0.5;
         let row: &mut [u8; FRAME_SIDE] = (&mut frame[py * FRAME_SIDE..(py + 1) * FRAME_SIDE]).try_into().unwrap();
         for (px, p) in row.iter_mut().enumerate() {
             *p = if covers(px as f32 + 0.5, y) { level } else { *p };
+        }
+    }
+}
+
+/// Pixels tested at a time by [`fill`].
+const CHUNK: usize = 16;
+
+/// [`fill`]'s loop: `N` chunks of [`CHUNK`] pixels per row, the k-th starting at
+/// `min(px0 + 16 k, 48)`.
+#[inline(always)]
+fn fill_chunks<const N: usize>(
+    frame: &mut [u8],
+    px0: usize,
+    (py0, py1): (usize, usize),
+    level: u8,
+    covers: impl Fn(f32, f32) -> bool,
+) {
+    for py in py0..py1 {
+        let y = py as f32 + 0.5;
+        for k in 0..N {
+            let b = (px0 + k * CHUNK).min(FRAME_SIDE - CHUNK);
+            let at = py * FRAME_SIDE + b;
+            let chunk: &mut [u8; CHUNK] = (&mut frame[at..at + CHUNK]).try_into().unwrap();
+            let x0 = b as f32 + 0.5;
+            for (i, p) in chunk.iter_mut().enumerate() {
+                *p = if covers(x0 + i as f32, y) { level } else { *p };
+            }
         }
     }
 }
@@ -331,6 +377,37 @@ mod tests {
             }
         }
         assert!(count(&f, 64) > 0 && count(&f, 128) > 0 && count(&f, 255) > 0 && count(&f, 192) > 0);
+    }
+
+    #[test]
+    fn random_scenes_rasterise_as_the_per_pixel_predicate_says() {
+        // Boxes thin and wide, at the frame's edges and beyond, discs and triangles of every
+        // size: the chunked box loops must paint exactly the pixels `shade` gives.
+        let mut r = crate::rng::Rng::new(7, 0);
+        let mut painted = 0;
+        for scene in 0..400 {
+            let mut s = Scene::new(View::screen(64.0, 64.0));
+            let big = if scene % 2 == 0 { 40.0 } else { 6.0 };
+            for k in 0..4u8 {
+                let (cx, cy) = (r.range(-10.0, 74.0), r.range(-10.0, 74.0));
+                let (w, h) = (r.range(0.1, big), r.range(0.1, big));
+                let a = r.range(0.0, std::f32::consts::TAU);
+                let level = 10 + 40 * k;
+                match scene % 3 {
+                    0 => s.rotated_box(cx, cy, w, h, a.cos(), a.sin(), level),
+                    1 => s.disc(cx, cy, w, level),
+                    _ => s.triangle([cx, cy], [cx + w, cy + r.range(-big, big)], [cx - h, cy + h], level),
+                }
+            }
+            let f = frame(&s);
+            for py in 0..64 {
+                for px in 0..64 {
+                    assert_eq!(f[py * 64 + px], s.shade(px, py), "scene {scene}, pixel ({px}, {py})");
+                }
+            }
+            painted += f.iter().filter(|&&p| p != 0).count();
+        }
+        assert!(painted > 20_000, "{painted}");
     }
 
     #[test]
