@@ -14,6 +14,12 @@ use rayon::prelude::*;
 /// 128-1800 rows), few enough that 16 stacks (a typical rollout step) keep both cores busy.
 pub(super) const TILE_STACKS: usize = 8;
 
+/// The most patch floats gathered before a product reads them (96 kB, well inside a core's
+/// L2): the first two Nature layers one stack at a time, the third two. Gathering the
+/// whole 8-stack tile first (1.8 MB for the first layer) made the product read its patches
+/// back from L3; measured 1.2-1.3x on an inference batch, with the fixed-size runs below.
+const PATCH_FLOATS: usize = 24 * 1024;
+
 struct HostConv {
     spec: ConvSpec,
     /// `[c_in * k * k, c_out]` row-major, its rows in the order of the patches below.
@@ -183,11 +189,16 @@ impl HostCnn {
             let ckk = l.spec.c_in * l.spec.k * l.spec.k;
             let per_stack = l.starts.len() * l.run;
             let positions = per_stack / ckk;
-            gather_runs(&src[..m * in_len], in_len, &l.starts, l.run, patches);
-            let rows = m * positions;
-            maps.resize(rows * l.spec.c_out, 0.0);
-            gemm_rows(rows, ckk, l.spec.c_out, patches, &l.w, maps, l.scale);
-            bias_relu(maps, &l.b);
+            let n = l.spec.c_out;
+            maps.resize(m * positions * n, 0.0);
+            // A few stacks' patches at a time, so they are still in cache when the product
+            // reads them (the first layer's are 230 kB per stack).
+            let sub = (PATCH_FLOATS / per_stack).clamp(1, m);
+            for (src, out) in src[..m * in_len].chunks(sub * in_len).zip(maps.chunks_mut(sub * positions * n)) {
+                gather_runs(src, in_len, &l.starts, l.run, patches);
+                gemm_rows(out.len() / n, ckk, n, patches, &l.w, out, l.scale);
+                bias_relu(out, &l.b);
+            }
             in_len = positions * l.spec.c_out;
             std::mem::swap(&mut input, maps);
         }
@@ -207,9 +218,29 @@ impl HostCnn {
 pub(super) fn gather_runs(x: &[f32], in_len: usize, starts: &[u32], run: usize, dst: &mut Vec<f32>) {
     let per_map = starts.len() * run;
     dst.resize(x.len() / in_len * per_map, 0.0);
-    for (map, d) in x.chunks_exact(in_len).zip(dst.chunks_exact_mut(per_map)) {
-        for (d, &at) in d.chunks_exact_mut(run).zip(starts) {
-            d.copy_from_slice(&map[at as usize..at as usize + run]);
+    // The first layers' runs (one kernel row of one channel: 4 or 8 floats) as fixed-size
+    // copies, one or two vector moves each: through `copy_from_slice` every one of them was
+    // a `memcpy` call, about a third of an inference batch.
+    match run {
+        4 => gather_fixed::<4>(x, in_len, starts, dst),
+        8 => gather_fixed::<8>(x, in_len, starts, dst),
+        _ => {
+            for (map, d) in x.chunks_exact(in_len).zip(dst.chunks_exact_mut(per_map)) {
+                for (d, &at) in d.chunks_exact_mut(run).zip(starts) {
+                    d.copy_from_slice(&map[at as usize..at as usize + run]);
+                }
+            }
+        }
+    }
+}
+
+/// [`gather_runs`] for runs of `R` floats.
+fn gather_fixed<const R: usize>(x: &[f32], in_len: usize, starts: &[u32], dst: &mut [f32]) {
+    for (map, d) in x.chunks_exact(in_len).zip(dst.chunks_exact_mut(starts.len() * R)) {
+        for (d, &at) in d.as_chunks_mut::<R>().0.iter_mut().zip(starts) {
+            let at = at as usize;
+            let run: &[f32; R] = map[at..at + R].try_into().expect("a slice of R floats");
+            *d = *run;
         }
     }
 }
