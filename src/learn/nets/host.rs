@@ -17,7 +17,7 @@ pub(super) const TILE_STACKS: usize = 8;
 /// The most patch floats gathered before a product reads them (96 kB, well inside a core's
 /// L2): the first two Nature layers one stack at a time, the third two. Gathering the
 /// whole 8-stack tile first (1.8 MB for the first layer) made the product read its patches
-/// back from L3; measured 1.2-1.3x on an inference batch, with the fixed-size runs below.
+/// back from L3; measured 1.3-1.4x on an inference batch, with the fixed-size runs below.
 const PATCH_FLOATS: usize = 24 * 1024;
 
 struct HostConv {
@@ -220,7 +220,7 @@ pub(super) fn gather_runs(x: &[f32], in_len: usize, starts: &[u32], run: usize, 
     dst.resize(x.len() / in_len * per_map, 0.0);
     // The first layers' runs (one kernel row of one channel: 4 or 8 floats) as fixed-size
     // copies, one or two vector moves each: through `copy_from_slice` every one of them was
-    // a `memcpy` call, about a third of an inference batch.
+    // a `memcpy` call (17 % of an inference batch).
     match run {
         4 => gather_fixed::<4>(x, in_len, starts, dst),
         8 => gather_fixed::<8>(x, in_len, starts, dst),
