@@ -10,6 +10,9 @@
 //! what changes is that the compiler, seeing the same branch-free code applied to 16
 //! adjacent floats, runs it as vector instructions. [`with_simd`] compiles that loop for
 //! AVX-512 and for AVX2 and picks one at run time (the build itself targets baseline x86-64).
+//! The choices below were measured with AVX-512; on the AVX2 CPU measured so far (an AMD
+//! EPYC) the hot code of a moon step under the AVX2 instance is scalar instructions: LLVM
+//! did not vectorise the loop body there (BENCHMARKS.md, "Machine C").
 //!
 //! An env opts in with [`Env::LANE_STEP`] where that measured faster (cartpole, moon,
 //! lander). The others keep the one-at-a-time loop: the dino runner's observation searches
