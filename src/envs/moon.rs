@@ -140,24 +140,39 @@ fn spawn_moon(s: &mut MoonState, rng: &mut Rng, p: &MoonParams) {
     s.steps_since_spawn = 0;
 }
 
+/// The level of the highest step `(threshold, level)` that `a` is above (ascending
+/// thresholds), 0 below them all or for NaN.
+#[inline(always)]
+fn staircase<const N: usize>(a: f32, steps: [(f32, f32); N]) -> f32 {
+    let mut v = 0.0;
+    for (threshold, level) in steps {
+        if a > threshold {
+            v = level;
+        }
+    }
+    v
+}
+
 /// (right rotation, left rotation, thrust) levels of an action.
+///
+/// Selects on comparisons, not lookups in a table of levels: no branch on a (random) action
+/// value, and nothing for the lane step to gather (a vector load from a table at per-lane
+/// indices needs AVX-512's masked gathers; with AVX2 alone such a loop stayed scalar). The
+/// discrete thrust index is compared as a float for the same reason: a chain of integer
+/// equalities becomes a switch, which the vectoriser does not take either.
 #[inline(always)]
 fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
-    const THRUST: [f32; 4] = [0.0, 0.3, 0.6, 1.0];
-    const LEVEL: [f32; 3] = [0.0, 0.5, 1.0];
-    // Thresholds count up to a table index: no branch on a (random) action value.
-    let n = |a: f32, t: &[f32]| t.iter().map(|&x| (a > x) as usize).sum::<usize>();
+    let rotation = |a: f32| staircase(a, [(0.1, 0.5), (0.5, 1.0)]);
     match mode {
         ActionMode::Discrete => {
             let i = action[0] as u32;
             let (rot, thr) = (i / 4, i % 4);
             let right = if rot == 2 { 1.0 } else { 0.0 };
             let left = if rot == 1 { 1.0 } else { 0.0 };
-            (right, left, THRUST[thr as usize])
+            (right, left, staircase(thr as f32, [(0.5, 0.3), (1.5, 0.6), (2.5, 1.0)]))
         }
         ActionMode::Continuous => {
-            let level = |a: f32| LEVEL[n(a, &[0.1, 0.5])];
-            (level(action[0]), level(action[1]), THRUST[n(action[2], &[0.0, 0.3, 0.7])])
+            (rotation(action[0]), rotation(action[1]), staircase(action[2], [(0.0, 0.3), (0.3, 0.6), (0.7, 1.0)]))
         }
     }
 }
@@ -329,5 +344,46 @@ impl Env for Moon {
 
     fn metric(s: &MoonState) -> f32 {
         s.hits as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `controls` gives the levels of the action table: in continuous mode, how many of a
+    /// component's thresholds it exceeds indexes its levels (rotation 0.1 / 0.5 -> 0, 0.5, 1;
+    /// thrust 0 / 0.3 / 0.7 -> 0, 0.3, 0.6, 1), on and around every threshold, at +-0 and NaN;
+    /// in discrete mode, index = rotation * 4 + thrust.
+    #[test]
+    fn controls_follow_the_level_tables() {
+        const THRUST: [f32; 4] = [0.0, 0.3, 0.6, 1.0];
+        const LEVEL: [f32; 3] = [0.0, 0.5, 1.0];
+        let count = |a: f32, t: &[f32]| t.iter().filter(|&&x| a > x).count();
+        let mut values = vec![-1.0, -0.0, 0.0, 1.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
+        for t in [0.0f32, 0.1, 0.3, 0.5, 0.7] {
+            values.extend([t, t.next_down(), t.next_up()]);
+        }
+        for &a in &values {
+            for &b in &values {
+                let (r, l, th) = controls(&[a, b, a], ActionMode::Continuous);
+                let want =
+                    (LEVEL[count(a, &[0.1, 0.5])], LEVEL[count(b, &[0.1, 0.5])], THRUST[count(a, &[0.0, 0.3, 0.7])]);
+                assert_eq!(
+                    (r.to_bits(), l.to_bits(), th.to_bits()),
+                    (want.0.to_bits(), want.1.to_bits(), want.2.to_bits()),
+                    "{a} {b}"
+                );
+            }
+        }
+        for i in 0..12u32 {
+            let (r, l, th) = controls(&[i as f32], ActionMode::Discrete);
+            let (rot, thr) = (i / 4, i % 4);
+            assert_eq!(
+                (r, l, th.to_bits()),
+                ((rot == 2) as u32 as f32, (rot == 1) as u32 as f32, THRUST[thr as usize].to_bits()),
+                "{i}"
+            );
+        }
     }
 }

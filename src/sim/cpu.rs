@@ -298,9 +298,15 @@ impl<E: Env> Ctx<'_, E> {
     fn step_blocks(&self, l: &mut Lanes<'_, E::State>, end: usize) {
         const L: usize = lanes::LANES;
         let (od, ad) = (self.od, self.ad);
+        // The block loop reads the env's parameters from a copy on this stack frame: LLVM knows
+        // a local is there to be read, so it may load a parameter that only one branch of a
+        // step uses (a wall the rocket hit, a `||` chain) in every lane, as a vector. Read
+        // through the shared reference it may not, and without AVX-512's masked loads the
+        // lane loop stayed scalar (AVX2: a moon step 1 lane at a time).
+        let params = self.params.clone();
         for b in (0..end).step_by(L) {
             let c = lanes::BlockCtx {
-                params: self.params,
+                params: &params,
                 seed: self.seed,
                 max_steps: self.max_steps,
                 first: (l.first + b) as u32,

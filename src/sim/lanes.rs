@@ -10,9 +10,16 @@
 //! what changes is that the compiler, seeing the same branch-free code applied to 16
 //! adjacent floats, runs it as vector instructions. [`with_simd`] compiles that loop for
 //! AVX-512 and for AVX2 and picks one at run time (the build itself targets baseline x86-64).
-//! The choices below were measured with AVX-512; on the AVX2 CPU measured so far (an AMD
-//! EPYC) the hot code of a moon step under the AVX2 instance is scalar instructions: LLVM
-//! did not vectorise the loop body there (BENCHMARKS.md, "Machine C").
+//!
+//! AVX2 has no masked loads of any type and no gathers LLVM will use, so two things that
+//! AVX-512 tolerates keep the AVX2 loop scalar: a load made in one branch of the step only
+//! (a wall the rocket hit, the far side of a `||`) from memory LLVM cannot prove readable,
+//! which is why the caller hands [`step_block`] a copy of the parameters on its own stack
+//! frame; and a table read at a per-lane index (or a chain of integer `==`, which LLVM turns
+//! into a switch and a table), which is why moon's `controls` is selects on comparisons.
+//! With both in place, on an AVX2 CPU (an AMD EPYC) the lane step runs moon 3.0x, lander
+//! 2.2x and cartpole 1.7-2.1x faster than it did compiled scalar (BENCHMARKS.md, "Machine C").
+//! The opt-in choices below were measured with AVX-512.
 //!
 //! An env opts in with [`Env::LANE_STEP`] where that measured faster (cartpole, moon,
 //! lander). The others keep the one-at-a-time loop: the dino runner's observation searches
@@ -79,6 +86,8 @@ macro_rules! by_width {
 
 /// What the lane step needs to know about the batch besides the block's slices.
 pub struct BlockCtx<'a, P> {
+    /// Best a local copy of the batch's parameters (see the module comment: with AVX2, a
+    /// parameter read in one branch only, through a shared reference, keeps the loop scalar).
     pub params: &'a P,
     pub seed: u32,
     pub max_steps: u32,
