@@ -302,7 +302,7 @@ impl<E: Env> Ctx<'_, E> {
         // a local is there to be read, so it may load a parameter that only one branch of a
         // step uses (a wall the rocket hit, a `||` chain) in every lane, as a vector. Read
         // through the shared reference it may not, and without AVX-512's masked loads the
-        // lane loop stayed scalar (AVX2: a moon step 1 lane at a time).
+        // lane loop stayed scalar (with AVX2: cartpole's, lander's and moon's).
         let params = self.params.clone();
         for b in (0..end).step_by(L) {
             let c = lanes::BlockCtx {
