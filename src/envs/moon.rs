@@ -157,9 +157,9 @@ fn staircase<const N: usize>(a: f32, steps: [(f32, f32); N]) -> f32 {
 ///
 /// Selects on comparisons, not lookups in a table of levels: no branch on a (random) action
 /// value, and nothing for the lane step to gather (a vector load from a table at per-lane
-/// indices needs AVX-512's masked gathers; with AVX2 alone such a loop stayed scalar). The
-/// discrete thrust index is compared as a float for the same reason: a chain of integer
-/// equalities becomes a switch, which the vectoriser does not take either.
+/// indices is a gather, which LLVM emits for AVX-512 and not for AVX2, where such a loop
+/// stayed scalar). The discrete thrust index is compared as a float for the same reason: a
+/// chain of integer equalities becomes a switch, which the vectoriser does not take either.
 #[inline(always)]
 fn controls(action: &[f32], mode: ActionMode) -> (f32, f32, f32) {
     let rotation = |a: f32| staircase(a, [(0.1, 0.5), (0.5, 1.0)]);

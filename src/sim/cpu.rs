@@ -301,8 +301,8 @@ impl<E: Env> Ctx<'_, E> {
         // The block loop reads the env's parameters from a copy on this stack frame: LLVM knows
         // a local is there to be read, so it may load a parameter that only one branch of a
         // step uses (a wall the rocket hit, a `||` chain) in every lane, as a vector. Read
-        // through the shared reference it may not, and without AVX-512's masked loads the
-        // lane loop stayed scalar (with AVX2: cartpole's, lander's and moon's).
+        // through the shared reference it may not: AVX-512 code then uses a masked gather,
+        // and AVX2 code, which has none LLVM uses, stayed scalar (cartpole's, lander's, moon's).
         let params = self.params.clone();
         for b in (0..end).step_by(L) {
             let c = lanes::BlockCtx {

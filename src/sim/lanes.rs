@@ -11,14 +11,15 @@
 //! adjacent floats, runs it as vector instructions. [`with_simd`] compiles that loop for
 //! AVX-512 and for AVX2 and picks one at run time (the build itself targets baseline x86-64).
 //!
-//! AVX2 has no masked loads of any type and no gathers LLVM will use, so two things that
-//! AVX-512 tolerates keep the AVX2 loop scalar: a load made in one branch of the step only
-//! (a wall the rocket hit, the far side of a `||`) from memory LLVM cannot prove readable,
-//! which is why the caller hands [`step_block`] a copy of the parameters on its own stack
-//! frame; and a table read at a per-lane index (or a chain of integer `==`, which LLVM turns
-//! into a switch and a table), which is why moon's `controls` is selects on comparisons.
-//! With both in place, on an AVX2 CPU (an AMD EPYC) the lane step runs moon 3.0x, lander
-//! 2.2x and cartpole 1.7-2.1x faster than it did compiled scalar (BENCHMARKS.md, "Machine C").
+//! Under AVX-512 LLVM vectorises a per-lane or predicated load as a masked gather; under
+//! AVX2 it uses no gathers, so two things keep the AVX2 loop scalar. One is a load made in
+//! one branch of the step only (a wall the rocket hit, the far side of a `||`) from memory
+//! LLVM cannot prove readable: the caller hands [`step_block`] a copy of the parameters on
+//! its own stack frame. The other is a table read at a per-lane index (or a chain of
+//! integer `==`, which LLVM turns into a switch and a table): moon's `controls` is selects
+//! on comparisons. With both in place, on an AVX2 CPU (an AMD EPYC) the lane step runs moon
+//! 2.5-3.1x, lander 2.1-2.3x and cartpole 1.7-2.1x faster than it did compiled scalar
+//! (BENCHMARKS.md, "Machine C").
 //! The opt-in choices below were measured with AVX-512.
 //!
 //! An env opts in with [`Env::LANE_STEP`] where that measured faster (cartpole, moon,
