@@ -32,6 +32,12 @@ pub struct BenchResult {
     pub write_bandwidth_gbs: Option<f64>,
     /// steps_per_sec / (bandwidth / bytes per step): how close to the memory-write ceiling.
     pub fraction_of_bandwidth: Option<f64>,
+    /// Measured host bandwidth (GB/s) of the non-temporal frame writes that a step makes when
+    /// the frame rings outgrow the caches, pixel mode only: the ceiling for those frames (the
+    /// plain writes of `write_bandwidth_gbs` also read each line first).
+    pub stream_bandwidth_gbs: Option<f64>,
+    /// steps_per_sec / (stream bandwidth / bytes per step).
+    pub fraction_of_stream_bandwidth: Option<f64>,
 }
 
 /// Random actions for `env`, `ACTION_SETS` buffers of `[N, action_dim]`.
@@ -113,6 +119,8 @@ pub fn run(
     let pixels = env.obs_mode() == ObsMode::Pixels;
     let bytes = if pixels { FRAME_PIXELS } else { 0 };
     let bw = (pixels && backend == "cpu").then(write_bandwidth_gbs);
+    let stream = (pixels && backend == "cpu").then(stream_bandwidth_gbs);
+    let fraction = |gbs: f64| steps_per_sec / (gbs * 1e9 / bytes as f64);
     Ok(BenchResult {
         env: env.env_name().to_string(),
         obs: env.obs_mode(),
@@ -126,18 +134,40 @@ pub fn run(
         steps_per_sec,
         bytes_written_per_step: bytes,
         write_bandwidth_gbs: bw,
-        fraction_of_bandwidth: bw.map(|g| steps_per_sec / (g * 1e9 / bytes as f64)),
+        fraction_of_bandwidth: bw.map(fraction),
+        stream_bandwidth_gbs: stream,
+        fraction_of_stream_bandwidth: stream.map(fraction),
     })
 }
 
 /// Host memory write bandwidth in GB/s: all cores filling a 1 GiB buffer, best of 5.
 pub fn write_bandwidth_gbs() -> f64 {
+    best_gbs(|c, r| c.fill(r.wrapping_add(1)))
+}
+
+/// Host memory bandwidth in GB/s of non-temporal frame writes: all cores writing a 1 GiB
+/// buffer 4 KiB frame by 4 KiB frame with [`crate::render::raster::stream_frame`], the
+/// stores a pixel step makes into rings past the caches, best of 5.
+pub fn stream_bandwidth_gbs() -> f64 {
+    use crate::render::raster::{FrameBuf, stream_fence, stream_frame};
+    let frame = FrameBuf([1; FRAME_PIXELS]);
+    best_gbs(|c, _| {
+        for slot in c.chunks_exact_mut(FRAME_PIXELS) {
+            stream_frame(&frame, slot);
+        }
+        stream_fence();
+    })
+}
+
+/// GB/s of `write` over a 1 GiB buffer in 1 MiB chunks on all cores (`write(chunk, round)`),
+/// best of 5 rounds.
+fn best_gbs(write: impl Fn(&mut [u8], u8) + Sync) -> f64 {
     use rayon::prelude::*;
     let mut buf = vec![0u8; 1 << 30];
     let mut best = f64::MAX;
     for r in 0..5u8 {
         let t = Instant::now();
-        buf.par_chunks_mut(1 << 20).for_each(|c| c.fill(r.wrapping_add(1)));
+        buf.par_chunks_mut(1 << 20).for_each(|c| write(c, r));
         best = best.min(t.elapsed().as_secs_f64());
         std::hint::black_box(&buf);
     }

@@ -69,6 +69,37 @@ fn bench_json_reports_steps_per_second() {
 }
 
 #[test]
+fn bench_json_reports_pixel_steps_against_both_write_probes() {
+    let args = [
+        "bench",
+        "--env",
+        "cartpole",
+        "--obs",
+        "pixels",
+        "--backend",
+        "cpu",
+        "--num-envs",
+        "64",
+        "--steps",
+        "5",
+        "--json",
+    ];
+    let (code, out, err) = gpugym(&args, "");
+    assert_eq!(code, 0, "{err}");
+    let r = json(out.trim());
+    let rate = r["steps_per_sec"].as_f64().unwrap();
+    assert_eq!(r["bytes_written_per_step"], 4096);
+    for (gbs, fraction) in
+        [("write_bandwidth_gbs", "fraction_of_bandwidth"), ("stream_bandwidth_gbs", "fraction_of_stream_bandwidth")]
+    {
+        let g = r[gbs].as_f64().unwrap_or_else(|| panic!("missing {gbs} in {r}"));
+        assert!(g > 0.0, "{gbs} in {r}");
+        let f = r[fraction].as_f64().unwrap_or_else(|| panic!("missing {fraction} in {r}"));
+        assert!((f - rate * 4096.0 / (g * 1e9)).abs() <= 1e-9 * f.max(1.0), "{fraction} in {r}");
+    }
+}
+
+#[test]
 fn step_oracle_answers_each_line() {
     // Row 1 of the Gymnasium fixture, then a field left out, then the quadcopter equations.
     let input = "{\"state\": {\"x\": 1.5126774311065674, \"x_dot\": -2.956676483154297, \"theta\": -0.09103383123874664, \"theta_dot\": 2.492617607116699}, \"action\": 0}\n\

@@ -64,16 +64,16 @@ pub fn run(a: BenchArgs) -> Result<()> {
             println!("{}", serde_json::to_string(&r)?);
             continue;
         }
-        let frac = r
-            .fraction_of_bandwidth
-            .map(|f| {
-                format!(
-                    "  ({:.0}% of {:.1} GB/s write bandwidth at 4 KiB/step)",
-                    100.0 * f,
-                    r.write_bandwidth_gbs.unwrap_or(0.0)
-                )
-            })
-            .unwrap_or_default();
+        let frac = match (r.fraction_of_bandwidth, r.fraction_of_stream_bandwidth) {
+            (Some(f), Some(s)) => format!(
+                "  ({:.0}% of {:.1} GB/s write bandwidth, {:.0}% of {:.1} GB/s streamed, at 4 KiB/step)",
+                100.0 * f,
+                r.write_bandwidth_gbs.unwrap_or(0.0),
+                100.0 * s,
+                r.stream_bandwidth_gbs.unwrap_or(0.0)
+            ),
+            _ => String::new(),
+        };
         let how =
             if r.backend == "gpu" { format!(" actions={} readback={}", r.actions, r.readback) } else { String::new() };
         let obs = format!("{:?}", r.obs).to_lowercase();
