@@ -118,8 +118,9 @@ pub fn run(
     let steps_per_sec = (env.num_envs() * steps) as f64 / seconds;
     let pixels = env.obs_mode() == ObsMode::Pixels;
     let bytes = if pixels { FRAME_PIXELS } else { 0 };
-    let bw = (pixels && backend == "cpu").then(write_bandwidth_gbs);
-    let stream = (pixels && backend == "cpu").then(stream_bandwidth_gbs);
+    let probe = pixels && backend == "cpu";
+    let bw = if probe { write_bandwidth_gbs() } else { None };
+    let stream = if probe { stream_bandwidth_gbs() } else { None };
     let fraction = |gbs: f64| steps_per_sec / (gbs * 1e9 / bytes as f64);
     Ok(BenchResult {
         env: env.env_name().to_string(),
@@ -140,15 +141,16 @@ pub fn run(
     })
 }
 
-/// Host memory write bandwidth in GB/s: all cores filling a 1 GiB buffer, best of 5.
-pub fn write_bandwidth_gbs() -> f64 {
+/// Host memory write bandwidth in GB/s: all cores filling a buffer of [`probe_bytes`], best of
+/// 5 (`None` where there is not the memory for one).
+pub fn write_bandwidth_gbs() -> Option<f64> {
     best_gbs(|c, r| c.fill(r.wrapping_add(1)))
 }
 
-/// Host memory bandwidth in GB/s of non-temporal frame writes: all cores writing a 1 GiB
-/// buffer 4 KiB frame by 4 KiB frame with [`crate::render::raster::stream_frame`], the
-/// stores a pixel step makes into rings past the caches, best of 5.
-pub fn stream_bandwidth_gbs() -> f64 {
+/// Host memory bandwidth in GB/s of non-temporal frame writes: all cores writing a buffer of
+/// [`probe_bytes`] 4 KiB frame by 4 KiB frame with [`crate::render::raster::stream_frame`],
+/// the stores a pixel step makes into rings past the caches, best of 5 (`None` as above).
+pub fn stream_bandwidth_gbs() -> Option<f64> {
     use crate::render::raster::{FrameBuf, stream_fence, stream_frame};
     let frame = FrameBuf([1; FRAME_PIXELS]);
     best_gbs(|c, _| {
@@ -159,11 +161,19 @@ pub fn stream_bandwidth_gbs() -> f64 {
     })
 }
 
-/// GB/s of `write` over a 1 GiB buffer in 1 MiB chunks on all cores (`write(chunk, round)`),
-/// best of 5 rounds.
-fn best_gbs(write: impl Fn(&mut [u8], u8) + Sync) -> f64 {
+/// Bytes of the write probes' buffer: 1 GiB, far past the caches, or where less than twice that
+/// is free the largest power of two within half the free memory, down to 64 MiB; `None` below.
+pub fn probe_bytes(available: Option<u64>) -> Option<usize> {
+    let room = available.map_or(u64::MAX, |a| a / 2);
+    let bytes = (1u64 << 30).min(if room == 0 { 0 } else { 1 << room.ilog2() });
+    (bytes >= 64 << 20).then_some(bytes as usize)
+}
+
+/// GB/s of `write` over a buffer of [`probe_bytes`] in 1 MiB chunks on all cores
+/// (`write(chunk, round)`), best of 5 rounds; `None` where the buffer does not fit.
+fn best_gbs(write: impl Fn(&mut [u8], u8) + Sync) -> Option<f64> {
     use rayon::prelude::*;
-    let mut buf = vec![0u8; 1 << 30];
+    let mut buf = vec![0u8; probe_bytes(crate::memory::available_bytes())?];
     let mut best = f64::MAX;
     for r in 0..5u8 {
         let t = Instant::now();
@@ -171,5 +181,21 @@ fn best_gbs(write: impl Fn(&mut [u8], u8) + Sync) -> f64 {
         best = best.min(t.elapsed().as_secs_f64());
         std::hint::black_box(&buf);
     }
-    buf.len() as f64 / best / 1e9
+    Some(buf.len() as f64 / best / 1e9)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::probe_bytes;
+
+    #[test]
+    fn the_write_probes_fit_in_the_memory_that_is_free() {
+        const MIB: u64 = 1 << 20;
+        assert_eq!(probe_bytes(None), Some(1 << 30));
+        assert_eq!(probe_bytes(Some(64 << 30)), Some(1 << 30));
+        assert_eq!(probe_bytes(Some(1536 * MIB)), Some(512 << 20), "within half of 1.5 GiB");
+        assert_eq!(probe_bytes(Some(200 * MIB)), Some(64 << 20));
+        assert_eq!(probe_bytes(Some(100 * MIB)), None, "too little free for a buffer past the caches");
+        assert_eq!(probe_bytes(Some(0)), None);
+    }
 }
