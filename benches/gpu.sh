@@ -11,7 +11,8 @@
 # It writes OUT/gpu.log (adapter, `gpugym bench` JSON lines, the GPU tests' results,
 # criterion's GPU groups) and three metrics.csv files of the pixel lander: simulator and
 # learner on the GPU with the rollout on the device, the same with --host-actions, and the
-# same with the CPU learner (compare their charts/SPS). The run itself takes about 9 minutes
+# same with the CPU learner (compare their charts/SPS); and two of pixel DQN on the GPU
+# learner, its replay frames on the device and on the host. The run itself takes about 11 minutes
 # (each section has its own timeout); a cold build, 20 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,7 +23,7 @@ build() {
     python3 -c 'import json,sys
 for l in sys.stdin:
     m=json.loads(l)
-    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["name"] in ("train","gpu_parity","gpu_errors","neat"):
+    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["name"] in ("train","gpu_parity","gpu_errors","neat","offpolicy"):
         print(m["target"]["name"], m["executable"])' >"$1/tests.txt"
   cargo bench --bench env_step --no-run
   cp target/release/gpugym "$1/gpugym"
@@ -75,6 +76,15 @@ run() {
     echo "== the same with --learner cpu (burn flex on every core), 45 s"
     timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plc --quiet --learner cpu || true
     cp /tmp/gg-plc/metrics.csv "$out/pixel_lander_cpu_learner_metrics.csv" 2>/dev/null || true
+    # Pixel DQN with the learner on the GPU: the replay frames on the device (minibatches
+    # gathered there) against host sampling and a minibatch upload per update (charts/SPS).
+    for on in true false; do
+      echo "== DQN pixel lander, learner on the GPU, run.replay_on_device=$on, 60 s"
+      rm -rf "/tmp/gg-dqn-$on"
+      timeout 60 "$bin/gpugym" train --config configs/dqn_pixel_lander.toml --out "/tmp/gg-dqn-$on" --quiet \
+        --learner gpu --set run.replay_on_device=$on || true
+      cp "/tmp/gg-dqn-$on/metrics.csv" "$out/dqn_pixel_lander_replay_on_device_${on}_metrics.csv" 2>/dev/null || true
+    done
     # NEAT with the networks on the GPU between its steps (neat/gpu.rs) against the same
     # population on the CPU: genome-steps/s = global_step / time/time_elapsed of the last row.
     for backend in gpu cpu; do
@@ -91,7 +101,7 @@ print("%.0f genome-steps/s" % (int(r["global_step"]) / float(r["time/time_elapse
       done
     done
     # The GPU tests only (the CPU training tests are the ordinary suite's).
-    for t in "test_gpu_parity" "test_gpu_errors" "test_train device wgpu frame_stacks" "test_neat device gpu"; do
+    for t in "test_gpu_parity" "test_gpu_errors" "test_train device wgpu frame_stacks" "test_neat device gpu" "test_offpolicy wgpu"; do
       echo "== $t"
       # shellcheck disable=SC2086
       timeout 60 $bin/$t 2>&1 | grep -E "^test |test result" | tail -20 || true

@@ -126,6 +126,43 @@ fn pixel_replay_samples_are_the_stacks_the_batch_showed() {
     assert!(b.obs.iter().any(|&p| p > 0.0), "the stacks show something");
 }
 
+/// On a learner on burn's wgpu backend (lavapipe in CI) a pixel buffer keeps its frames on the
+/// device and gathers minibatches there: the same stacks, actions and rewards as the host
+/// sampler draws with the same seed, over a ring that has wrapped. A CPU learner keeps none,
+/// and neither does a GPU one with `run.replay_on_device = false`.
+#[test]
+fn a_wgpu_learner_gathers_pixel_minibatches_on_its_device_as_the_host_does() {
+    let Some(ctx) = common::gpu_context() else { return };
+    let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
+    let cfg = config("ppo_pixel_lander.toml", &["env.params.max_episode_steps=9"]);
+    let make = || gpugym::sim::make(&cfg.env, 3, 5, gpugym::Backend::Cpu, None).unwrap().0;
+    let on_device = |c: &Collector| c.replay.describe().contains("on the learner's device");
+    let mut host = Collector::for_learner(make(), "dqn.buffer_size", 3 * 40, &device(), true).unwrap();
+    let mut dev = Collector::for_learner(make(), "dqn.buffer_size", 3 * 40, &gpu, true).unwrap();
+    assert!(on_device(&dev) && !on_device(&host), "{}", dev.replay.describe());
+    let off = Collector::for_learner(make(), "dqn.buffer_size", 3 * 40, &gpu, false).unwrap();
+    assert!(!on_device(&off), "run.replay_on_device = false: {}", off.replay.describe());
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    for _ in 0..60 {
+        let actions = host.random_actions(&mut rng);
+        host.step(&actions).unwrap();
+        dev.step(&actions).unwrap();
+    }
+    let b = host.replay.sample(64, &mut rand::rngs::StdRng::seed_from_u64(2));
+    let m = dev.replay.minibatch(64, &mut rand::rngs::StdRng::seed_from_u64(2), &gpu);
+    assert!(m.obs.is_autodiff() && !m.next_obs.is_autodiff());
+    let floats = |t: burn::prelude::Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap();
+    assert!(b.obs.iter().any(|&p| p > 0.0), "the stacks show something");
+    assert!(floats(m.obs) == b.obs, "observations");
+    assert!(floats(m.next_obs) == b.next_obs, "next observations");
+    assert_eq!((m.actions, m.rewards, m.terminated), (b.actions, b.rewards, b.terminated));
+    // Split over tensors of 7 frames (a device whose buffers hold 28 KiB), the frames held so
+    // far copied there: a minibatch gathers from several and comes back in its order.
+    dev.replay.keep_frames_in_chunks(&gpu, Some(7));
+    let m = dev.replay.minibatch(64, &mut rand::rngs::StdRng::seed_from_u64(2), &gpu);
+    assert!(floats(m.obs) == b.obs && floats(m.next_obs) == b.next_obs, "gathered from chunks");
+}
+
 /// A run stops and resumes: weights, optimiser and counters come back from the checkpoint, the
 /// replay buffer from replay.bin (a damaged one is refused, naming it); with
 /// `run.save_replay = false` there is none and the resumed run fills the buffer again.

@@ -31,6 +31,11 @@ pub struct RunConfig {
     /// Off-policy learners: write the replay buffer beside each checkpoint (`replay.bin`), so
     /// that `--resume` continues with it (SB3's `save_replay_buffer`, separate there too).
     pub save_replay: bool,
+    /// Off-policy learners on a GPU (burn's wgpu backend): keep a pixel replay buffer's frames
+    /// on the device too and gather minibatches there (`false`: sample on the host and upload
+    /// each minibatch, which takes no device memory for the buffer). The same minibatches
+    /// either way.
+    pub replay_on_device: bool,
 }
 
 impl Default for RunConfig {
@@ -42,6 +47,7 @@ impl Default for RunConfig {
             eval_set: Vec::new(),
             gpu_set: Vec::new(),
             save_replay: true,
+            replay_on_device: true,
         }
     }
 }

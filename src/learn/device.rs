@@ -176,6 +176,15 @@ impl FrameGather {
     }
 }
 
+/// The most bytes one tensor's buffer may take on `device` where it is burn's wgpu backend:
+/// the smaller of the adapter's storage-binding and buffer-size limits, as cubecl reads them.
+/// `None` on other backends.
+pub fn max_tensor_bytes(device: &Device) -> Option<u64> {
+    let inner = device.clone().without_autodiff();
+    let prim = Tensor::<1>::zeros([1], &inner).try_into_primitive::<Wgpu>().ok()?;
+    Some(prim.client.properties().memory.max_page_size)
+}
+
 /// Uniform noise in (0, 1) for [`sample`], drawn on the GPU from the simulator's
 /// counter-based RNG (`rng::open_uniform`, `shaders/sim/noise.wgsl`): a rollout's samples
 /// depend on its key only, not on burn's global RNG or on other learners in the process.

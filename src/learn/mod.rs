@@ -41,6 +41,7 @@ pub mod policy;
 pub mod population;
 pub mod ppo;
 pub mod replay;
+pub mod replay_mirror;
 pub mod report;
 pub mod run;
 pub mod sac;

@@ -67,6 +67,23 @@ impl Collector {
         Ok(c)
     }
 
+    /// As [`Collector::new`], for a learner on `device`: on burn's wgpu backend, with
+    /// `on_device` (`run.replay_on_device`), a pixel buffer keeps its frames there too, and
+    /// minibatches are gathered there ([`Replay::keep_frames_on`]).
+    pub fn for_learner(
+        env: Box<dyn VecEnv>,
+        field: &str,
+        buffer_size: usize,
+        device: &Device,
+        on_device: bool,
+    ) -> Result<Self> {
+        let mut c = Self::new(env, field, buffer_size)?;
+        if on_device && c.pixels() && super::device::FrameGather::supports(device) {
+            c.replay.keep_frames_on(device);
+        }
+        Ok(c)
+    }
+
     fn pixels(&self) -> bool {
         self.env.obs_mode() == ObsMode::Pixels
     }

@@ -17,10 +17,17 @@
 //! oldest transitions whose frames were overwritten are skipped by the sampler.
 //!
 //! Sampling is uniform over the transitions held, from the caller's seeded RNG.
+//!
+//! On a GPU learner the frames are also kept on the device ([`Replay::keep_frames_on`],
+//! `replay_mirror`): each batch step uploads the frames it added, and a minibatch's stacks
+//! are gathered there ([`Replay::minibatch`]); the host ring stays the buffer's record (what
+//! `replay.bin` saves and restores), and the minibatches are the host sampler's exactly.
 
 use super::checkpoint::LearnerState;
 use super::nets::PIXEL_OBS;
+use super::replay_mirror::FrameMirror;
 use crate::error::{Error, Result};
+use burn::prelude::*;
 use rand::RngExt;
 use rand::rngs::StdRng;
 
@@ -51,7 +58,7 @@ pub struct Batch {
 
 enum Store {
     State { dim: usize, obs: Vec<f32>, next: Vec<f32> },
-    Frames(Frames),
+    Frames(Box<Frames>),
 }
 
 struct Frames {
@@ -67,20 +74,39 @@ struct Frames {
     back: Vec<u8>,
     /// The current observation of each instance, as (newest frame, earlier frames).
     cur: Vec<(u64, u8)>,
+    /// The frames on the learner's device, and the rows written since they were last updated.
+    mirror: Option<FrameMirror>,
+    dirty: Vec<usize>,
 }
 
 impl Frames {
     fn append(&mut self, i: usize, n: usize, frame: &[u8]) -> u64 {
         let idx = self.written[i];
-        let at = ((idx % self.ring as u64) as usize * n + i) * FRAME;
-        self.frames[at..at + FRAME].copy_from_slice(frame);
+        let row = self.row(i, n, idx);
+        self.frames[row * FRAME..(row + 1) * FRAME].copy_from_slice(frame);
         self.written[i] += 1;
+        if self.mirror.is_some() {
+            self.dirty.push(row);
+        }
         idx
     }
 
+    /// The ring row of instance `i`'s frame `idx`.
+    fn row(&self, i: usize, n: usize, idx: u64) -> usize {
+        (idx % self.ring as u64) as usize * n + i
+    }
+
     fn frame(&self, i: usize, n: usize, idx: u64) -> &[u8] {
-        let at = ((idx % self.ring as u64) as usize * n + i) * FRAME;
-        &self.frames[at..at + FRAME]
+        let row = self.row(i, n, idx);
+        &self.frames[row * FRAME..(row + 1) * FRAME]
+    }
+
+    /// Bring the device's frames up to date with the host ring.
+    fn sync(&mut self) {
+        let Some(mirror) = &mut self.mirror else { return };
+        let rows = std::mem::take(&mut self.dirty);
+        let frames = &self.frames;
+        mirror.write(&rows, |r| &frames[r * FRAME..(r + 1) * FRAME])
     }
 
     /// Whether every frame transition `k` (instance `i`) needs is still in the ring.
@@ -89,14 +115,30 @@ impl Frames {
         oldest + self.ring as u64 >= self.written[i]
     }
 
-    /// The stack whose newest frame is `newest`, in an episode whose first frame is `start`,
-    /// as floats.
+    /// The frames of the stack whose newest frame is `newest`, in an episode whose first frame
+    /// is `start` (padded with it, as the env pads), oldest first.
+    fn stack_frames(newest: u64, start: u64) -> [u64; STACK] {
+        std::array::from_fn(|s| (newest + s as u64).saturating_sub(STACK as u64 - 1).max(start))
+    }
+
+    /// That stack as floats.
     fn stack_into(&self, i: usize, n: usize, newest: u64, start: u64, out: &mut Vec<f32>) {
-        for s in 0..STACK as u64 {
-            let idx = (newest + s).saturating_sub(STACK as u64 - 1).max(start);
+        for idx in Self::stack_frames(newest, start) {
             out.extend(self.frame(i, n, idx).iter().map(|&p| p as f32));
         }
     }
+}
+
+/// A sampled minibatch as the learners take it: the observations as tensors (`obs` on the
+/// learner's device, `next_obs` on it without autodiff: targets are not differentiated).
+pub struct Minibatch {
+    pub obs: Tensor<2>,
+    pub next_obs: Tensor<2>,
+    /// `[b, action_dim]`: env actions (a discrete action as its index).
+    pub actions: Vec<f32>,
+    pub rewards: Vec<f32>,
+    /// 1 where the episode terminated (truncations bootstrap: 0).
+    pub terminated: Vec<f32>,
 }
 
 /// The buffer.
@@ -144,14 +186,16 @@ impl Replay {
             }
             ObsKind::Pixels => {
                 let ring = Self::ring(slots);
-                Store::Frames(Frames {
+                Store::Frames(Box::new(Frames {
                     ring,
                     frames: vec![0; ring * n * FRAME],
                     written: vec![0; n],
                     last: vec![0; slots * n],
                     back: vec![0; slots * n],
                     cur: vec![(0, 0); n],
-                })
+                    mirror: None,
+                    dirty: Vec::new(),
+                }))
             }
         };
         Ok(Self {
@@ -196,12 +240,39 @@ impl Replay {
             Store::State { .. } => "state floats, observation and next observation".to_string(),
             Store::Frames(f) => format!("u8 frames stored once, {} per instance", f.ring),
         };
+        let device = match &self.store {
+            Store::Frames(f) if f.mirror.is_some() => format!(
+                ", and its frames, {}, on the learner's device (minibatches gathered there)",
+                crate::memory::human(FrameMirror::bytes(f.frames.len() / FRAME))
+            ),
+            _ => String::new(),
+        };
         format!(
-            "replay buffer: {} transitions ({} per instance; {how}): {} of host memory",
+            "replay buffer: {} transitions ({} per instance; {how}): {} of host memory{device}",
             self.capacity(),
             self.slots,
             crate::memory::human(self.bytes())
         )
+    }
+
+    /// Keep a pixel buffer's frames on `device` too, from now on (the frames held so far are
+    /// copied there), so that [`Replay::minibatch`] gathers stacks there. State buffers:
+    /// nothing to do (a minibatch of state floats is small).
+    pub fn keep_frames_on(&mut self, device: &Device) {
+        self.keep_frames_in_chunks(device, None)
+    }
+
+    /// As [`Replay::keep_frames_on`], with chunks of `chunk_rows` frames on the device (tests).
+    pub fn keep_frames_in_chunks(&mut self, device: &Device, chunk_rows: Option<usize>) {
+        if let Store::Frames(f) = &mut self.store {
+            let rows = f.frames.len() / FRAME;
+            f.mirror = Some(match chunk_rows {
+                Some(c) => FrameMirror::with_chunk_rows(rows, device, c),
+                None => FrameMirror::new(rows, device),
+            });
+            f.dirty = (0..rows).collect();
+            f.sync();
+        }
     }
 
     /// Pixel buffers: the batch's current stacks `[n, 4 * 64 * 64]` start episodes (at the
@@ -214,6 +285,7 @@ impl Replay {
                 let idx = f.append(i, n, newest);
                 f.cur[i] = (idx, 0);
             }
+            f.sync();
         }
     }
 
@@ -277,44 +349,62 @@ impl Replay {
                 }
             }
         }
+        f.sync();
     }
 
-    /// `batch` transitions drawn uniformly from the ones held.
-    pub fn sample(&self, batch: usize, rng: &mut StdRng) -> Batch {
-        let (n, ad) = (self.n, self.action_dim);
-        let mut b = Batch::default();
+    /// `batch` transitions drawn uniformly from the ones held: their indices.
+    fn draw(&self, batch: usize, rng: &mut StdRng) -> Vec<usize> {
+        let n = self.n;
         if self.len == 0 {
-            return b;
+            return Vec::new();
         }
-        let width = match &self.store {
-            Store::State { dim, .. } => *dim,
-            Store::Frames(_) => PIXEL_OBS,
-        };
-        b.obs.reserve(batch * width);
-        b.next_obs.reserve(batch * width);
-        for _ in 0..batch {
-            let mut k = rng.random_range(0..self.len * n);
-            if let Store::Frames(f) = &self.store {
-                // Skip transitions whose frames were overwritten (rare: see the module docs);
-                // the newest transition of an instance is always whole.
-                let mut tries = 0;
-                while !f.alive(k, k % n) && tries < 64 {
-                    k = rng.random_range(0..self.len * n);
-                    tries += 1;
+        (0..batch)
+            .map(|_| {
+                let mut k = rng.random_range(0..self.len * n);
+                if let Store::Frames(f) = &self.store {
+                    // Skip transitions whose frames were overwritten (rare: see the module docs);
+                    // the newest transition of an instance is always whole.
+                    let mut tries = 0;
+                    while !f.alive(k, k % n) && tries < 64 {
+                        k = rng.random_range(0..self.len * n);
+                        tries += 1;
+                    }
+                    if !f.alive(k, k % n) {
+                        k = (self.pos + self.slots - 1) % self.slots * n + k % n;
+                    }
                 }
-                if !f.alive(k, k % n) {
-                    k = (self.pos + self.slots - 1) % self.slots * n + k % n;
-                }
-            }
+                k
+            })
+            .collect()
+    }
+
+    /// Transitions `ks`' actions, rewards and terminal flags into `b`.
+    fn fill_scalars(&self, ks: &[usize], b: &mut Batch) {
+        let ad = self.action_dim;
+        for &k in ks {
             b.actions.extend_from_slice(&self.actions[k * ad..(k + 1) * ad]);
             b.rewards.push(self.rewards[k]);
             b.terminated.push(self.terminated[k] as f32);
-            match &self.store {
-                Store::State { dim, obs, next } => {
+        }
+    }
+
+    /// `batch` transitions drawn uniformly from the ones held, on the host.
+    pub fn sample(&self, batch: usize, rng: &mut StdRng) -> Batch {
+        let ks = self.draw(batch, rng);
+        let mut b = Batch::default();
+        self.fill_scalars(&ks, &mut b);
+        let n = self.n;
+        match &self.store {
+            Store::State { dim, obs, next } => {
+                for &k in &ks {
                     b.obs.extend_from_slice(&obs[k * dim..(k + 1) * dim]);
                     b.next_obs.extend_from_slice(&next[k * dim..(k + 1) * dim]);
                 }
-                Store::Frames(f) => {
+            }
+            Store::Frames(f) => {
+                b.obs.reserve(ks.len() * PIXEL_OBS);
+                b.next_obs.reserve(ks.len() * PIXEL_OBS);
+                for &k in &ks {
                     let (i, last) = (k % n, f.last[k]);
                     let start = last - f.back[k] as u64;
                     f.stack_into(i, n, last, start, &mut b.obs);
@@ -323,6 +413,58 @@ impl Replay {
             }
         }
         b
+    }
+
+    /// `batch` transitions drawn as [`Replay::sample`] draws them (the same ones for the same
+    /// RNG), their observations as tensors on `device`: gathered on the device where the
+    /// frames are kept there ([`Replay::keep_frames_on`]), else uploaded from the host sample.
+    pub fn minibatch(&self, batch: usize, rng: &mut StdRng, device: &Device) -> Minibatch {
+        let width = match &self.store {
+            Store::State { dim, .. } => *dim,
+            Store::Frames(_) => PIXEL_OBS,
+        };
+        let upload = |v: Vec<f32>| {
+            let b = v.len() / width.max(1);
+            Tensor::<2>::from_data(TensorData::new(v, [b, width]), device)
+        };
+        let mirrored = match &self.store {
+            Store::Frames(f) => f.mirror.as_ref().map(|m| (&**f, m)),
+            Store::State { .. } => None,
+        };
+        let Some((f, mirror)) = mirrored else {
+            let b = self.sample(batch, rng);
+            return Minibatch {
+                obs: upload(b.obs),
+                next_obs: upload(b.next_obs).inner(),
+                actions: b.actions,
+                rewards: b.rewards,
+                terminated: b.terminated,
+            };
+        };
+        let ks = self.draw(batch, rng);
+        let n = self.n;
+        // Rows of every sample's stack, then of every sample's next stack.
+        let mut rows = Vec::with_capacity(2 * STACK * ks.len());
+        for next in [0, 1] {
+            for &k in &ks {
+                let (i, last) = (k % n, f.last[k]);
+                let start = last - f.back[k] as u64;
+                rows.extend(Frames::stack_frames(last + next, start).map(|idx| f.row(i, n, idx)));
+            }
+        }
+        let b = ks.len();
+        let both = mirror.gather(&rows).reshape([2, b, PIXEL_OBS]);
+        let obs = both.clone().narrow(0, 0, 1).reshape([b, PIXEL_OBS]);
+        let next_obs = both.narrow(0, 1, 1).reshape([b, PIXEL_OBS]);
+        let mut s = Batch::default();
+        self.fill_scalars(&ks, &mut s);
+        Minibatch {
+            obs: if device.is_autodiff() { obs.autodiff() } else { obs },
+            next_obs,
+            actions: s.actions,
+            rewards: s.rewards,
+            terminated: s.terminated,
+        }
     }
 
     /// The buffer as checkpoint parts (`replay.bin`, written beside `checkpoint.bin`).
@@ -413,6 +555,10 @@ impl Replay {
                 f.last = last;
                 f.back = back;
                 f.written = written;
+                if f.mirror.is_some() {
+                    f.dirty = (0..f.frames.len() / FRAME).collect();
+                    f.sync();
+                }
             }
         }
         self.pos = pos;
@@ -434,9 +580,14 @@ mod tests {
     fn pixel_stacks_rebuilt_from_single_frames_equal_the_batch_stacks() {
         let n = 3;
         let code = |i: usize, t: usize| (1 + i * 80 + t % 80) as u8;
-        let frame = |v: u8| vec![v; FRAME];
+        let frame = |v: u8| (0..FRAME).map(|p| v.wrapping_add((p % 251) as u8)).collect::<Vec<u8>>();
         let ends = |i: usize, t: usize| (t + i) % (5 + i) == 4;
         let mut rb = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();
+        // The same buffer with its frames on a device from the start, in chunks of 7 frames
+        // (so that a minibatch spans several).
+        let device = Device::flex();
+        let mut on_device = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();
+        on_device.keep_frames_in_chunks(&device, Some(7));
         // Per instance, the frames of its current episode.
         let mut eps: Vec<Vec<u8>> = (0..n).map(|i| vec![code(i, 0)]).collect();
         let stack_of = |ep: &Vec<u8>| {
@@ -445,6 +596,7 @@ mod tests {
         };
         let cat = |v: Vec<Vec<u8>>| v.concat();
         rb.begin_pixels(&cat(eps.iter().map(stack_of).collect()));
+        on_device.begin_pixels(&cat(eps.iter().map(stack_of).collect()));
         // Every (obs, next) pair the batch showed, with its reward.
         let mut truth: Vec<(Vec<u8>, Vec<u8>, f32, u8)> = Vec::new();
         for t in 1..40 {
@@ -464,6 +616,7 @@ mod tests {
                 }
             }
             rb.push_pixels(&cat(eps.iter().map(stack_of).collect()), &finals, &vec![1.0; n], &rewards, &terms);
+            on_device.push_pixels(&cat(eps.iter().map(stack_of).collect()), &finals, &vec![1.0; n], &rewards, &terms);
         }
         assert_eq!(rb.len(), 60, "full: 20 slots x 3");
         let mut rng = StdRng::seed_from_u64(3);
@@ -478,6 +631,31 @@ mod tests {
         }
         // Only the last 20 batch steps are held: no reward of the first 19 is sampled.
         assert!(b.rewards.iter().all(|&r| r >= 200.0), "{:?}", b.rewards);
+        // The minibatches gathered on the device are the host's, sample for sample.
+        let floats = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap();
+        let same_as_host = |buffer: &Replay, what: &str| {
+            let m = buffer.minibatch(200, &mut StdRng::seed_from_u64(3), &device);
+            assert_eq!(m.obs.dims(), [200, PIXEL_OBS], "{what}");
+            assert!(floats(m.obs) == b.obs && floats(m.next_obs) == b.next_obs, "{what}: the host's stacks");
+            assert_eq!(
+                (m.rewards, m.terminated, m.actions),
+                (b.rewards.clone(), b.terminated.clone(), b.actions.clone())
+            );
+        };
+        same_as_host(&on_device, "frames kept on the device from the start");
+        // Kept there from later on: the frames held so far are copied over.
+        let mut late = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();
+        late.restore(&rb.to_state(), std::path::Path::new("replay.bin")).unwrap();
+        late.keep_frames_in_chunks(&device, Some(64));
+        same_as_host(&late, "frames copied to the device after a restore, in one chunk");
+        // Restored into a buffer whose frames are on the device: they follow.
+        let mut restored = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();
+        restored.keep_frames_in_chunks(&device, Some(5));
+        restored.restore(&rb.to_state(), std::path::Path::new("replay.bin")).unwrap();
+        same_as_host(&restored, "a restore into frames kept on the device");
+        // A host buffer's minibatch is its sample, uploaded.
+        let m = rb.minibatch(200, &mut StdRng::seed_from_u64(3), &device);
+        assert!(floats(m.obs) == b.obs && floats(m.next_obs) == b.next_obs);
         // A save and restore gives the same samples.
         let state = rb.to_state();
         let mut again = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();

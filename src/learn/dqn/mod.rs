@@ -153,7 +153,7 @@ impl Dqn {
         let od = obs_len(env.as_ref());
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
         let q = seeded(cfg.run.seed, device, |d| QNetwork::new(env.obs_dim(), &c.hidden, actions, pixels, d));
-        let col = Collector::new(env, "dqn.buffer_size", c.buffer_size)?;
+        let col = Collector::for_learner(env, "dqn.buffer_size", c.buffer_size, device, cfg.run.replay_on_device)?;
         let mut dqn = Self {
             cfg: c.clone(),
             device: device.clone(),
@@ -183,9 +183,9 @@ impl Dqn {
 
     fn update(&mut self, rng: &mut StdRng) {
         let (c, d) = (&self.cfg, &self.device);
-        let (b, od, k) = (c.batch_size, self.od, self.actions);
-        let batch = self.col.replay.sample(b, rng);
-        let next = tensor2(batch.next_obs, b, od, d).inner();
+        let (b, k) = (c.batch_size, self.actions);
+        let batch = self.col.replay.minibatch(b, rng, d);
+        let next = batch.next_obs;
         let target_q = self.target.forward(next.clone()); // [b, k]
         let next_value = if c.double_q {
             let pick = self.q.valid().forward(next).argmax(1); // [b, 1]
@@ -198,7 +198,7 @@ impl Dqn {
         let y = tensor1(batch.rewards, d).inner() + next_value * not_done.mul_scalar(c.gamma);
         let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, k as i64 - 1)).collect();
         let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), d);
-        let old = self.q.forward(tensor2(batch.obs, b, od, d)).gather(1, idx).reshape([b]);
+        let old = self.q.forward(batch.obs).gather(1, idx).reshape([b]);
         let err = old.clone() - y;
         let loss = match c.loss {
             TdLoss::Mse => err.powf_scalar(2.0).mean(),

@@ -211,7 +211,7 @@ impl Sac {
             Nets { actor, critics }
         });
         let log_alpha = LogAlpha { log_alpha: Initializer::Constant { value: c.alpha.ln() }.init([1], device) };
-        let col = Collector::new(env, "sac.buffer_size", c.buffer_size)?;
+        let col = Collector::for_learner(env, "sac.buffer_size", c.buffer_size, device, cfg.run.replay_on_device)?;
         let adam = || AdamConfig::new().with_epsilon(c.adam_eps as f32).init();
         let mut sac = Self {
             cfg: c.clone(),
@@ -273,11 +273,10 @@ impl Sac {
     /// when due (public for the benches).
     pub fn update(&mut self, rng: &mut StdRng) {
         let (c, dev) = (self.cfg.clone(), self.device.clone());
-        let (b, od) = (c.batch_size, self.od);
-        let batch = self.col.replay.sample(b, rng);
+        let b = c.batch_size;
+        let batch = self.col.replay.minibatch(b, rng, &dev);
         let alpha = self.alpha();
-        let obs = tensor2(batch.obs, b, od, &dev);
-        let next = tensor2(batch.next_obs, b, od, &dev).inner();
+        let (obs, next) = (batch.obs, batch.next_obs);
         let not_done = tensor1(batch.terminated, &dev).inner().neg().add_scalar(1.0);
         let rewards = tensor1(batch.rewards, &dev).inner();
         let actor_now = self.actor.valid();
