@@ -121,6 +121,12 @@ impl Frames {
         std::array::from_fn(|s| (newest + s as u64).saturating_sub(STACK as u64 - 1).max(start))
     }
 
+    /// Transition `k`'s instance, its observation's newest frame and its episode's first.
+    fn of(&self, k: usize, n: usize) -> (usize, u64, u64) {
+        let last = self.last[k];
+        (k % n, last, last - self.back[k] as u64)
+    }
+
     /// That stack as floats.
     fn stack_into(&self, i: usize, n: usize, newest: u64, start: u64, out: &mut Vec<f32>) {
         for idx in Self::stack_frames(newest, start) {
@@ -405,8 +411,7 @@ impl Replay {
                 b.obs.reserve(ks.len() * PIXEL_OBS);
                 b.next_obs.reserve(ks.len() * PIXEL_OBS);
                 for &k in &ks {
-                    let (i, last) = (k % n, f.last[k]);
-                    let start = last - f.back[k] as u64;
+                    let (i, last, start) = f.of(k, n);
                     f.stack_into(i, n, last, start, &mut b.obs);
                     f.stack_into(i, n, last + 1, start, &mut b.next_obs);
                 }
@@ -447,8 +452,7 @@ impl Replay {
         let mut rows = Vec::with_capacity(2 * STACK * ks.len());
         for next in [0, 1] {
             for &k in &ks {
-                let (i, last) = (k % n, f.last[k]);
-                let start = last - f.back[k] as u64;
+                let (i, last, start) = f.of(k, n);
                 rows.extend(Frames::stack_frames(last + next, start).map(|idx| f.row(i, n, idx)));
             }
         }
