@@ -7,8 +7,10 @@
 #   cargo build --release                                                   # on the new one
 #   benches/same_metrics.sh /tmp/gpugym-before target/release/gpugym
 #
-# Runs CartPole (500k steps), moon (state, 100k steps) and the pixel lander (3,000
-# decisions: two updates of its 1,024-decision batch). About 1 minute on 2 cores. Exits
+# Runs CartPole (500k steps), moon (state, 100k steps), the pixel lander (3,000
+# decisions: two updates of its 1,024-decision batch), the dino runner and the 1-D
+# quadcopter (200k steps each) and SAC on the planar quadcopter (4,000 steps, 2,000 of them
+# learning): every env's state step. About 2 minutes on 2 cores. Exits
 # non-zero, naming the run and the column, where the two differ.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,6 +23,9 @@ runs=(
   "cartpole configs/ppo_cartpole.toml ppo.total_timesteps=500000"
   "moon configs/ppo_moon.toml ppo.total_timesteps=100000"
   "pixel_lander configs/ppo_pixel_lander.toml ppo.total_timesteps=3000"
+  "dino configs/ppo_dino.toml ppo.total_timesteps=200000"
+  "quadcopter configs/ppo_quadcopter.toml ppo.total_timesteps=200000"
+  "quadcopter_planar configs/sac_quadcopter_planar.toml sac.total_timesteps=4000"
 )
 status=0
 for r in "${runs[@]}"; do

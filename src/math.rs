@@ -46,11 +46,28 @@ pub fn sin_cos(x: f32) -> (f32, f32) {
     let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
     // Quadrant q: (s, c), (c, -s), (-s, -c), (-c, s), as selects (no jump table: rocket
     // angles are random, and a mispredicted branch costs more than the polynomials).
-    let qi = q as i32;
+    let qi = quadrant(q);
     let (s1, c1) = if qi & 1 != 0 { (c, s) } else { (s, c) };
     let s2 = if qi & 2 != 0 { -s1 } else { s1 };
-    let c2 = if (qi + 1) & 2 != 0 { -c1 } else { c1 };
+    let c2 = if qi.wrapping_add(1) & 2 != 0 { -c1 } else { c1 };
     (s2, c2)
+}
+
+/// `q as i32` as far as its two low bits and those of `q as i32 + 1` go (all that
+/// [`sin_cos`] reads), for any `q`, in a form that vectorises. Rust's saturating
+/// `as` becomes, in AVX2 code, a scalar convert and two conditional moves per lane (the
+/// lane step's loops, BENCHMARKS.md); an unchecked convert of an in-range value is one
+/// vector instruction. Out of range the saturated values are matched: NaN and
+/// `q < -2^31` (where `as` gives 0 and `i32::MIN`) both act as 0, `q >= 2^31` as `i32::MAX`.
+#[inline(always)]
+fn quadrant(q: f32) -> i32 {
+    const MIN: f32 = -2_147_483_648.0;
+    // The largest f32 below 2^31.
+    const MAX: f32 = 2_147_483_520.0;
+    let inside = (MIN..=MAX).contains(&q);
+    // SAFETY: `inside` or 0.0 is a value in i32's range, not NaN.
+    let qi = unsafe { if inside { q } else { 0.0 }.to_int_unchecked::<i32>() };
+    if q > MAX { i32::MAX } else { qi }
 }
 
 /// `atan t` for `t` in [0, 1].
@@ -99,6 +116,24 @@ pub fn degrees(rad: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_quadrant_has_the_low_bits_of_a_saturating_cast() {
+        let bits = |qi: i32| (qi & 1, qi & 2, qi.wrapping_add(1) & 2);
+        let mut qs = vec![f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, f32::MAX, f32::MIN];
+        for e in [0.0f32, 1.0, 2.0, 8.0, 22.0, 23.0, 24.0, 30.0, 31.0, 32.0, 40.0] {
+            let p = e.exp2();
+            for d in [-3.0f32, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0] {
+                for x in [p + d, -(p + d), p * (1.0 + f32::EPSILON), p * (1.0 - f32::EPSILON / 2.0)] {
+                    qs.extend([x, -x]);
+                }
+            }
+        }
+        qs.extend((-5000..5000).map(|k| k as f32));
+        for q in qs.into_iter().map(floor) {
+            assert_eq!(bits(quadrant(q)), bits(q as i32), "{q}");
+        }
+    }
 
     #[test]
     fn sin_cos_match_libm() {

@@ -145,6 +145,8 @@ fn thread_count_does_not_change_results() {
 /// The CPU's SIMD path (`sim::lanes`, full blocks of 16 instances in state mode) gives the
 /// scalar loop's results bit for bit: a plain `step` takes it, a `step_holding` that holds
 /// nothing takes the one-at-a-time loop, and 53 instances are three blocks and a tail.
+/// Compared: observations, rewards, flags, and each finished episode's record and final
+/// observation.
 #[test]
 fn the_lane_step_equals_the_one_at_a_time_step() {
     for &(env, sets, _) in VARIANTS {
@@ -162,6 +164,12 @@ fn the_lane_step_equals_the_one_at_a_time_step() {
             let bits = |e: &dyn VecEnv| {
                 let mut v: Vec<u32> = e.obs().iter().chain(e.rewards()).map(|x| x.to_bits()).collect();
                 v.extend(e.terminated().iter().chain(e.truncated()).map(|&x| x as u32));
+                // The finished instances' final observations and episode records (the lane
+                // path restarts them block by block, the one-at-a-time loop in a second pass).
+                for st in e.episodes() {
+                    v.extend([st.env_index as u32, st.ret.to_bits(), st.length, st.metric.to_bits()]);
+                    v.extend(e.final_obs(st.env_index).iter().map(|x| x.to_bits()));
+                }
                 v
             };
             assert!(bits(lanes.as_ref()) == bits(scalar.as_ref()), "{env} {sets:?}: step {t} differs");

@@ -149,21 +149,84 @@ fn spawn(s: &mut DinoState, x: f32, rng: &mut Rng, p: &DinoParams) {
     s.next_gap = s.speed * p.gap_min_steps + p.gap_extra * rng.uniform();
 }
 
-/// Slots of the next two obstacles ahead of the player's back edge, nearest first.
-fn ahead(s: &DinoState, p: &DinoParams) -> [Option<usize>; 2] {
-    let (mut first, mut second) = (None::<usize>, None::<usize>);
+/// One obstacle as the observation sees it.
+#[derive(Clone, Copy)]
+struct Ahead {
+    found: bool,
+    x: f32,
+    kind: u32,
+}
+
+/// The next two obstacles ahead of the player's back edge, nearest first (the earlier slot
+/// on a tie). Kept as values, not slot indices, and chosen by selects, so that the lane
+/// step's loop reads no slot at a per-lane index (a gather, which AVX2 code does not use).
+#[inline(always)]
+fn ahead(s: &DinoState, p: &DinoParams) -> [Ahead; 2] {
+    let none = Ahead { found: false, x: 0.0, kind: NONE };
+    let (mut first, mut second) = (none, none);
     for i in 0..SLOTS {
-        if s.obs_kind[i] == NONE || s.obs_x[i] + s.obs_w[i] <= p.player_x {
-            continue;
-        }
-        if first.is_none_or(|a| s.obs_x[i] < s.obs_x[a]) {
-            second = first;
-            first = Some(i);
-        } else if second.is_none_or(|b| s.obs_x[i] < s.obs_x[b]) {
-            second = Some(i);
-        }
+        let here = Ahead { found: true, x: s.obs_x[i], kind: s.obs_kind[i] };
+        let passed = s.obs_kind[i] == NONE || s.obs_x[i] + s.obs_w[i] <= p.player_x;
+        let live = !passed;
+        let nearest = live && (!first.found || here.x < first.x);
+        let next = live && !nearest && (!second.found || here.x < second.x);
+        second = if nearest {
+            first
+        } else if next {
+            here
+        } else {
+            second
+        };
+        first = if nearest { here } else { first };
     }
     [first, second]
+}
+
+/// The dino's step; `SPAWN = false` leaves out the rare spawn of an obstacle (the only
+/// draws) and reports whether it was due instead (see [`Env::advance`]).
+#[inline(always)]
+fn step_with<const SPAWN: bool>(s: &mut DinoState, action: &[f32], rng: &mut Rng, p: &DinoParams) -> (StepOut, bool) {
+    // The (checked, whole) action compared as a float: as an integer it is a saturating
+    // convert, which AVX2 code does lane by lane.
+    let a = action[0];
+    let on_ground = s.player_h <= 0.0;
+    s.ducking = (on_ground && a == 2.0) as u32;
+    if on_ground && a == 1.0 {
+        s.vy = p.jump_velocity;
+    }
+    if s.vy != 0.0 || s.player_h > 0.0 {
+        s.player_h += s.vy;
+        s.vy -= p.gravity;
+        if s.player_h <= 0.0 {
+            s.player_h = 0.0;
+            s.vy = 0.0;
+        }
+    }
+
+    for i in 0..SLOTS {
+        if s.obs_kind[i] != NONE {
+            s.obs_x[i] -= s.speed;
+            if s.obs_x[i] + s.obs_w[i] < 0.0 {
+                s.obs_kind[i] = NONE;
+            }
+        }
+    }
+    s.next_gap -= s.speed;
+    let due = s.next_gap <= 0.0;
+    if SPAWN && due {
+        spawn(s, p.width, rng, p);
+    }
+    s.speed = (s.speed + p.speed_increase).min(p.max_speed);
+
+    let top = s.player_h + if s.ducking != 0 { p.duck_height } else { p.player_height };
+    let (x0, x1) = (p.player_x, p.player_x + p.player_width);
+    let mut hit = false;
+    for i in 0..SLOTS {
+        let (low, high) = (s.obs_kind[i] == LOW, s.obs_kind[i] == HIGH);
+        let (b0, b1) = if low { (0.0, p.low_height) } else { (p.high_bottom, p.high_bottom + p.high_height) };
+        hit |= (low || high) && s.obs_x[i] < x1 && s.obs_x[i] + s.obs_w[i] > x0 && s.player_h < b1 && b0 < top;
+    }
+    (StepOut { reward: if hit { -1.0 } else { 0.1 }, terminated: hit }, due && !SPAWN)
 }
 
 impl Env for Dino {
@@ -171,6 +234,7 @@ impl Env for Dino {
     const WGSL: &'static [&'static str] = &[crate::shaders::DINO];
     type Params = DinoParams;
     type State = DinoState;
+    const LANE_STEP: bool = true;
 
     fn validate(p: &DinoParams) -> Result<()> {
         super::check_positive(&[
@@ -234,55 +298,22 @@ impl Env for Dino {
         s
     }
 
+    #[inline(always)]
     fn step(s: &mut DinoState, action: &[f32], rng: &mut Rng, p: &DinoParams) -> StepOut {
-        let a = action[0] as u32;
-        let on_ground = s.player_h <= 0.0;
-        s.ducking = (on_ground && a == 2) as u32;
-        if on_ground && a == 1 {
-            s.vy = p.jump_velocity;
-        }
-        if s.vy != 0.0 || s.player_h > 0.0 {
-            s.player_h += s.vy;
-            s.vy -= p.gravity;
-            if s.player_h <= 0.0 {
-                s.player_h = 0.0;
-                s.vy = 0.0;
-            }
-        }
-
-        for i in 0..SLOTS {
-            if s.obs_kind[i] != NONE {
-                s.obs_x[i] -= s.speed;
-                if s.obs_x[i] + s.obs_w[i] < 0.0 {
-                    s.obs_kind[i] = NONE;
-                }
-            }
-        }
-        s.next_gap -= s.speed;
-        if s.next_gap <= 0.0 {
-            spawn(s, p.width, rng, p);
-        }
-        s.speed = (s.speed + p.speed_increase).min(p.max_speed);
-
-        let top = s.player_h + if s.ducking != 0 { p.duck_height } else { p.player_height };
-        let (x0, x1) = (p.player_x, p.player_x + p.player_width);
-        let mut hit = false;
-        for i in 0..SLOTS {
-            let (b0, b1) = match s.obs_kind[i] {
-                LOW => (0.0, p.low_height),
-                HIGH => (p.high_bottom, p.high_bottom + p.high_height),
-                _ => continue,
-            };
-            hit |= s.obs_x[i] < x1 && s.obs_x[i] + s.obs_w[i] > x0 && s.player_h < b1 && b0 < top;
-        }
-        StepOut { reward: if hit { -1.0 } else { 0.1 }, terminated: hit }
+        step_with::<true>(s, action, rng, p).0
     }
 
+    /// The step up to an obstacle's spawn (see [`step_with`]).
+    #[inline(always)]
+    fn advance(s: &mut DinoState, action: &[f32], rng: &mut Rng, p: &DinoParams) -> (StepOut, bool) {
+        step_with::<false>(s, action, rng, p)
+    }
+
+    #[inline(always)]
     fn observe(s: &DinoState, p: &DinoParams, out: &mut [f32]) {
         let front = p.player_x + p.player_width;
-        let describe = |slot: Option<usize>| match slot {
-            Some(i) => ((s.obs_x[i] - front) / p.width, (s.obs_kind[i] == LOW) as u32 as f32),
-            None => (1.0, 1.0),
+        let describe = |o: Ahead| {
+            if o.found { ((o.x - front) / p.width, (o.kind == LOW) as u32 as f32) } else { (1.0, 1.0) }
         };
         let [next, after] = ahead(s, p);
         out[0] = s.player_h / 100.0;

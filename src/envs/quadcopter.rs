@@ -134,6 +134,7 @@ impl Env for Quadcopter {
     const WGSL: &'static [&'static str] = &[crate::shaders::QUADCOPTER];
     type Params = QuadcopterParams;
     type State = QuadcopterState;
+    const LANE_STEP: bool = true;
 
     fn preset(name: &str) -> Option<QuadcopterParams> {
         match name {
@@ -213,10 +214,14 @@ impl Env for Quadcopter {
     fn step(s: &mut QuadcopterState, action: &[f32], _rng: &mut Rng, p: &QuadcopterParams) -> StepOut {
         match p.mode {
             QuadMode::OneD => {
-                let a = match action[0] as u32 {
-                    0 => 0.0,
-                    1 => p.thrust,
-                    _ => p.reverse_thrust,
+                // Selects on the (checked, whole) action as a float: a `match` on it as an
+                // integer becomes a switch, which keeps the lane step's loop scalar.
+                let a = if action[0] == 0.0 {
+                    0.0
+                } else if action[0] == 1.0 {
+                    p.thrust
+                } else {
+                    p.reverse_thrust
                 };
                 s.vy += (a - p.gravity) * p.dt;
                 s.y += s.vy * p.dt;

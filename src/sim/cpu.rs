@@ -265,7 +265,9 @@ impl<E: Env> Ctx<'_, E> {
     /// instances (in state mode, for an env with [`Env::LANE_STEP`], [`lanes::LANES`] at a
     /// time in vector registers). Pass 2 visits only the finished instances (rare): it keeps
     /// what pass 1 wrote as the final observation, resets, and writes the new episode's first
-    /// one. `HOLDING`: an instance whose action starts with [`HOLD`] is left as it is (reward
+    /// one. On the lane path pass 2 runs block by block, right after each block's pass 1 and
+    /// only for the lanes that block reports finished (its data still in L1; 1.1x on
+    /// CartPole). `HOLDING`: an instance whose action starts with [`HOLD`] is left as it is (reward
     /// 0, not done, its observation or frame stack unchanged).
     #[inline(always)]
     fn step_lanes_mode<const PIXELS: bool, const HOLDING: bool>(&self, mut l: Lanes<'_, E::State>) {
@@ -288,7 +290,7 @@ impl<E: Env> Ctx<'_, E> {
             #[inline(always)]
             || {
                 self.step_each::<PIXELS, HOLDING>(&mut l, blocked);
-                self.finish::<PIXELS>(&mut l);
+                self.finish::<PIXELS>(&mut l, blocked);
             },
         );
     }
@@ -322,7 +324,13 @@ impl<E: Env> Ctx<'_, E> {
                 truncated: &mut l.truncated[b..b + L],
                 obs: &mut l.obs[b * od..(b + L) * od],
             };
-            lanes::step_block::<E>(&c, block);
+            let mut done = lanes::step_block::<E>(&c, block);
+            // The block's finished instances restart here, while its states, meta and
+            // observations are still in L1, rather than in a second pass over the batch.
+            while done != 0 {
+                self.restart::<false>(l, b + done.trailing_zeros() as usize);
+                done &= done - 1;
+            }
         }
     }
 
@@ -369,12 +377,13 @@ impl<E: Env> Ctx<'_, E> {
         }
     }
 
-    /// Pass 2: the finished instances' final observations, then their resets.
+    /// Pass 2 for instances `from..` (the blocks restart theirs in [`Self::step_blocks`]):
+    /// the finished instances' final observations, then their resets.
     #[inline(always)]
-    fn finish<const PIXELS: bool>(&self, l: &mut Lanes<'_, E::State>) {
+    fn finish<const PIXELS: bool>(&self, l: &mut Lanes<'_, E::State>, from: usize) {
         let n = l.states.len();
         let flags = |f: &[u8], k: usize| u64::from_ne_bytes(f[k..k + 8].try_into().unwrap());
-        let mut k = 0;
+        let mut k = from;
         while k < n {
             // Eight instances' flags at a time: most steps finish few episodes.
             if k + 8 <= n && flags(l.terminated, k) | flags(l.truncated, k) == 0 {

@@ -20,13 +20,15 @@
 //! on comparisons. With both in place, on an AVX2 CPU (an AMD EPYC) the lane step runs moon
 //! 2.5-3.1x, lander 2.1-2.3x and cartpole 1.7-2.1x faster than it did compiled scalar
 //! (BENCHMARKS.md, "Machine C").
-//! The opt-in choices below were measured with AVX-512.
+//! Two more things keep AVX2 code scalar: Rust's saturating float-to-integer `as`, which it
+//! converts lane by lane (`math::sin_cos`'s quadrant, an action index), and a `match` on an
+//! integer (a switch); the envs compare the float action and select instead.
 //!
-//! An env opts in with [`Env::LANE_STEP`] where that measured faster (cartpole, moon,
-//! lander). The others keep the one-at-a-time loop: the dino runner's observation searches
-//! its obstacle slots by index and does not vectorise well (0.65x through the lanes), and
-//! the 1-D quadcopter's step touches 2 of its 6 fields, so the transposes cost more than
-//! they save (0.9x).
+//! An env opts in with [`Env::LANE_STEP`] where that measured faster; all of them do now.
+//! The dino runner's observation chooses its two nearest obstacles by selects on their
+//! values rather than by slot index (an index read per lane is a gather), and its rare
+//! obstacle spawn is split off like moon's respawn; the 1-D quadcopter touches 2 of its 6
+//! fields, and still gains 1.3x from the lanes once its action is a select.
 
 use crate::envs::Env;
 use crate::rng::Rng;
@@ -114,9 +116,11 @@ pub struct Block<'a, S> {
 /// Pass 1 of a step (see `sim::cpu`) for one block of `LANES` instances: step each (its
 /// random stream keyed by its meta; [`Env::advance`] in the vector loop, `Env::step` again
 /// for an instance whose rare part is due), advance its meta, write its reward, terminated
-/// and truncated flags and its observation.
+/// and truncated flags and its observation. Returns the lanes that finished an episode
+/// (terminated or truncated), bit `i` for lane `i`: worked out from registers, since reading
+/// the flags back from memory just after their byte stores stalls on store forwarding.
 #[inline(always)]
-pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) {
+pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) -> u32 {
     let words = const {
         let size = std::mem::size_of::<E::State>();
         assert!(size % 4 == 0 && size <= MAX_WORDS * 4 && std::mem::align_of::<E::State>() >= 4);
@@ -160,17 +164,29 @@ pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) {
         reward[i] = out.reward;
         terminated[i] = out.terminated;
     }
+    // A lane whose rare part is due is stepped again below from its state before the step:
+    // those few states are put aside, so that the transpose back is the same for every lane
+    // (a select per field on `due`, 17 fields for the dino, cost more than the copies).
+    let mut before = [MaybeUninit::<E::State>::uninit(); LANES];
+    let any_due = due.iter().any(|&d| d);
+    if any_due {
+        for i in (0..LANES).filter(|&i| due[i]) {
+            before[i].write(b.states[i]);
+        }
+    }
+    let aos: &mut [u32] = bytemuck::cast_slice_mut(&mut b.states[..LANES]);
     for (j, field) in soa.iter().enumerate().take(words) {
         for (i, v) in field.iter().enumerate() {
-            // SAFETY: rows `0..words` were written above. A lane whose rare part is due keeps
-            // its state from before the step.
-            aos[i * words + j] = if due[i] { aos[i * words + j] } else { unsafe { v.assume_init() } };
+            // SAFETY: rows `0..words` were written above.
+            aos[i * words + j] = unsafe { v.assume_init() };
         }
     }
     by_width!(od, OD => scatter::<OD>(&obs, &mut b.obs[..LANES * od]));
     // The lanes whose rare part (a respawn) is due: the whole step again, one at a time.
-    if due.iter().any(|&d| d) {
+    if any_due {
         for i in (0..LANES).filter(|&i| due[i]) {
+            // SAFETY: written above for every lane that is due.
+            b.states[i] = unsafe { before[i].assume_init() };
             let mut rng = Rng::for_episode(c.seed, c.first + i as u32, meta[i].episode, meta[i].t + 1);
             let out = E::step(&mut b.states[i], &b.actions[i * ad..(i + 1) * ad], &mut rng, c.params);
             E::observe(&b.states[i], c.params, &mut b.obs[i * od..(i + 1) * od]);
@@ -180,14 +196,23 @@ pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) {
     let rewards: &mut [f32; LANES] = (&mut b.rewards[..LANES]).try_into().unwrap();
     let term: &mut [u8; LANES] = (&mut b.terminated[..LANES]).try_into().unwrap();
     let trunc: &mut [u8; LANES] = (&mut b.truncated[..LANES]).try_into().unwrap();
+    // The meta fields read first, then written: LLVM then stores them lane by lane without
+    // reading a vector back over stores still in flight (a store-forwarding stall).
+    let (mut t, mut ret) = ([0u32; LANES], [0f32; LANES]);
     for i in 0..LANES {
-        let m = &mut meta[i];
-        m.t += 1;
-        m.ep_return += reward[i];
-        rewards[i] = reward[i];
-        term[i] = terminated[i] as u8;
-        trunc[i] = (m.t >= c.max_steps) as u8;
+        t[i] = meta[i].t + 1;
+        ret[i] = meta[i].ep_return + reward[i];
     }
+    let mut done = 0u32;
+    for i in 0..LANES {
+        (meta[i].t, meta[i].ep_return) = (t[i], ret[i]);
+        rewards[i] = reward[i];
+        let truncated = t[i] >= c.max_steps;
+        term[i] = terminated[i] as u8;
+        trunc[i] = truncated as u8;
+        done |= ((terminated[i] | truncated) as u32) << i;
+    }
+    done
 }
 
 /// The block's actions (`[LANES, N]`) as rows `[MAX_ACTION_DIM][LANES]`, the unused rows zero.
@@ -251,10 +276,9 @@ mod tests {
     use crate::rng::episode_key;
 
     /// For every env (whether or not it opts in): `step_block` on 16 instances equals 16
-    /// scalar steps, state, reward and terminated flag, bit for bit, over 300 steps of
-    /// random actions (respawns and their draws included; finished instances carry on).
-    fn block_equals_scalar<E: Env>() {
-        let p = E::Params::default();
+    /// scalar steps, state, reward, flags and the finished mask, bit for bit, over 300 steps
+    /// of random actions (respawns and their draws included; finished instances carry on).
+    fn block_equals_scalar<E: Env>(p: E::Params) {
         let ad = E::action_space(&p).dim();
         let mut states: Vec<E::State> =
             (0..LANES as u32).map(|i| E::reset(&mut Rng::new(episode_key(9, i, 0), 0), &p)).collect();
@@ -274,7 +298,8 @@ mod tests {
                 }
             }
             let od = E::obs_dim(&p);
-            let c = BlockCtx { params: &p, seed: 9, max_steps: u32::MAX, first: 0, ad, od };
+            // Instances are not restarted here, so from step 37 on every lane is truncated.
+            let c = BlockCtx { params: &p, seed: 9, max_steps: 37, first: 0, ad, od };
             let before = meta.clone();
             let (mut reward, mut terminated, mut truncated) = ([0f32; LANES], [0u8; LANES], [0u8; LANES]);
             let mut obs = vec![0f32; LANES * od];
@@ -287,7 +312,7 @@ mod tests {
                 truncated: &mut truncated,
                 obs: &mut obs,
             };
-            step_block::<E>(&c, b);
+            let done = step_block::<E>(&c, b);
             for i in 0..LANES {
                 let m = before[i];
                 let mut r = Rng::for_episode(9, i as u32, m.episode, m.t + 1);
@@ -300,6 +325,9 @@ mod tests {
                 );
                 assert_eq!(reward[i].to_bits(), out.reward.to_bits(), "{name} lane {i} step {t}: reward");
                 assert_eq!(terminated[i], out.terminated as u8, "{name} lane {i} step {t}: terminated");
+                assert_eq!(truncated[i], (m.t + 1 >= 37) as u8, "{name} lane {i} step {t}: truncated");
+                let finished = out.terminated || m.t + 1 >= 37;
+                assert_eq!(done >> i & 1 != 0, finished, "{name} lane {i} step {t}: the finished mask");
                 assert_eq!(
                     (meta[i].t, meta[i].ep_return),
                     (m.t + 1, m.ep_return + out.reward),
@@ -354,7 +382,15 @@ mod tests {
     #[test]
     fn a_block_steps_as_sixteen_scalar_steps_for_every_env() {
         for info in REGISTRY {
-            crate::with_env!(info.name, E => block_equals_scalar::<E>()).unwrap();
+            crate::with_env!(info.name, E => block_equals_scalar::<E>(Default::default())).unwrap();
         }
+        use crate::envs::{dino, quadcopter};
+        let planar = quadcopter::QuadcopterParams { mode: quadcopter::QuadMode::Planar, ..Default::default() };
+        block_equals_scalar::<quadcopter::Quadcopter>(planar);
+        block_equals_scalar::<quadcopter::Quadcopter>(quadcopter::QuadcopterParams {
+            num_actions: 3,
+            ..Default::default()
+        });
+        block_equals_scalar::<dino::Dino>(dino::DinoParams { rich_obs: true, ..Default::default() });
     }
 }
