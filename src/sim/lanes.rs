@@ -132,11 +132,8 @@ pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) -
     let meta: &mut [Meta; LANES] = (&mut b.meta[..LANES]).try_into().unwrap();
     // Field `j` of lane `i` at `soa[j][i]`; only the state's `words` rows are written and read.
     let mut soa = [[MaybeUninit::<u32>::uninit(); LANES]; MAX_WORDS];
-    for (j, field) in soa.iter_mut().enumerate().take(words) {
-        for (i, v) in field.iter_mut().enumerate() {
-            v.write(aos[i * words + j]);
-        }
-    }
+    // SAFETY: `aos` is `LANES` rows of `words` fields, `soa` at least `words` rows of `LANES`.
+    unsafe { transpose(aos.as_ptr(), words, soa.as_mut_ptr().cast(), LANES, LANES, words) };
     let act = by_width!(ad, AD => gather::<AD>(&b.actions[..LANES * ad]));
     let (mut reward, mut terminated, mut due) = ([0f32; LANES], [false; LANES], [false; LANES]);
     let mut obs = [[0f32; LANES]; MAX_OBS_DIM];
@@ -175,12 +172,8 @@ pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) -
         }
     }
     let aos: &mut [u32] = bytemuck::cast_slice_mut(&mut b.states[..LANES]);
-    for (j, field) in soa.iter().enumerate().take(words) {
-        for (i, v) in field.iter().enumerate() {
-            // SAFETY: rows `0..words` were written above.
-            aos[i * words + j] = unsafe { v.assume_init() };
-        }
-    }
+    // SAFETY: rows `0..words` of `soa` were written above; `aos` holds `LANES * words`.
+    unsafe { transpose(soa.as_ptr().cast(), LANES, aos.as_mut_ptr(), words, words, LANES) };
     by_width!(od, OD => scatter::<OD>(&obs, &mut b.obs[..LANES * od]));
     // The lanes whose rare part (a respawn) is due: the whole step again, one at a time.
     if any_due {
@@ -231,11 +224,58 @@ fn gather<const N: usize>(actions: &[f32]) -> [[f32; LANES]; MAX_ACTION_DIM] {
 /// Rows `[MAX_OBS_DIM][LANES]` back to `[LANES, N]` observations.
 #[inline(always)]
 fn scatter<const N: usize>(obs: &[[f32; LANES]; MAX_OBS_DIM], out: &mut [f32]) {
-    let (rows, _) = out.as_chunks_mut::<N>();
-    for (i, o) in rows.iter_mut().enumerate().take(LANES) {
-        for j in 0..N.min(MAX_OBS_DIM) {
-            o[j] = obs[j][i];
+    let out = &mut out[..LANES * N];
+    // SAFETY: `obs` has `N <= MAX_OBS_DIM` rows of `LANES`, `out` `LANES` rows of `N`.
+    unsafe { transpose(obs.as_ptr().cast(), LANES, out.as_mut_ptr().cast(), N, N.min(MAX_OBS_DIM), LANES) };
+}
+
+/// `dst[c * dst_stride + r] = src[r * src_stride + c]` for `r < rows`, `c < cols`: a
+/// `rows x cols` matrix of 4-byte values transposed, bit for bit. On x86-64, 4 x 4 tiles
+/// through SSE shuffles (LLVM compiles the plain loop to one scalar store per value, about a
+/// quarter of a CartPole step); the rest of the matrix value by value.
+///
+/// # Safety
+/// `src` must be readable and `dst` writable at every index named above.
+#[inline(always)]
+unsafe fn transpose(src: *const u32, src_stride: usize, dst: *mut u32, dst_stride: usize, rows: usize, cols: usize) {
+    let (r4, c4) = if cfg!(target_arch = "x86_64") { (rows / 4 * 4, cols / 4 * 4) } else { (0, 0) };
+    #[cfg(target_arch = "x86_64")]
+    for r in (0..r4).step_by(4) {
+        for c in (0..c4).step_by(4) {
+            // SAFETY: rows r..r + 4 and columns c..c + 4 are inside the matrix.
+            unsafe { tile4(src.add(r * src_stride + c), src_stride, dst.add(c * dst_stride + r), dst_stride) };
         }
+    }
+    for r in 0..rows {
+        for c in if r < r4 { c4 } else { 0 }..cols {
+            // SAFETY: inside the matrix (the caller's contract).
+            unsafe { *dst.add(c * dst_stride + r) = *src.add(r * src_stride + c) };
+        }
+    }
+}
+
+/// One 4 x 4 tile of [`transpose`]: two rounds of SSE unpacks (moves of bits, no arithmetic,
+/// so every value, NaN payloads included, is copied as it is).
+///
+/// # Safety
+/// Four rows of four values must be readable at `src` (rows `src_stride` apart) and
+/// writable at `dst` (rows `dst_stride` apart).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn tile4(src: *const u32, src_stride: usize, dst: *mut u32, dst_stride: usize) {
+    use std::arch::x86_64::{
+        _mm_loadu_ps, _mm_movehl_ps, _mm_movelh_ps, _mm_storeu_ps, _mm_unpackhi_ps, _mm_unpacklo_ps,
+    };
+    let (src, dst) = (src.cast::<f32>(), dst.cast::<f32>());
+    // SAFETY: the caller's contract.
+    unsafe {
+        let [a, b, c, d] = [0, 1, 2, 3].map(|k| _mm_loadu_ps(src.add(k * src_stride)));
+        let (ab_lo, cd_lo) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
+        let (ab_hi, cd_hi) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d));
+        _mm_storeu_ps(dst, _mm_movelh_ps(ab_lo, cd_lo));
+        _mm_storeu_ps(dst.add(dst_stride), _mm_movehl_ps(cd_lo, ab_lo));
+        _mm_storeu_ps(dst.add(2 * dst_stride), _mm_movelh_ps(ab_hi, cd_hi));
+        _mm_storeu_ps(dst.add(3 * dst_stride), _mm_movehl_ps(cd_hi, ab_hi));
     }
 }
 
@@ -377,6 +417,29 @@ mod tests {
             assert_eq!(obs[i * 8..(i + 1) * 8], o, "lane {i}: observation");
         }
         assert_eq!((states[3].hits, states[7].hits, states[0].hits), (1, 1, 0));
+    }
+
+    /// Every shape the lane step uses (16 lanes by 1 to 24 fields, and back), plus odd ones
+    /// whose tiles do not cover the matrix, with NaN payloads: the same bits as the plain loop.
+    #[test]
+    fn transpose_moves_every_value_as_the_plain_loop_does() {
+        let mut rng = Rng::new(3, 0);
+        for rows in 1..=24 {
+            for cols in 1..=24 {
+                let (sr, dr) = (cols + rows % 3, rows + cols % 2);
+                let src: Vec<u32> = (0..rows * sr).map(|_| rng.next_u32() | 0x7f80_0001).collect();
+                let mut dst = vec![0u32; cols * dr];
+                // SAFETY: `src` is `rows` rows of `sr >= cols`, `dst` `cols` rows of `dr >= rows`.
+                unsafe { transpose(src.as_ptr(), sr, dst.as_mut_ptr(), dr, rows, cols) };
+                for r in 0..rows {
+                    for c in 0..cols {
+                        assert_eq!(dst[c * dr + r], src[r * sr + c], "{rows} x {cols}: ({r}, {c})");
+                    }
+                }
+                let padding = (0..cols).flat_map(|c| (rows..dr).map(move |r| c * dr + r));
+                assert!(padding.into_iter().all(|k| dst[k] == 0), "{rows} x {cols}: wrote past a row");
+            }
+        }
     }
 
     #[test]
