@@ -9,8 +9,8 @@
 #
 # Runs CartPole (500k steps), moon (state, 100k steps), the pixel lander (3,000
 # decisions: two updates of its 1,024-decision batch), the dino runner and the 1-D
-# quadcopter (200k steps each) and SAC on the planar quadcopter (4,000 steps, 2,000 of them
-# learning): every env's state step. About 2 minutes on 2 cores. Exits
+# quadcopter (200k steps each), SAC on the planar quadcopter (4,000 steps, 2,000 of them
+# learning) and DQN on CartPole (30,000 steps): every env's state step. About 2 minutes on 2 cores. Exits
 # non-zero, naming the run and the column, where the two differ.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,6 +26,7 @@ runs=(
   "dino configs/ppo_dino.toml ppo.total_timesteps=200000"
   "quadcopter configs/ppo_quadcopter.toml ppo.total_timesteps=200000"
   "quadcopter_planar configs/sac_quadcopter_planar.toml sac.total_timesteps=4000"
+  "dqn_cartpole configs/dqn_cartpole.toml dqn.total_timesteps=30000"
 )
 status=0
 for r in "${runs[@]}"; do

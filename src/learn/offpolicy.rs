@@ -124,7 +124,11 @@ impl Collector {
             for &i in &done {
                 next[i * d..(i + 1) * d].copy_from_slice(self.env.final_obs(i));
             }
-            self.replay.push_state(&self.obs, &next, actions, &out.rewards, &out.terminated);
+            let mut ended = vec![0u8; n];
+            for &i in &done {
+                ended[i] = 1;
+            }
+            self.replay.push_state(&self.obs, &next, actions, &out.rewards, &out.terminated, &ended);
             self.obs.copy_from_slice(&out.obs);
         }
         Ok(())

@@ -18,6 +18,13 @@
 //!
 //! Sampling is uniform over the transitions held, from the caller's seeded RNG.
 //!
+//! n-step returns ([`Replay::set_returns`], Stable-Baselines3's `n_steps`): a sampled
+//! transition's reward is the discounted sum of up to `n` rewards of its episode, from it on,
+//! and its next observation the one after the last of them; the sum stops early where the
+//! episode ended (terminated: no bootstrap; truncated: bootstrap from the final observation)
+//! or at the newest transition held. Each sample carries the discount of its bootstrap,
+//! `gamma^m` for the `m` rewards summed. With `n = 1` this is the one-step transition.
+//!
 //! On a GPU learner the frames are also kept on the device ([`Replay::keep_frames_on`],
 //! `replay_mirror`): each batch step uploads the frames it added, and a minibatch's stacks
 //! are gathered there ([`Replay::minibatch`]); the host ring stays the buffer's record (what
@@ -54,6 +61,8 @@ pub struct Batch {
     pub rewards: Vec<f32>,
     /// 1 where the episode terminated (truncations bootstrap: 0).
     pub terminated: Vec<f32>,
+    /// The discount of the next observation's value: `gamma^m`, `m` the rewards summed.
+    pub discounts: Vec<f32>,
 }
 
 enum Store {
@@ -145,6 +154,8 @@ pub struct Minibatch {
     pub rewards: Vec<f32>,
     /// 1 where the episode terminated (truncations bootstrap: 0).
     pub terminated: Vec<f32>,
+    /// The discount of `next_obs`'s value: `gamma^m`, `m` the rewards summed.
+    pub discounts: Vec<f32>,
 }
 
 /// The buffer.
@@ -158,6 +169,12 @@ pub struct Replay {
     actions: Vec<f32>,
     rewards: Vec<f32>,
     terminated: Vec<u8>,
+    /// 1 where the episode ended at the transition (terminated or truncated), or where the
+    /// run was cut there (a resume starts new episodes): n-step sums stop there.
+    ended: Vec<u8>,
+    /// n-step returns: rewards summed per sample, and their discount.
+    n_steps: usize,
+    gamma: f32,
     store: Store,
 }
 
@@ -213,8 +230,18 @@ impl Replay {
             actions: vec![0.0; slots * n * action_dim],
             rewards: vec![0.0; slots * n],
             terminated: vec![0; slots * n],
+            ended: vec![0; slots * n],
+            n_steps: 1,
+            gamma: 1.0,
             store,
         })
+    }
+
+    /// Sample n-step returns: up to `n_steps` rewards per sample, discounted by `gamma` (the
+    /// learner's). A new buffer sums one reward with discount 1.
+    pub fn set_returns(&mut self, n_steps: usize, gamma: f32) {
+        self.n_steps = n_steps.max(1);
+        self.gamma = gamma;
     }
 
     /// Transitions it holds at most.
@@ -295,20 +322,30 @@ impl Replay {
         }
     }
 
-    fn common(&mut self, actions: &[f32], rewards: &[f32], terminated: &[u8]) -> usize {
+    fn common(&mut self, actions: &[f32], rewards: &[f32], terminated: &[u8], ended: &[u8]) -> usize {
         let (n, ad, slot) = (self.n, self.action_dim, self.pos);
         self.actions[slot * n * ad..(slot + 1) * n * ad].copy_from_slice(actions);
         self.rewards[slot * n..(slot + 1) * n].copy_from_slice(rewards);
         self.terminated[slot * n..(slot + 1) * n].copy_from_slice(terminated);
+        self.ended[slot * n..(slot + 1) * n].copy_from_slice(ended);
         self.pos = (slot + 1) % self.slots;
         self.len = (self.len + 1).min(self.slots);
         slot
     }
 
     /// One batch step of state transitions: `obs` the observations acted on, `next` what
-    /// followed (the final observation where an episode ended), `[n, dim]` each.
-    pub fn push_state(&mut self, obs: &[f32], next: &[f32], actions: &[f32], rewards: &[f32], terminated: &[u8]) {
-        let slot = self.common(actions, rewards, terminated);
+    /// followed (the final observation where an episode ended), `[n, dim]` each; `ended` 1
+    /// where an episode ended (terminated or truncated).
+    pub fn push_state(
+        &mut self,
+        obs: &[f32],
+        next: &[f32],
+        actions: &[f32],
+        rewards: &[f32],
+        terminated: &[u8],
+        ended: &[u8],
+    ) {
+        let slot = self.common(actions, rewards, terminated, ended);
         let n = self.n;
         if let Store::State { dim, obs: o, next: x } = &mut self.store {
             let r = slot * n * *dim..(slot + 1) * n * *dim;
@@ -328,7 +365,11 @@ impl Replay {
         rewards: &[f32],
         terminated: &[u8],
     ) {
-        let slot = self.common(actions, rewards, terminated);
+        let mut ends = vec![0u8; self.n];
+        for (i, _) in finals {
+            ends[*i] = 1;
+        }
+        let slot = self.common(actions, rewards, terminated, &ends);
         let n = self.n;
         let Store::Frames(f) = &mut self.store else { return };
         let newest = |stack: &[u8]| stack[(STACK - 1) * FRAME..STACK * FRAME].to_vec();
@@ -384,35 +425,66 @@ impl Replay {
             .collect()
     }
 
-    /// Transitions `ks`' actions, rewards and terminal flags into `b`.
-    fn fill_scalars(&self, ks: &[usize], b: &mut Batch) {
+    /// Transition `k`'s n-step return: the summed discounted rewards, whether the episode
+    /// terminated within them, the discount of the bootstrap, and the last transition summed
+    /// (whose next observation is the sample's).
+    fn n_step(&self, k: usize) -> (f32, u8, f32, usize) {
+        let (n, slots) = (self.n, self.slots);
+        let (slot, i) = (k / n, k % n);
+        let newest = (self.pos + slots - 1) % slots;
+        // Transitions of this instance after `k` that are held.
+        let ahead = (newest + slots - slot) % slots;
+        let (mut ret, mut discount, mut last) = (0.0f32, 1.0f32, k);
+        for j in 0..self.n_steps.min(ahead + 1) {
+            last = (slot + j) % slots * n + i;
+            ret += discount * self.rewards[last];
+            discount *= self.gamma;
+            if self.terminated[last] == 1 {
+                return (ret, 1, discount, last);
+            }
+            if self.ended[last] == 1 {
+                break;
+            }
+        }
+        (ret, 0, discount, last)
+    }
+
+    /// Transitions `ks`' actions, n-step rewards, terminal flags and discounts into `b`, and
+    /// the transitions whose next observations are the samples'.
+    fn fill_scalars(&self, ks: &[usize], b: &mut Batch) -> Vec<usize> {
         let ad = self.action_dim;
+        let mut ends = Vec::with_capacity(ks.len());
         for &k in ks {
             b.actions.extend_from_slice(&self.actions[k * ad..(k + 1) * ad]);
-            b.rewards.push(self.rewards[k]);
-            b.terminated.push(self.terminated[k] as f32);
+            let (ret, term, discount, last) = self.n_step(k);
+            b.rewards.push(ret);
+            b.terminated.push(term as f32);
+            b.discounts.push(discount);
+            ends.push(last);
         }
+        ends
     }
 
     /// `batch` transitions drawn uniformly from the ones held, on the host.
     pub fn sample(&self, batch: usize, rng: &mut StdRng) -> Batch {
         let ks = self.draw(batch, rng);
         let mut b = Batch::default();
-        self.fill_scalars(&ks, &mut b);
+        let ends = self.fill_scalars(&ks, &mut b);
         let n = self.n;
         match &self.store {
             Store::State { dim, obs, next } => {
-                for &k in &ks {
+                for (&k, &e) in ks.iter().zip(&ends) {
                     b.obs.extend_from_slice(&obs[k * dim..(k + 1) * dim]);
-                    b.next_obs.extend_from_slice(&next[k * dim..(k + 1) * dim]);
+                    b.next_obs.extend_from_slice(&next[e * dim..(e + 1) * dim]);
                 }
             }
             Store::Frames(f) => {
                 b.obs.reserve(ks.len() * PIXEL_OBS);
                 b.next_obs.reserve(ks.len() * PIXEL_OBS);
-                for &k in &ks {
+                for (&k, &e) in ks.iter().zip(&ends) {
                     let (i, last, start) = f.of(k, n);
                     f.stack_into(i, n, last, start, &mut b.obs);
+                    let (i, last, start) = f.of(e, n);
                     f.stack_into(i, n, last + 1, start, &mut b.next_obs);
                 }
             }
@@ -444,14 +516,17 @@ impl Replay {
                 actions: b.actions,
                 rewards: b.rewards,
                 terminated: b.terminated,
+                discounts: b.discounts,
             };
         };
         let ks = self.draw(batch, rng);
+        let mut s = Batch::default();
+        let ends = self.fill_scalars(&ks, &mut s);
         let n = self.n;
         // Rows of every sample's stack, then of every sample's next stack.
         let mut rows = Vec::with_capacity(2 * STACK * ks.len());
-        for next in [0, 1] {
-            for &k in &ks {
+        for (next, from) in [(0, &ks), (1, &ends)] {
+            for &k in from {
                 let (i, last, start) = f.of(k, n);
                 rows.extend(Frames::stack_frames(last + next, start).map(|idx| f.row(i, n, idx)));
             }
@@ -460,14 +535,13 @@ impl Replay {
         let both = mirror.gather(&rows).reshape([2, b, PIXEL_OBS]);
         let obs = both.clone().narrow(0, 0, 1).reshape([b, PIXEL_OBS]);
         let next_obs = both.narrow(0, 1, 1).reshape([b, PIXEL_OBS]);
-        let mut s = Batch::default();
-        self.fill_scalars(&ks, &mut s);
         Minibatch {
             obs: if device.is_autodiff() { obs.autodiff() } else { obs },
             next_obs,
             actions: s.actions,
             rewards: s.rewards,
             terminated: s.terminated,
+            discounts: s.discounts,
         }
     }
 
@@ -478,6 +552,7 @@ impl Replay {
             ("actions".to_string(), f32s(&self.actions)),
             ("rewards".to_string(), f32s(&self.rewards)),
             ("terminated".to_string(), self.terminated.clone()),
+            ("ended".to_string(), self.ended.clone()),
         ];
         let mut state = serde_json::json!({
             "num_envs": self.n, "slots": self.slots, "pos": self.pos, "len": self.len, "action_dim": self.action_dim,
@@ -526,6 +601,12 @@ impl Replay {
         self.actions = floats(part("actions", self.actions.len() * 4)?);
         self.rewards = floats(part("rewards", self.rewards.len() * 4)?);
         self.terminated = part("terminated", self.terminated.len())?.to_vec();
+        // A file of a version that did not keep episode ends: the terminations are the ends
+        // it knows (one-step samples do not read them).
+        self.ended = match s.parts.iter().any(|(k, _)| k == "ended") {
+            true => part("ended", self.ended.len())?.to_vec(),
+            false => self.terminated.clone(),
+        };
         match &mut self.store {
             Store::State { dim, obs, next } => {
                 if get("obs_dim")? != *dim {
@@ -567,6 +648,11 @@ impl Replay {
         }
         self.pos = pos;
         self.len = len;
+        // The run goes on with new episodes: the newest transitions end theirs.
+        if len > 0 {
+            let newest = (pos + slots - 1) % slots;
+            self.ended[newest * n..(newest + 1) * n].fill(1);
+        }
         Ok(())
     }
 }
@@ -575,6 +661,10 @@ impl Replay {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// One instance's transitions in order: (observation, next observation, reward,
+    /// terminated, episode ended).
+    type Seq<O> = Vec<(O, O, f32, u8, u8)>;
 
     /// A fake pixel batch: instance `i`'s frame at time `t` is filled with a byte that
     /// encodes (i, t); episodes end where `ends(i, t)`. Stacks are built as the env builds
@@ -603,6 +693,8 @@ mod tests {
         on_device.begin_pixels(&cat(eps.iter().map(stack_of).collect()));
         // Every (obs, next) pair the batch showed, with its reward.
         let mut truth: Vec<(Vec<u8>, Vec<u8>, f32, u8)> = Vec::new();
+        // Per instance, its transitions in order, with where its episodes ended.
+        let mut seqs: Vec<Seq<Vec<u8>>> = vec![Vec::new(); n];
         for t in 1..40 {
             let mut finals = Vec::new();
             let mut terms = vec![0u8; n];
@@ -618,6 +710,8 @@ mod tests {
                 } else {
                     truth.push((before[i].clone(), stack_of(&eps[i]), rewards[i], 0));
                 }
+                let (o, x, r, d) = truth[truth.len() - 1].clone();
+                seqs[i].push((o, x, r, d, ends(i, t) as u8));
             }
             rb.push_pixels(&cat(eps.iter().map(stack_of).collect()), &finals, &vec![1.0; n], &rewards, &terms);
             on_device.push_pixels(&cat(eps.iter().map(stack_of).collect()), &finals, &vec![1.0; n], &rewards, &terms);
@@ -660,6 +754,28 @@ mod tests {
         // A host buffer's minibatch is its sample, uploaded.
         let m = rb.minibatch(200, &mut StdRng::seed_from_u64(3), &device);
         assert!(floats(m.obs) == b.obs && floats(m.next_obs) == b.next_obs);
+        // 3-step samples: the sums of the episodes' rewards and the stacks after them, on the
+        // host and gathered on the device alike. The last 20 of 39 batch steps are held.
+        rb.set_returns(3, 0.5);
+        on_device.set_returns(3, 0.5);
+        let b3 = rb.sample(200, &mut StdRng::seed_from_u64(4));
+        let mut discounts = std::collections::BTreeSet::new();
+        for j in 0..200 {
+            let (o, x) =
+                (px(&b3.obs[j * PIXEL_OBS..(j + 1) * PIXEL_OBS]), px(&b3.next_obs[j * PIXEL_OBS..(j + 1) * PIXEL_OBS]));
+            let got = (x, b3.rewards[j], b3.terminated[j] as u8, b3.discounts[j]);
+            let ok = (0..n)
+                .flat_map(|i| (19..seqs[i].len()).map(move |t| (i, t)))
+                .filter(|&(i, t)| seqs[i][t].0 == o)
+                .any(|(i, t)| n_step_truth(&seqs[i][19..], t - 19, 3, 0.5) == got);
+            assert!(ok, "sample {j} (reward {}, discount {}) is no 3-step sum the batch showed", got.1, got.3);
+            discounts.insert(b3.discounts[j].to_bits());
+        }
+        assert_eq!(discounts.len(), 3, "sums of 1, 2 and 3 rewards: {discounts:?}");
+        let m = on_device.minibatch(200, &mut StdRng::seed_from_u64(4), &device);
+        assert!(m.rewards == b3.rewards && m.discounts == b3.discounts && m.terminated == b3.terminated);
+        assert!(floats(m.obs) == b3.obs && floats(m.next_obs) == b3.next_obs, "the device's 3-step stacks");
+        rb.set_returns(1, 1.0);
         // A save and restore gives the same samples.
         let state = rb.to_state();
         let mut again = Replay::new("x.buffer_size", 60, n, ObsKind::Pixels, 1).unwrap();
@@ -694,6 +810,7 @@ mod tests {
                 &[t, 1.0, t, 2.0],
                 &[t, t + 0.5],
                 &[0, 1],
+                &[0, 1],
             );
         }
         assert_eq!((rb.len(), rb.capacity()), (8, 8));
@@ -713,5 +830,90 @@ mod tests {
             }
             assert!(a[0] >= 2.0, "only the last 4 steps are held");
         }
+    }
+
+    /// The n-step sample of transition `t` of one instance's transitions in order
+    /// `(obs, next, reward, terminated, ended)`, as the buffer must give it: (next observation,
+    /// summed reward, terminated, discount).
+    fn n_step_truth<O: Clone>(seq: &[(O, O, f32, u8, u8)], t: usize, n: usize, gamma: f32) -> (O, f32, u8, f32) {
+        let (mut ret, mut discount) = (0.0f32, 1.0f32);
+        let end = (t + n).min(seq.len());
+        for (j, (_, next, r, term, ended)) in seq.iter().enumerate().take(end).skip(t) {
+            ret += discount * r;
+            discount *= gamma;
+            if *term == 1 {
+                return (next.clone(), ret, 1, discount);
+            }
+            if *ended == 1 || j + 1 == end {
+                return (next.clone(), ret, 0, discount);
+            }
+        }
+        unreachable!("t = {t} past the sequence")
+    }
+
+    /// State transitions of two instances (episodes of 4 and 5 steps, ending alternately
+    /// terminated and truncated), sampled with 3-step returns: every sample is its
+    /// transition's sum, stopped where the episode ended or the held transitions end; a resume
+    /// cuts the sums at the transitions it restored.
+    #[test]
+    fn n_step_samples_sum_their_episodes_rewards_and_stop_at_its_end() {
+        let (n, gamma, steps) = (2, 0.5f32, 3);
+        let mut seqs: Vec<Seq<Vec<f32>>> = vec![Vec::new(); n];
+        let mut rb = Replay::new("x", 24, n, ObsKind::State(1), 1).unwrap();
+        rb.set_returns(steps, gamma);
+        let mut obs: Vec<f32> = (0..n).map(|i| (i * 1000) as f32).collect();
+        let push = |rb: &mut Replay, seqs: &mut Vec<Seq<Vec<f32>>>, obs: &mut Vec<f32>, t: usize, ends: bool| {
+            let (mut next, mut after, mut rewards, mut terms, mut ended) =
+                (vec![0.0; n], vec![0.0; n], vec![], vec![], vec![]);
+            for i in 0..n {
+                let end = ends && (t + 2 * i) % (4 + i) == 3;
+                let term = (end && t.is_multiple_of(2)) as u8;
+                next[i] = obs[i] + 1.0;
+                // A reset observation no final one equals.
+                after[i] = if end { (i * 1000 + 500 + t) as f32 + 0.5 } else { next[i] };
+                rewards.push((t * 10 + i) as f32);
+                terms.push(term);
+                ended.push(end as u8);
+                seqs[i].push((vec![obs[i]], vec![next[i]], rewards[i], term, end as u8));
+            }
+            rb.push_state(obs, &next, &vec![0.0; n], &rewards, &terms, &ended);
+            *obs = after;
+        };
+        for t in 0..30 {
+            push(&mut rb, &mut seqs, &mut obs, t, true);
+        }
+        // 12 slots: the last 12 batch steps are held.
+        let check = |rb: &Replay, seqs: &[Seq<Vec<f32>>], from: usize| {
+            let b = rb.sample(300, &mut StdRng::seed_from_u64(5));
+            let mut discounts = std::collections::BTreeSet::new();
+            for j in 0..300 {
+                let (i, t) = (0..n)
+                    .flat_map(|i| (from..seqs[i].len()).map(move |t| (i, t)))
+                    .find(|&(i, t)| seqs[i][t].0[0] == b.obs[j])
+                    .unwrap_or_else(|| panic!("sample {j}: no held transition observes {}", b.obs[j]));
+                let (next, ret, term, discount) = n_step_truth(&seqs[i][from..], t - from, steps, gamma);
+                assert_eq!(
+                    (b.next_obs[j], b.rewards[j], b.terminated[j], b.discounts[j]),
+                    (next[0], ret, term as f32, discount),
+                    "sample {j}: instance {i}, step {t}"
+                );
+                discounts.insert(discount.to_bits());
+            }
+            // Sums of 1, 2 and 3 rewards were all drawn.
+            assert_eq!(discounts.len(), 3, "{discounts:?}");
+        };
+        check(&rb, &seqs, 18);
+        // A resumed run starts new episodes: the restored newest transitions end their sums.
+        let mut again = Replay::new("x", 24, n, ObsKind::State(1), 1).unwrap();
+        again.set_returns(steps, gamma);
+        again.restore(&rb.to_state(), std::path::Path::new("replay.bin")).unwrap();
+        for s in seqs.iter_mut() {
+            s.last_mut().unwrap().4 = 1;
+        }
+        let mut obs: Vec<f32> = (0..n).map(|i| (i * 1000 + 900) as f32).collect();
+        for t in 30..33 {
+            push(&mut again, &mut seqs, &mut obs, t, false);
+        }
+        check(&again, &seqs, 21);
     }
 }

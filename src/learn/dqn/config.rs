@@ -47,6 +47,10 @@ pub struct DqnConfig {
     pub gradient_steps: usize,
     /// Double DQN: the online network picks the next action, the target network values it.
     pub double_q: bool,
+    /// n-step returns (Stable-Baselines3's `n_steps`): the target sums up to this many rewards
+    /// of the episode and bootstraps `gamma^n` from the observation after them (1: CleanRL's
+    /// one-step target).
+    pub n_steps: usize,
     pub loss: TdLoss,
     /// Hidden widths of the Q-network (state observations).
     pub hidden: Vec<usize>,
@@ -74,6 +78,7 @@ impl Default for DqnConfig {
             train_frequency: 10,
             gradient_steps: 1,
             double_q: false,
+            n_steps: 1,
             loss: TdLoss::Mse,
             hidden: vec![120, 84],
             cnn: CnnArch::Nature,
@@ -108,6 +113,7 @@ impl DqnConfig {
         for (f, v) in [
             ("train_frequency", self.train_frequency as u64),
             ("target_network_frequency", self.target_network_frequency),
+            ("n_steps", self.n_steps as u64),
         ] {
             if v == 0 {
                 return bad(f, "0; expected >= 1".into());
@@ -129,5 +135,18 @@ impl DqnConfig {
             return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn n_steps_of_zero_is_refused_naming_the_field() {
+        let c = DqnConfig { n_steps: 0, ..DqnConfig::default() };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("dqn.n_steps") && e.contains(">= 1"), "{e}");
+        assert!(DqnConfig { n_steps: 3, ..DqnConfig::default() }.validate().is_ok());
     }
 }

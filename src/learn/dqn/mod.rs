@@ -3,7 +3,8 @@
 //! batch step), and every `train_frequency` batch steps `gradient_steps` minibatch updates
 //! regress `Q(s, a)` on `r + gamma * max_a' Q_target(s', a')` (not bootstrapped where the
 //! episode terminated; a truncated one bootstraps from its final observation). Options: Double
-//! DQN (`double_q`), Huber loss, soft target updates (`tau < 1`).
+//! DQN (`double_q`), Huber loss, soft target updates (`tau < 1`), n-step returns (`n_steps`:
+//! `r + gamma r' + ... + gamma^n max_a' Q_target(s_n, a')`, summed by the replay buffer).
 //!
 //! One iteration is `ceil(1000 / num_envs)` batch steps, one `metrics.csv` row.
 
@@ -153,7 +154,8 @@ impl Dqn {
         let od = obs_len(env.as_ref());
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
         let q = seeded(cfg.run.seed, device, |d| QNetwork::new(env.obs_dim(), &c.hidden, actions, pixels, d));
-        let col = Collector::for_learner(env, "dqn.buffer_size", c.buffer_size, device, cfg.run.replay_on_device)?;
+        let mut col = Collector::for_learner(env, "dqn.buffer_size", c.buffer_size, device, cfg.run.replay_on_device)?;
+        col.replay.set_returns(c.n_steps, c.gamma);
         let mut dqn = Self {
             cfg: c.clone(),
             device: device.clone(),
@@ -195,7 +197,8 @@ impl Dqn {
         }
         .reshape([b]);
         let not_done = tensor1(batch.terminated, d).inner().neg().add_scalar(1.0);
-        let y = tensor1(batch.rewards, d).inner() + next_value * not_done.mul_scalar(c.gamma);
+        let discount = not_done * tensor1(batch.discounts, d).inner();
+        let y = tensor1(batch.rewards, d).inner() + next_value * discount;
         let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, k as i64 - 1)).collect();
         let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), d);
         let old = self.q.forward(batch.obs).gather(1, idx).reshape([b]);
