@@ -24,6 +24,7 @@
 //! `ARCHITECTURE.md`). The
 //! device is chosen by the caller (the binary): library code never picks one.
 
+pub mod augment;
 pub mod checkpoint;
 pub mod config;
 pub mod device;

@@ -51,6 +51,9 @@ pub struct DqnConfig {
     /// of the episode and bootstraps `gamma^n` from the observation after them (1: CleanRL's
     /// one-step target).
     pub n_steps: usize,
+    /// Pixels: DrQ's random shift of every sampled stack by up to this many pixels (0: off,
+    /// CleanRL's `dqn_atari.py`; DrQ used 4 on 84x84). See `learn::augment`.
+    pub random_shift: usize,
     pub loss: TdLoss,
     /// Hidden widths of the Q-network (state observations).
     pub hidden: Vec<usize>,
@@ -79,6 +82,7 @@ impl Default for DqnConfig {
             gradient_steps: 1,
             double_q: false,
             n_steps: 1,
+            random_shift: 0,
             loss: TdLoss::Mse,
             hidden: vec![120, 84],
             cnn: CnnArch::Nature,
@@ -131,6 +135,10 @@ impl DqnConfig {
                 return bad(f, format!("{v}; expected a value in [0, 1]"));
             }
         }
+        if self.random_shift > crate::learn::augment::MAX_SHIFT {
+            let most = crate::learn::augment::MAX_SHIFT;
+            return bad("random_shift", format!("{}; expected pixels in 0..={most}", self.random_shift));
+        }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
             return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
         }
@@ -143,10 +151,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn n_steps_of_zero_is_refused_naming_the_field() {
+    fn n_steps_of_zero_and_a_shift_past_a_quarter_frame_are_refused_naming_the_field() {
         let c = DqnConfig { n_steps: 0, ..DqnConfig::default() };
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("dqn.n_steps") && e.contains(">= 1"), "{e}");
         assert!(DqnConfig { n_steps: 3, ..DqnConfig::default() }.validate().is_ok());
+        let e = DqnConfig { random_shift: 17, ..DqnConfig::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("dqn.random_shift") && e.contains("0..=16"), "{e}");
+        assert!(DqnConfig { random_shift: 16, ..DqnConfig::default() }.validate().is_ok());
     }
 }

@@ -4,7 +4,8 @@
 //! regress `Q(s, a)` on `r + gamma * max_a' Q_target(s', a')` (not bootstrapped where the
 //! episode terminated; a truncated one bootstraps from its final observation). Options: Double
 //! DQN (`double_q`), Huber loss, soft target updates (`tau < 1`), n-step returns (`n_steps`:
-//! `r + gamma r' + ... + gamma^n max_a' Q_target(s_n, a')`, summed by the replay buffer).
+//! `r + gamma r' + ... + gamma^n max_a' Q_target(s_n, a')`, summed by the replay buffer),
+//! DrQ's random shift of the sampled pixel stacks (`random_shift`, `learn::augment`).
 //!
 //! One iteration is `ceil(1000 / num_envs)` batch steps, one `metrics.csv` row.
 
@@ -15,6 +16,7 @@ pub use config::{DqnConfig, TdLoss};
 use crate::envs::ActionSpace;
 use crate::envs::ObsMode;
 use crate::error::{Error, Result};
+use crate::learn::augment;
 use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::TrainConfig;
 use crate::learn::dist::Sampling;
@@ -153,6 +155,15 @@ impl Dqn {
         };
         let od = obs_len(env.as_ref());
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
+        if pixels.is_none() && c.random_shift > 0 {
+            return Err(Error::invalid(
+                "dqn.random_shift",
+                format!(
+                    "{}; it shifts pixel stacks, and {}'s observations are states (env.obs = \"pixels\", or 0)",
+                    c.random_shift, cfg.env.env
+                ),
+            ));
+        }
         let q = seeded(cfg.run.seed, device, |d| QNetwork::new(env.obs_dim(), &c.hidden, actions, pixels, d));
         let mut col = Collector::for_learner(env, "dqn.buffer_size", c.buffer_size, device, cfg.run.replay_on_device)?;
         col.replay.set_returns(c.n_steps, c.gamma);
@@ -187,7 +198,8 @@ impl Dqn {
         let (c, d) = (&self.cfg, &self.device);
         let (b, k) = (c.batch_size, self.actions);
         let batch = self.col.replay.minibatch(b, rng, d);
-        let next = batch.next_obs;
+        let obs = augment::random_shift(batch.obs, c.random_shift, rng);
+        let next = augment::random_shift(batch.next_obs, c.random_shift, rng);
         let target_q = self.target.forward(next.clone()); // [b, k]
         let next_value = if c.double_q {
             let pick = self.q.valid().forward(next).argmax(1); // [b, 1]
@@ -201,7 +213,7 @@ impl Dqn {
         let y = tensor1(batch.rewards, d).inner() + next_value * discount;
         let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, k as i64 - 1)).collect();
         let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), d);
-        let old = self.q.forward(batch.obs).gather(1, idx).reshape([b]);
+        let old = self.q.forward(obs).gather(1, idx).reshape([b]);
         let err = old.clone() - y;
         let loss = match c.loss {
             TdLoss::Mse => err.powf_scalar(2.0).mean(),
