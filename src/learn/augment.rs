@@ -5,16 +5,15 @@
 //! observations are shifted independently; acting and evaluation see the frames as they are.
 //!
 //! One gather of the flat `[b, 4 * 64 * 64]` tensor on its own device, so a minibatch
-//! gathered on a GPU learner's device stays there.
+//! gathered on a GPU learner's device stays there; its indices are built on the host and
+//! uploaded (`b * 16384` of them per call).
 
 use super::nets::PIXEL_OBS;
 use burn::prelude::*;
 use rand::RngExt;
 use rand::rngs::StdRng;
 
-/// Frames per stack, and the side of a frame.
-const STACK: usize = 4;
-const SIDE: usize = 64;
+use crate::render::{FRAME_SIDE as SIDE, STACK};
 
 /// The largest `pad` a config may ask for: a quarter of the frame.
 pub const MAX_SHIFT: usize = SIDE / 4;
