@@ -2,6 +2,7 @@
 //! `[4, 64, 64]` pixel stacks, both with CleanRL's orthogonal initialisation (gain sqrt 2
 //! for hidden layers, 0.01 for the policy head, 1 for the value head; biases 0).
 
+use crate::render::{FRAME_PIXELS, STACK};
 use burn::module::Param;
 use burn::nn::{Initializer, Linear};
 use burn::prelude::*;
@@ -324,7 +325,7 @@ pub struct ActorCritic {
 }
 
 /// Floats in one flattened `[4, 64, 64]` pixel observation.
-pub const PIXEL_OBS: usize = 4 * 64 * 64;
+pub const PIXEL_OBS: usize = STACK * FRAME_PIXELS;
 
 impl ActorCritic {
     /// `outputs`: logits (discrete) or means (continuous). `pixels`: take `[4, 64, 64]`

@@ -34,13 +34,10 @@ use super::checkpoint::LearnerState;
 use super::nets::PIXEL_OBS;
 use super::replay_mirror::FrameMirror;
 use crate::error::{Error, Result};
+use crate::render::{FRAME_PIXELS as FRAME, STACK};
 use burn::prelude::*;
 use rand::RngExt;
 use rand::rngs::StdRng;
-
-/// Frames per observation stack, and bytes per frame.
-const STACK: usize = 4;
-const FRAME: usize = PIXEL_OBS / STACK;
 
 /// What the observations are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
