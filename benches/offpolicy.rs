@@ -1,8 +1,9 @@
 //! Gradient updates per second of SAC on burn's CPU backend (flex), from a filled replay
 //! buffer: the continuous update of Stable-Baselines3's SAC benchmark (batch 256, 256x256
 //! MLPs, twin critics + actor + alpha every update) on the planar quadcopter's 6 floats, and
-//! one discrete-SAC update on pixels (Nature-CNN torsos for the actor and both critics,
-//! batch 64). Run: `cargo bench --bench offpolicy`.
+//! one discrete-SAC update on pixels (batch 64; Nature-CNN torsos for the actor and both
+//! critics, and one torso the critics share and the actor reads). Run:
+//! `cargo bench --bench offpolicy`.
 
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -37,6 +38,13 @@ fn sac(c: &mut Criterion) {
          policy_frequency = 1\n",
     );
     g.bench_function("discrete_pixel_update/batch64_nature", |b| b.iter(|| pixels.update(&mut rng)));
+    drop(pixels);
+    let mut shared = filled(
+        "[env]\nenv = \"pixel_lander\"\nobs = \"pixels\"\naction_repeat = 4\n[env.params]\naction_mode = \"discrete\"\n\
+         [sac]\nnum_envs = 16\nbuffer_size = 4000\nlearning_starts = 1000000000\ntotal_timesteps = 2000000000\nbatch_size = 64\n\
+         policy_frequency = 1\nencoder = \"shared\"\n",
+    );
+    g.bench_function("discrete_pixel_update/batch64_nature_shared", |b| b.iter(|| shared.update(&mut rng)));
     g.finish();
 }
 

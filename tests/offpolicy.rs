@@ -253,25 +253,28 @@ fn the_same_seed_gives_the_same_off_policy_run() {
     assert_ne!(a, run(5), "another seed, other metrics");
 }
 
-/// Discrete SAC and DQN on pixels (Nature-CNN torsos): a few updates, finite losses.
+/// Discrete SAC (a torso per network, and one shared) and DQN on pixels (Nature-CNN torsos):
+/// a few updates, finite losses; the shared-torso SAC resumes acting as it did.
 #[test]
 fn pixel_sac_and_dqn_update_their_cnns() {
+    let sac = |encoder: &'static str| {
+        vec![
+            "sac.num_envs=4",
+            "sac.total_timesteps=1000",
+            "sac.learning_starts=200",
+            "sac.batch_size=16",
+            "sac.buffer_size=400",
+            "sac.gradient_steps=1",
+            "sac.train_freq=25",
+            encoder,
+        ]
+    };
     for (name, sets) in [
-        (
-            "sac",
-            [
-                "sac.num_envs=4",
-                "sac.total_timesteps=1000",
-                "sac.learning_starts=200",
-                "sac.batch_size=16",
-                "sac.buffer_size=400",
-                "sac.gradient_steps=1",
-                "sac.train_freq=25",
-            ],
-        ),
+        ("sac", sac("sac.encoder=\"separate\"")),
+        ("sac", sac("sac.encoder=\"shared\"")),
         (
             "dqn",
-            [
+            vec![
                 "dqn.num_envs=4",
                 "dqn.total_timesteps=1000",
                 "dqn.learning_starts=200",
@@ -295,6 +298,15 @@ fn pixel_sac_and_dqn_update_their_cnns() {
         assert!(loss.is_finite() && loss > 0.0, "{name}: {key} = {loss}");
         let report = evaluate(t.policy().as_ref(), &cfg, &SimBackend::cpu(), 2, true).unwrap();
         assert_eq!(report.mean_length, 30.0);
+        let shared = t.notes().iter().any(|l| l.contains("shared by the critics"));
+        assert_eq!(shared, sets.contains(&"sac.encoder=\"shared\""), "{:?}", t.notes());
+        if shared {
+            save_checkpoint(t.as_ref(), &cfg, &run).unwrap();
+            let resumed = open_trainer(&cfg, &run, &device(), &SimBackend::cpu(), true).unwrap();
+            let obs: Vec<f32> = (0..2 * 4 * 64 * 64).map(|i| (i * 37 % 256) as f32).collect();
+            let acts = |t: &dyn Trainer| t.policy().act(&obs, 2, Sampling::Mode).unwrap();
+            assert_eq!(acts(resumed.as_ref()), acts(t.as_ref()), "the resumed shared-torso actor acts the same");
+        }
         std::fs::remove_dir_all(&dir).ok();
     }
 }
@@ -326,4 +338,7 @@ fn off_policy_config_errors_name_the_key() {
     assert!(e.contains("discrete") && e.contains("Box"), "{e}");
     let e = load("sac_pixel_lander.toml", &["env.params.action_mode=\"continuous\""]);
     assert!(e.contains("discrete"), "{e}");
+    // A shared torso needs pixels.
+    let e = load("sac_cartpole_discrete.toml", &["sac.encoder=\"shared\""]);
+    assert!(e.contains("sac.encoder") && e.contains("separate"), "{e}");
 }

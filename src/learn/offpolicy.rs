@@ -301,7 +301,7 @@ pub fn run_iteration<L: OffPolicy>(l: &mut L) -> Result<(u64, f64)> {
 }
 
 /// Every float parameter of a module, flattened and without autodiff, in visiting order.
-fn params<M: Module>(m: &M) -> Vec<Tensor<1>> {
+pub(crate) fn params<M: Module>(m: &M) -> Vec<Tensor<1>> {
     struct Collect(Vec<Tensor<1>>);
     impl ModuleVisitor for Collect {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {

@@ -6,6 +6,20 @@ use crate::error::{Error, Result};
 use crate::learn::nets::CnnArch;
 use serde::{Deserialize, Serialize};
 
+/// Which networks own a pixel torso.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Encoder {
+    /// One for the actor and one per critic, as `sac_atari.py`: the actor's torso learns only
+    /// from the policy loss.
+    #[default]
+    Separate,
+    /// One torso under both critics' heads, trained by their loss; the actor's head reads its
+    /// features without passing gradients back (DrQ's and SAC-AE's layout). Each update runs
+    /// the torso about 6 times in forward-pass units instead of about 14.
+    Shared,
+}
+
 /// SAC hyperparameters; defaults are CleanRL's `sac_continuous_action.py`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -46,9 +60,10 @@ pub struct SacConfig {
     pub target_entropy_scale: f64,
     /// Hidden widths of the actor and critic MLPs (state observations).
     pub hidden: Vec<usize>,
-    /// Pixel observations: the convolutional torso, one for the actor and one per critic
-    /// (`sac_atari.py`).
+    /// Pixel observations: the convolutional torso.
     pub cnn: CnnArch,
+    /// Pixel observations: how many torsos (see [`Encoder`]).
+    pub encoder: Encoder,
     /// Adam's epsilon (PyTorch's 1e-8; `sac_atari.py` uses 1e-4).
     pub adam_eps: f64,
 }
@@ -74,6 +89,7 @@ impl Default for SacConfig {
             target_entropy_scale: 0.89,
             hidden: vec![256, 256],
             cnn: CnnArch::Nature,
+            encoder: Encoder::Separate,
             adam_eps: 1e-8,
         }
     }

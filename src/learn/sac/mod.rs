@@ -8,7 +8,8 @@
 //! - **discrete** (Christodoulou 2019, CleanRL's `sac_atari.py`): a categorical actor, critics
 //!   that output every action's Q, expectations over the policy's probabilities in the target,
 //!   the actor loss and the alpha loss, target entropy `target_entropy_scale * ln |A|`; on
-//!   pixels the actor and each critic have their own CNN torso.
+//!   pixels the actor and each critic have their own CNN torso, or with `encoder = "shared"`
+//!   the critics share one that the actor reads, detached (DrQ's layout).
 //!
 //! Transitions come from [`Collector`] (uniform random actions for `learning_starts`);
 //! `gradient_steps` updates run every `train_freq` batch steps. A truncated episode
@@ -19,7 +20,7 @@
 
 pub mod config;
 
-pub use config::SacConfig;
+pub use config::{Encoder, SacConfig};
 
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
@@ -59,6 +60,11 @@ impl Net {
         }
     }
 
+    /// A head on a shared torso's features, as a pixel network's own head.
+    fn head(d_out: usize, device: &Device) -> Self {
+        Self { cnn: None, mlp: Mlp::relu(CNN_FEATURES, &[], d_out, device) }
+    }
+
     fn forward(&self, obs: Tensor<2>, action: Option<Tensor<2>>) -> Tensor<2> {
         let x = match &self.cnn {
             Some(c) => c.forward(obs),
@@ -72,11 +78,30 @@ impl Net {
     }
 }
 
-/// The twin critics.
+/// The twin critics, and with `encoder = "shared"` the pixel torso under both heads.
 #[derive(Module, Debug)]
 pub struct Critics {
     pub qf1: Net,
     pub qf2: Net,
+    pub torso: Option<Cnn>,
+}
+
+impl Critics {
+    /// What the heads read: the shared torso's features, or the observations.
+    fn features(&self, obs: Tensor<2>) -> Tensor<2> {
+        match &self.torso {
+            Some(t) => t.forward(obs),
+            None => obs,
+        }
+    }
+
+    /// The network that acts: the actor, or on a shared torso the torso and the actor's head.
+    fn acting(&self, actor: &Net) -> Net {
+        match &self.torso {
+            Some(t) => Net { cnn: Some(t.clone()), mlp: actor.mlp.clone() },
+            None => actor.clone(),
+        }
+    }
 }
 
 /// `log alpha`, learned with `autotune`.
@@ -180,6 +205,15 @@ impl Sac {
         let env_seed = (cfg.run.seed as u32).wrapping_add(counters.iteration as u32);
         let env = sim.make(&cfg.env, c.num_envs, env_seed)?;
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
+        if pixels.is_none() && c.encoder == Encoder::Shared {
+            return Err(Error::invalid(
+                "sac.encoder",
+                format!(
+                    "\"shared\" shares a pixel torso, and {}'s observations are state vectors here; expected \"separate\" (or env.obs = \"pixels\")",
+                    cfg.env.env
+                ),
+            ));
+        }
         let (kind, target_entropy) = match env.action_space() {
             ActionSpace::Discrete(k) => {
                 (Kind::Discrete(*k as usize), (c.target_entropy_scale * (*k as f64).ln()) as f32)
@@ -203,10 +237,16 @@ impl Sac {
                 Kind::Continuous(tg) => (2 * tg.action_dim(), obs_dim + tg.action_dim(), 1),
                 Kind::Discrete(k) => (*k, obs_dim, *k),
             };
+            if let (Some(arch), Encoder::Shared) = (pixels, c.encoder) {
+                let torso = Some(Cnn::new(arch, d));
+                let critics = Critics { qf1: Net::head(q_out, d), qf2: Net::head(q_out, d), torso };
+                return Nets { actor: Net::head(actor_out, d), critics };
+            }
             let actor = Net::new(obs_dim, &c.hidden, actor_out, pixels, d);
             let critics = Critics {
                 qf1: Net::new(q_in, &c.hidden, q_out, pixels, d),
                 qf2: Net::new(q_in, &c.hidden, q_out, pixels, d),
+                torso: None,
             };
             Nets { actor, critics }
         });
@@ -217,7 +257,7 @@ impl Sac {
             cfg: c.clone(),
             device: device.clone(),
             target: critics.valid(),
-            infer: ActorInfer::new(&actor),
+            infer: ActorInfer::new(&critics.acting(&actor)),
             actor,
             critics,
             log_alpha,
@@ -245,7 +285,7 @@ impl Sac {
             sac.actor_optim = optim(sac.actor_optim.clone(), "actor_optim")?;
             sac.q_optim = optim(sac.q_optim.clone(), "q_optim")?;
             sac.alpha_optim = optim(sac.alpha_optim.clone(), "alpha_optim")?;
-            sac.infer = ActorInfer::new(&sac.actor);
+            sac.infer = ActorInfer::new(&sac.critics.acting(&sac.actor));
         }
         if let Some(path) = replay {
             sac.col.restore_later(path);
@@ -296,15 +336,22 @@ impl Sac {
                 (q1, q2, y)
             }
             Kind::Discrete(k) => {
-                let logits = actor_now.forward(next.clone(), None);
+                // On a shared torso the actor reads the current critics' features of `next`.
+                let actor_in = match &self.critics.torso {
+                    Some(t) => t.valid().forward(next.clone()),
+                    None => next.clone(),
+                };
+                let logits = actor_now.forward(actor_in, None);
                 let (p, logp) = (softmax(logits.clone(), 1), log_softmax(logits, 1));
-                let t = self.target.qf1.forward(next.clone(), None).min_pair(self.target.qf2.forward(next, None));
+                let tf = self.target.features(next);
+                let t = self.target.qf1.forward(tf.clone(), None).min_pair(self.target.qf2.forward(tf, None));
                 let v = (p * (t - logp.mul_scalar(alpha))).sum_dim(1).reshape([b]);
                 let y = rewards + not_done * v.mul_scalar(c.gamma);
                 let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, *k as i64 - 1)).collect();
                 let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), &dev);
-                let q1 = self.critics.qf1.forward(obs.clone(), None).gather(1, idx.clone()).reshape([b]);
-                let q2 = self.critics.qf2.forward(obs.clone(), None).gather(1, idx).reshape([b]);
+                let f = self.critics.features(obs.clone());
+                let q1 = self.critics.qf1.forward(f.clone(), None).gather(1, idx.clone()).reshape([b]);
+                let q2 = self.critics.qf2.forward(f, None).gather(1, idx).reshape([b]);
                 (q1, q2, y)
             }
         };
@@ -334,7 +381,10 @@ impl Sac {
         let c = &self.cfg;
         let b = obs.dims()[0];
         let critics = self.critics.clone().no_grad();
-        let out = self.actor.forward(obs.clone(), None);
+        // On a shared torso the (just updated) critics' features, detached, feed both the
+        // actor's head and the critics' heads; otherwise both read the observations.
+        let x = critics.features(obs.clone()).detach();
+        let out = self.actor.forward(if critics.torso.is_some() { x.clone() } else { obs.clone() }, None);
         // (actor loss, the log-probability term alpha's loss needs: [b] or, discrete, [b, k]
         // with the probabilities weighting it)
         let (actor_loss, logp, probs) = match &self.kind {
@@ -350,8 +400,7 @@ impl Sac {
             }
             Kind::Discrete(_) => {
                 let (p, logp) = (softmax(out.clone(), 1), log_softmax(out, 1));
-                let q =
-                    critics.qf1.forward(obs.clone(), None).min_pair(critics.qf2.forward(obs.clone(), None)).detach();
+                let q = critics.qf1.forward(x.clone(), None).min_pair(critics.qf2.forward(x, None)).detach();
                 let loss = (p.clone() * (logp.clone().mul_scalar(alpha) - q)).sum_dim(1).mean();
                 (loss, logp.detach(), Some(p.detach()))
             }
@@ -428,7 +477,7 @@ impl OffPolicy for Sac {
     }
 
     fn refresh(&mut self) {
-        self.infer = ActorInfer::new(&self.actor);
+        self.infer = ActorInfer::new(&self.critics.acting(&self.actor));
     }
 }
 
@@ -502,7 +551,7 @@ impl Trainer for Sac {
 
     fn policy(&self) -> Box<dyn Policy + '_> {
         Box::new(SacPolicy {
-            infer: ActorInfer::new(&self.actor),
+            infer: ActorInfer::new(&self.critics.acting(&self.actor)),
             kind: self.kind.clone(),
             od: self.od,
             device: self.device.clone(),
@@ -512,8 +561,63 @@ impl Trainer for Sac {
     fn notes(&self) -> Vec<String> {
         let what = match &self.kind {
             Kind::Continuous(_) => format!("continuous actions, target entropy {:.2}", self.target_entropy),
-            Kind::Discrete(k) => format!("discrete actions ({k}), target entropy {:.3}", self.target_entropy),
+            Kind::Discrete(k) => format!(
+                "discrete actions ({k}), target entropy {:.3}{}",
+                self.target_entropy,
+                if self.critics.torso.is_some() {
+                    ", one pixel torso shared by the critics and read by the actor"
+                } else {
+                    ""
+                }
+            ),
         };
         vec![format!("sac: {what}"), self.col.replay.describe()]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::offpolicy::params;
+    use rand::SeedableRng;
+
+    fn floats(m: &impl Module) -> Vec<f32> {
+        params(m).into_iter().flat_map(|t| t.into_data().try_to_vec::<f32>().unwrap()).collect()
+    }
+
+    /// On a shared torso the critics' loss trains the torso and the actor's loss reaches only
+    /// the actor's head; the acting network is that torso and head.
+    #[test]
+    fn a_shared_torso_learns_from_the_critics_only() {
+        let cfg = TrainConfig::from_toml(
+            "[env]\nenv = \"pixel_lander\"\nobs = \"pixels\"\naction_repeat = 4\n[env.params]\naction_mode = \"discrete\"\n\
+             [sac]\nnum_envs = 4\nbuffer_size = 400\nlearning_starts = 1000000\ntotal_timesteps = 100000000\n\
+             batch_size = 8\nencoder = \"shared\"\n",
+            &[],
+        )
+        .unwrap();
+        let mut sac = Sac::open(&cfg, &SimBackend::cpu(), &Device::flex().autodiff(), None, None).unwrap();
+        assert!(sac.actor.cnn.is_none() && sac.critics.qf1.cnn.is_none() && sac.critics.torso.is_some());
+        while sac.replay_len() < 64 {
+            sac.iterate().unwrap();
+        }
+        let mut rng = StdRng::seed_from_u64(3);
+        let torso = |s: &Sac| floats(s.critics.torso.as_ref().unwrap());
+        let (t0, h0) = (torso(&sac), floats(&sac.actor));
+        let obs = sac.col.replay.minibatch(8, &mut rng, &sac.device).obs;
+        sac.actor_step(&obs, sac.alpha(), &mut rng);
+        assert_eq!(torso(&sac), t0, "the actor's step leaves the torso");
+        assert_ne!(floats(&sac.actor), h0, "and moves the actor's head");
+        sac.update(&mut rng);
+        assert_ne!(torso(&sac), t0, "a critic update moves the torso");
+        // Acting reads the torso the critics train: after `refresh`, the host copy's logits
+        // are the burn torso and head's.
+        sac.refresh();
+        let x: Vec<f32> = (0..2 * crate::learn::nets::PIXEL_OBS).map(|i| (i * 37 % 256) as f32).collect();
+        let host = sac.infer.forward(&x, 2, sac.od, &sac.device);
+        let feats = sac.critics.torso.as_ref().unwrap().valid().forward(tensor2(x, 2, sac.od, &sac.device).inner());
+        let burn: Vec<f32> = sac.actor.valid().forward(feats, None).into_data().try_to_vec().unwrap();
+        assert_eq!(host.len(), burn.len());
+        assert!(host.iter().zip(&burn).all(|(a, b)| (a - b).abs() <= 1e-3 * (1.0 + b.abs())), "{host:?} vs {burn:?}");
     }
 }
