@@ -288,11 +288,14 @@ impl Cnn {
             let scale = if i == 0 { 1.0 / 255.0 } else { 1.0 };
             let o = spec.out_hw();
             let y = match &layer.bias {
-                // burn's CPU backend: the convolution as one op with its own backward.
-                Some(bias) if fused => conv_op::unfold_conv(x, layer.weight.val(), bias.val(), *spec, i == 0, scale),
-                _ => conv_gemm(x, &idx[i], layer, scale),
+                // burn's CPU backend: the convolution and its ReLU as one op with its own
+                // backward.
+                Some(bias) if fused => {
+                    conv_op::unfold_conv_relu(x, layer.weight.val(), bias.val(), *spec, i == 0, scale)
+                }
+                _ => relu(conv_gemm(x, &idx[i], layer, scale)),
             };
-            x = relu(y).reshape([b, o * o * spec.c_out]); // NHWC
+            x = y.reshape([b, o * o * spec.c_out]); // NHWC
         }
         let last = specs[specs.len() - 1];
         let (o, c) = (last.out_hw(), last.c_out);

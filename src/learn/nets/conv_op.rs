@@ -1,14 +1,16 @@
 //! The convolutions of a CPU learner as one burn op with its own backward (a backend
 //! extension on flex): the same function as `select` of the unfold indices + `matmul` +
-//! scale + bias, computed a few frame stacks at a time with their patches in a per-thread
-//! buffer, so the patch matrix (59 MB for the first layer at batch 256) is never built,
+//! scale + bias + ReLU, computed a few frame stacks at a time with their patches in a
+//! per-thread buffer, so the patch matrix (59 MB for the first layer at batch 256) is never built,
 //! gathered element by element, zeroed or scattered back; forward and backward are small
-//! `gemm` calls on cache-resident tiles. Deterministic: every tile's weight gradient is
+//! `gemm` calls on cache-resident tiles. The ReLU is applied, and its mask applied to the
+//! incoming gradient, inside the same tiles: as separate burn ops they were two more passes
+//! over the layer's output on one thread. Deterministic: every tile's weight gradient is
 //! its own partial, summed in tile order (the same sums whatever the thread count).
 #![allow(clippy::too_many_arguments)]
 
 use super::ConvSpec;
-use super::host::{TILE_STACKS, gather_runs, gemm_strided};
+use super::host::{TILE_STACKS, gather_runs, gemm_strided, par_zeroed};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -23,8 +25,8 @@ use rayon::prelude::*;
 pub trait ConvOps: burn::backend::Backend {
     /// `x [b, c_in * hw * hw]` (NCHW maps if `nchw`, else NHWC), `w [c_in * k * k, c_out]`
     /// (rows in `(ch, ky, kx)` order), `bias [c_out]` -> `[b, o * o * c_out]` NHWC:
-    /// `scale * patches @ w + bias`.
-    fn unfold_conv(
+    /// `relu(scale * patches @ w + bias)`, with burn's ReLU (NaN kept).
+    fn unfold_conv_relu(
         x: FloatTensor<Self>,
         w: FloatTensor<Self>,
         bias: FloatTensor<Self>,
@@ -118,7 +120,7 @@ fn forward(plan: &Plan, x: &FlexTensor, w: &FlexTensor, bias: &FlexTensor, scale
     let (wh, bias) = (plan.to_host(&floats(w)), floats(bias));
     let n = plan.spec.c_out;
     let per_out = plan.positions * n;
-    let mut out = vec![0.0f32; b * per_out];
+    let mut out = par_zeroed(b * per_out);
     out.par_chunks_mut(TILE_STACKS * per_out).zip(x.par_chunks(TILE_STACKS * plan.in_len)).for_each_init(
         Vec::new,
         |patches, (out, x)| {
@@ -127,7 +129,7 @@ fn forward(plan: &Plan, x: &FlexTensor, w: &FlexTensor, bias: &FlexTensor, scale
             gemm_strided(rows, plan.ckk, n, patches, (plan.ckk, 1), &wh, (n, 1), out, false, scale);
             for row in out.chunks_exact_mut(n) {
                 for (v, &bv) in row.iter_mut().zip(&bias) {
-                    *v += bv;
+                    *v = relu(*v + bv);
                 }
             }
         },
@@ -135,18 +137,27 @@ fn forward(plan: &Plan, x: &FlexTensor, w: &FlexTensor, bias: &FlexTensor, scale
     tensor(out, [b, per_out])
 }
 
-/// Gradients of x (if asked), w and the bias from the output's `dy`.
+/// burn's ReLU on flex: NaN passes, everything not above zero becomes 0.
+fn relu(v: f32) -> f32 {
+    if v.is_nan() || v > 0.0 { v } else { 0.0 }
+}
+
+/// Gradients of x (if asked), w and the bias from the gradient `dy` of the op's output `out`
+/// (the ReLU's mask is `out`'s: burn's `relu_backward`).
 fn backward(
     plan: &Plan,
     x: &FlexTensor,
     w: &FlexTensor,
+    out: &FlexTensor,
     dy: &FlexTensor,
     scale: f32,
     want_x: bool,
 ) -> (Option<FlexTensor>, FlexTensor, FlexTensor) {
     let x = x.to_contiguous();
     let x = x.as_slice::<f32>().expect("unfold_conv: f32 input");
-    let dy = floats(dy);
+    let (out, dy) = (out.to_contiguous(), dy.to_contiguous());
+    let out = out.as_slice::<f32>().expect("unfold_conv: f32 output");
+    let dy = dy.as_slice::<f32>().expect("unfold_conv: f32 gradient");
     let b = x.len() / plan.in_len;
     let n = plan.spec.c_out;
     let per_out = plan.positions * n;
@@ -154,9 +165,9 @@ fn backward(
     let tiles = b.div_ceil(TILE_STACKS);
     let wlen = plan.ckk * n;
     // Per tile: its weight gradient and bias gradient partials, and its stacks' dx.
-    let mut dw_parts = vec![0.0f32; tiles * wlen];
+    let mut dw_parts = par_zeroed(tiles * wlen);
     let mut db_parts = vec![0.0f32; tiles * n];
-    let mut dx = if want_x { vec![0.0f32; x.len()] } else { Vec::new() };
+    let mut dx = if want_x { par_zeroed(x.len()) } else { Vec::new() };
     let mut dx_tiles: Vec<&mut [f32]> = if want_x {
         dx.chunks_mut(TILE_STACKS * plan.in_len).collect()
     } else {
@@ -167,10 +178,14 @@ fn backward(
         .zip(db_parts.par_chunks_mut(n))
         .zip(dx_tiles.par_iter_mut())
         .zip(x.par_chunks(TILE_STACKS * plan.in_len))
-        .zip(dy.par_chunks(TILE_STACKS * per_out))
+        .zip(dy.par_chunks(TILE_STACKS * per_out).zip(out.par_chunks(TILE_STACKS * per_out)))
         .for_each_init(
-            || (Vec::new(), Vec::new()),
-            |(patches, dp), ((((dw, db), dx), x), dy)| {
+            || (Vec::new(), Vec::new(), Vec::new()),
+            |(patches, dp, dym), ((((dw, db), dx), x), (dy, out))| {
+                // The ReLU's backward: the gradient where the output is above zero (or NaN).
+                dym.clear();
+                dym.extend(dy.iter().zip(out).map(|(&g, &o)| if o.is_nan() || o > 0.0 { g } else { 0.0 }));
+                let dy = &dym[..];
                 plan.gather(x, patches);
                 let rows = dy.len() / n;
                 // dW = scale * patches^T @ dy.
@@ -189,12 +204,16 @@ fn backward(
             },
         );
     drop(dx_tiles);
+    // The tiles' partials summed in tile order for every element (columns split across the
+    // threads; the same sums as one thread's).
     let mut dw = vec![0.0f32; wlen];
-    for part in dw_parts.chunks_exact(wlen) {
-        for (d, &p) in dw.iter_mut().zip(part) {
-            *d += p;
+    dw.par_chunks_mut(4096).enumerate().for_each(|(c, dw)| {
+        for part in dw_parts.chunks_exact(wlen) {
+            for (d, &p) in dw.iter_mut().zip(&part[c * 4096..]) {
+                *d += p;
+            }
         }
-    }
+    });
     let mut db = vec![0.0f32; n];
     for part in db_parts.chunks_exact(n) {
         for (d, &p) in db.iter_mut().zip(part) {
@@ -210,7 +229,7 @@ fn plan(c_in: usize, hw: usize, k: usize, s: usize, c_out: usize, nchw: bool) ->
 }
 
 impl ConvOps for Flex {
-    fn unfold_conv(
+    fn unfold_conv_relu(
         x: FlexTensor,
         w: FlexTensor,
         bias: FlexTensor,
@@ -232,15 +251,15 @@ struct UnfoldConvBackward {
 }
 
 impl Backward<Flex, 3> for UnfoldConvBackward {
-    type State = (FlexTensor, FlexTensor);
+    type State = (FlexTensor, FlexTensor, FlexTensor);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let [node_x, node_w, node_b] = ops.parents;
         let dy = grads.consume::<Flex>(&ops.node);
-        let (x, w) = ops.state;
+        let (x, w, out) = ops.state;
         let (c_in, hw, k, s, c_out, nchw, scale) = self.spec;
         let p = plan(c_in, hw, k, s, c_out, nchw);
-        let (dx, dw, db) = backward(&p, &x, &w, &dy, scale, node_x.is_some());
+        let (dx, dw, db) = backward(&p, &x, &w, &out, &dy, scale, node_x.is_some());
         if let (Some(node), Some(dx)) = (node_x, dx) {
             grads.register::<Flex>(node.id, dx);
         }
@@ -254,7 +273,7 @@ impl Backward<Flex, 3> for UnfoldConvBackward {
 }
 
 impl<C: CheckpointStrategy> ConvOps for Autodiff<Flex, C> {
-    fn unfold_conv(
+    fn unfold_conv_relu(
         x: FloatTensor<Self>,
         w: FloatTensor<Self>,
         bias: FloatTensor<Self>,
@@ -273,15 +292,15 @@ impl<C: CheckpointStrategy> ConvOps for Autodiff<Flex, C> {
             OpsKind::Tracked(prep) => {
                 let (xp, wp) = (x.primitive().clone(), w.primitive().clone());
                 let out = forward(&p, &xp, &wp, bias.primitive(), scale);
-                prep.finish((xp, wp), out)
+                prep.finish((xp, wp, out.clone()), out)
             }
             OpsKind::UnTracked(prep) => prep.finish(forward(&p, x.primitive(), w.primitive(), bias.primitive(), scale)),
         }
     }
 }
 
-/// [`ConvOps::unfold_conv`] on burn tensors (flex devices only).
-pub(super) fn unfold_conv(
+/// [`ConvOps::unfold_conv_relu`] on burn tensors (flex devices only).
+pub(super) fn unfold_conv_relu(
     x: Tensor<2>,
     w: Tensor<2>,
     bias: Tensor<1>,
@@ -290,7 +309,7 @@ pub(super) fn unfold_conv(
     scale: f32,
 ) -> Tensor<2> {
     let ConvSpec { c_in, hw, k, s, c_out } = spec;
-    Tensor::from_dispatch(<burn::backend::Dispatch as ConvOps>::unfold_conv(
+    Tensor::from_dispatch(<burn::backend::Dispatch as ConvOps>::unfold_conv_relu(
         x.into_dispatch(),
         w.into_dispatch(),
         bias.into_dispatch(),

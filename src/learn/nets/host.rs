@@ -212,6 +212,16 @@ impl HostCnn {
     }
 }
 
+/// `len` zeros, written by all the threads (a fresh output of the training op is megabytes:
+/// zeroed on the calling thread it left the others idle).
+pub(crate) fn par_zeroed(len: usize) -> Vec<f32> {
+    let mut v = Vec::with_capacity(len);
+    v.spare_capacity_mut()[..len].par_chunks_mut(1 << 16).for_each(|c| c.fill(std::mem::MaybeUninit::new(0.0)));
+    // SAFETY: the loop above wrote every element of the capacity's first `len`.
+    unsafe { v.set_len(len) };
+    v
+}
+
 /// The patches of the maps in `x` (each `in_len` floats) into `dst`: per map, for each run
 /// start, `run` consecutive floats (see [`runs`]). Shared by the host copy and the
 /// training op.

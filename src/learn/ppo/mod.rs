@@ -39,6 +39,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use policy::{ActorCriticPolicy, Infer};
 use rand::{RngExt, SeedableRng, rngs::StdRng};
+use rayon::prelude::*;
 use rollout::{Loop, Rollout, rows};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -306,9 +307,7 @@ impl Ppo {
                 inds.swap(i, rng.random_range(0..=i));
             }
             for chunk in inds.chunks(mb) {
-                let take = |src: &[f32], w: usize| {
-                    chunk.iter().flat_map(|&j| src[j * w..(j + 1) * w].iter().copied()).collect::<Vec<f32>>()
-                };
+                let take = |src: &[f32], w: usize| take_rows(src, w, chunk);
                 let mut adv = take(adv_b, 1);
                 if c.norm_adv {
                     let mean = adv.iter().sum::<f32>() / adv.len() as f32;
@@ -379,6 +378,26 @@ impl Ppo {
             aux_loss: scalar(aux_l),
         })
     }
+}
+
+/// Rows `idx` of the row-major `src` (rows of `w` floats), in that order. A minibatch of
+/// frame stacks is 16 MB: the rows are copied whole, by both cores.
+fn take_rows(src: &[f32], w: usize, idx: &[usize]) -> Vec<f32> {
+    let len = idx.len() * w;
+    let mut out = Vec::with_capacity(len);
+    let rows = &mut out.spare_capacity_mut()[..len];
+    if w >= 1024 {
+        rows.par_chunks_mut(w).zip(idx).for_each(|(d, &j)| {
+            d.write_copy_of_slice(&src[j * w..(j + 1) * w]);
+        });
+    } else {
+        for (d, &j) in rows.chunks_exact_mut(w.max(1)).zip(idx) {
+            d.write_copy_of_slice(&src[j * w..(j + 1) * w]);
+        }
+    }
+    // SAFETY: each of the `idx.len()` rows of `w` floats was written above.
+    unsafe { out.set_len(len) };
+    out
 }
 
 /// Generalised advantage estimation (Schulman et al. 2016), the reversed loop of CleanRL:
@@ -461,5 +480,23 @@ impl Trainer for Ppo {
             );
         }
         notes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::take_rows;
+
+    /// Minibatch rows come out whole and in the order asked, for the threaded copy of frame
+    /// stacks and the plain one of per-step scalars alike.
+    #[test]
+    fn take_rows_copies_the_rows_asked_in_order() {
+        for w in [1, 3, 4096] {
+            let src: Vec<f32> = (0..10 * w).map(|i| i as f32).collect();
+            let idx = [7, 2, 2, 9, 0];
+            let got = take_rows(&src, w, &idx);
+            let want: Vec<f32> = idx.iter().flat_map(|&j| src[j * w..(j + 1) * w].to_vec()).collect();
+            assert_eq!(got, want, "w = {w}");
+        }
     }
 }
