@@ -85,7 +85,7 @@ run() {
         --learner gpu --set run.replay_on_device=$on || true
       cp "/tmp/gg-dqn-$on/metrics.csv" "$out/dqn_pixel_lander_replay_on_device_${on}_metrics.csv" 2>/dev/null || true
     done
-    # NEAT with the networks on the GPU between its steps (neat/gpu.rs) against the same
+    # NEAT with the networks on the GPU between its steps (learn/population/gpu.rs) against the same
     # population on the CPU: genome-steps/s = global_step / time/time_elapsed of the last row.
     for backend in gpu cpu; do
       for pop in 4096 65536; do

@@ -5,7 +5,8 @@
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use gpugym::learn::nets::{ActorCritic, CnnArch, HostActorCritic, PIXEL_OBS};
+use gpugym::learn::nets::{CnnArch, PIXEL_OBS};
+use gpugym::learn::ppo::nets::{ActorCritic, HostActorCritic};
 use std::time::Duration;
 
 fn cnn(c: &mut Criterion) {
@@ -29,7 +30,7 @@ fn cnn(c: &mut Criterion) {
         });
         let valid = model.valid();
         // What rollouts and evaluation run on a CPU learner: the host copy of the network.
-        let host = HostActorCritic::new(&valid);
+        let host = HostActorCritic::new(&valid).expect("host copy");
         g.bench_function(format!("{name}/infer_host_batch256"), |bench| bench.iter(|| host.forward(&data, b)));
         let xv = x.clone().inner();
         g.bench_function(format!("{name}/infer_batch256"), |bench| {

@@ -7,11 +7,13 @@
 #   cargo build --release                                                   # on the new one
 #   benches/same_metrics.sh /tmp/gpugym-before target/release/gpugym
 #
-# Runs CartPole (500k steps), moon (state, 100k steps), the pixel lander (3,000
+# Runs PPO on CartPole (500k steps), moon (state, 100k steps), the pixel lander (3,000
 # decisions: two updates of its 1,024-decision batch), the dino runner and the 1-D
-# quadcopter (200k steps each), SAC on the planar quadcopter (4,000 steps, 2,000 of them
-# learning) and DQN on CartPole (30,000 steps): every env's state step. About 2 minutes on 2 cores. Exits
-# non-zero, naming the run and the column, where the two differ.
+# quadcopter (200k steps each); SAC on the planar quadcopter (4,000 steps, 2,000 of them
+# learning) and on moon (continuous, 7,000 steps, 2,000 learning); DQN on CartPole (30,000
+# steps); ES (10 generations) and NEAT (5 generations) on CartPole: every env's state step
+# and every algorithm. About 4 minutes on 2 cores. Exits non-zero, naming the run and the
+# column, where the two differ.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 before=${1:?usage: same_metrics.sh OLD_GPUGYM NEW_GPUGYM}
@@ -26,15 +28,20 @@ runs=(
   "dino configs/ppo_dino.toml ppo.total_timesteps=200000"
   "quadcopter configs/ppo_quadcopter.toml ppo.total_timesteps=200000"
   "quadcopter_planar configs/sac_quadcopter_planar.toml sac.total_timesteps=4000"
+  "sac_moon configs/sac_moon.toml sac.total_timesteps=7000 sac.learning_starts=5000"
   "dqn_cartpole configs/dqn_cartpole.toml dqn.total_timesteps=30000"
+  "es_cartpole configs/es_cartpole.toml es.generations=10"
+  "neat_cartpole configs/neat_cartpole.toml neat.generations=5 neat.no_fitness_termination=true"
 )
 status=0
 for r in "${runs[@]}"; do
-  read -r name config budget <<<"$r"
+  read -r name config sets <<<"$r"
+  args=()
+  for s in $sets; do args+=(--set "$s"); done
   for side in before after; do
     bin=${!side}
     "$bin" train --config "$config" --backend cpu --learner cpu --quiet --out "$work/$name-$side" \
-      --set "$budget" --set run.eval_episodes=1 >/dev/null 2>"$work/$name-$side.log" ||
+      "${args[@]}" --set run.eval_episodes=1 >/dev/null 2>"$work/$name-$side.log" ||
       { echo "$name: $side failed:"; tail -5 "$work/$name-$side.log"; exit 1; }
   done
   if python3 - "$work/$name-before/metrics.csv" "$work/$name-after/metrics.csv" "$name" <<'PY'; then

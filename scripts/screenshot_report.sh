@@ -5,7 +5,7 @@
 #   scripts/screenshot_report.sh runs/cartpole-1765600000 [report.png]
 #
 # The page is self-contained (images inlined), so what the picture shows is what a person
-# who opens the file sees; check it after changing learn/report.rs.
+# who opens the file sees; check it after changing learn/run/report.rs.
 set -euo pipefail
 run=${1:?usage: screenshot_report.sh RUN_DIR [OUT.png]}
 out=${2:-$run/report.png}

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Every test: the Rust suite (one release build), then the Python package's (pytest).
+# Every test: the layer check (no import circle in src/), the Rust suite (one release
+# build), then the Python package's (pytest).
 #
 # A virtual environment in target/test-python holds what the tests need from PyPI: numpy,
 # gymnasium and pytest for the package's tests, TensorBoard for the Rust test that reads a
@@ -15,6 +16,8 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 "$venv/bin/pip" install -q --disable-pip-version-check tensorboard numpy "gymnasium>=1.0,<2" pytest
 export GPUGYM_PYTHON="${GPUGYM_PYTHON:-$venv/bin/python}"
+
+python3 scripts/check_layers.py
 
 cargo test --release
 

@@ -29,6 +29,11 @@ pub enum Error {
     #[error("gpu: {0}")]
     Gpu(String),
 
+    /// A learner's tensor that could not be read back, or its state that could not be
+    /// serialised; the message names which.
+    #[error("learner: {0}")]
+    Learner(String),
+
     /// A file that could not be read or written; the OS error is part of the message (it is
     /// not a `source` as well, which would print it twice in an error chain).
     #[error("{path}: {error}")]

@@ -5,7 +5,7 @@
 //! (the learners on burn) -> the CLI.
 //! See `ARCHITECTURE.md`.
 
-/// See the `mimalloc` feature in `Cargo.toml`: +25 % Nature-CNN training throughput on flex.
+/// See the `mimalloc` feature in `Cargo.toml`: burn's CPU backend allocates large blocks per op.
 #[cfg(feature = "mimalloc")]
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

@@ -92,7 +92,7 @@ impl Rng {
 }
 
 /// Element `index` of the uniform noise keyed `key`, in the open interval (0, 1): the
-/// learner's device samplers draw from it (`shaders/sim/noise.wgsl` is the GPU mirror).
+/// learner's device samplers draw from it (`shaders/learn/core/noise.wgsl` is the GPU mirror).
 #[inline(always)]
 pub fn open_uniform(key: u32, index: u32) -> f32 {
     ((Rng::new(key, index).next_u32() >> 8) as f32 + 0.5) * (1.0 / 16_777_216.0)

@@ -1,5 +1,6 @@
 //! The WGSL sources, composed into one module per env: shared code once, then the env's
-//! files, then the batch layer. See `shaders/` for the files themselves.
+//! files, then the batch layer. `shaders/` mirrors `src/`: `common/`, `render/`, `envs/`,
+//! `sim/` (the batch layer), `learn/core/` and `learn/population/` (the learners' kernels).
 
 pub const RNG: &str = include_str!("../shaders/common/rng.wgsl");
 pub const MATH: &str = include_str!("../shaders/common/math.wgsl");
@@ -9,14 +10,14 @@ pub const RASTER: &str = include_str!("../shaders/render/raster.wgsl");
 pub const RING: &str = include_str!("../shaders/sim/ring.wgsl");
 pub const BATCH: &str = include_str!("../shaders/sim/batch.wgsl");
 /// Frame stacks from a pixel batch's ring into a learner's tensor (composed after [`RING`]).
-pub const GATHER: &str = include_str!("../shaders/sim/gather.wgsl");
+pub const GATHER: &str = include_str!("../shaders/learn/core/gather.wgsl");
 /// Uniform noise for the learner's device samplers (composed after [`RNG`]).
-pub const NOISE: &str = include_str!("../shaders/sim/noise.wgsl");
+pub const NOISE: &str = include_str!("../shaders/learn/core/noise.wgsl");
 /// A population's NEAT networks, one invocation per batch row; composed with
 /// [`NEAT_FORWARD`] (their outputs) or [`NEAT_ACT`] (env actions).
-pub const NEAT_NETWORK: &str = include_str!("../shaders/learn/neat_network.wgsl");
-pub const NEAT_FORWARD: &str = include_str!("../shaders/learn/neat_forward.wgsl");
-pub const NEAT_ACT: &str = include_str!("../shaders/learn/neat_act.wgsl");
+pub const NEAT_NETWORK: &str = include_str!("../shaders/learn/population/network.wgsl");
+pub const NEAT_FORWARD: &str = include_str!("../shaders/learn/population/forward.wgsl");
+pub const NEAT_ACT: &str = include_str!("../shaders/learn/population/act.wgsl");
 
 pub const CARTPOLE: &str = include_str!("../shaders/envs/cartpole.wgsl");
 pub const MOON: &str = include_str!("../shaders/envs/moon.wgsl");

@@ -472,6 +472,12 @@ fn plot_overlays_runs_and_groups_seeds_of_one_config() {
     let (code, _, err) = gpugym(&["plot", &dirs[0], &dirs[1], &dirs[2], "--out", o], "");
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("3 runs in 2 groups"), "the two seeds of one config are one group: {err}");
+    // The title says what the runs share, the legend what differs between the configs.
+    assert!(err.contains("title: cartpole · PPO · 3 runs, 2 configs"), "{err}");
+    assert!(err.contains("learning_rate=0.001 (2 seeds) | learning_rate=0.0003"), "{err}");
+    let (code, _, err) = gpugym(&["plot", &dirs[0], &dirs[2], "--out", o, "--y", "metric"], "");
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("y: episodic metric (none for cartpole);"), "{err}");
     assert_eq!(&std::fs::read(&out).unwrap()[1..4], b"PNG");
     let (code, _, err) = gpugym(&["plot", &dirs[0], "--out", o, "--x", "wall", "--y", "losses/value_loss"], "");
     assert_eq!(code, 0, "{err}");

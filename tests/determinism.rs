@@ -2,26 +2,11 @@
 //! other trajectory, observations finite and inside their declared bounds (state mode, 100k
 //! random steps) and pixels only in the env's gray levels (pixel mode).
 
+mod common;
+
 use gpugym::sim::{VecEnv, make_cpu};
 use gpugym::{EnvConfig, ObsMode};
 use rand::SeedableRng;
-
-/// (env, --set overrides, gray levels its frames may contain)
-const VARIANTS: &[(&str, &[&str], &[u8])] = &[
-    ("moon", &[], &[0, 128, 255]),
-    ("moon", &["action_mode=discrete"], &[0, 128, 255]),
-    ("pixel_lander", &[], &[0, 128, 255]),
-    ("pixel_lander", &["shaped=false"], &[0, 128, 255]),
-    ("lander", &[], &[0, 128, 255]),
-    ("lander", &["action_mode=continuous", "spawn=anywhere"], &[0, 128, 255]),
-    ("lander", &["spawn=left", "preset=source"], &[0, 128, 255]),
-    ("quadcopter", &[], &[0, 128, 255]),
-    ("quadcopter", &["num_actions=3", "preset=source"], &[0, 128, 255]),
-    ("quadcopter", &["mode=planar"], &[0, 128, 255]),
-    ("dino", &[], &[0, 64, 128, 192, 255]),
-    ("dino", &["rich_obs=true"], &[0, 64, 128, 192, 255]),
-    ("cartpole", &[], &[0, 64, 192, 255]),
-];
 
 fn config(env: &str, sets: &[&str], obs: ObsMode) -> EnvConfig {
     let mut c = EnvConfig::new(env).unwrap();
@@ -56,7 +41,7 @@ fn rollout(cfg: &EnvConfig, n: usize, steps: usize, seed: u32, mut check: impl F
 
 #[test]
 fn same_seed_same_trajectory_other_seed_other_trajectory() {
-    for &(env, sets, _) in VARIANTS {
+    for (env, sets, _) in common::variants() {
         for obs in [ObsMode::State, ObsMode::Pixels] {
             let cfg = config(env, sets, obs);
             let a = rollout(&cfg, 16, 300, 7, |_| {});
@@ -70,7 +55,7 @@ fn same_seed_same_trajectory_other_seed_other_trajectory() {
 
 #[test]
 fn observations_are_finite_and_in_bounds_over_100k_random_steps() {
-    for &(env, sets, _) in VARIANTS {
+    for (env, sets, _) in common::variants() {
         let cfg = config(env, sets, ObsMode::State);
         let mut worst = 0.0f32;
         let (lo, hi) = make_cpu(&cfg, 1, 0).unwrap().obs_bounds();
@@ -102,7 +87,7 @@ fn observations_are_finite_and_in_bounds_over_100k_random_steps() {
 
 #[test]
 fn pixels_hold_only_the_env_gray_levels_and_show_something() {
-    for &(env, sets, levels) in VARIANTS {
+    for (env, sets, levels) in common::variants() {
         let cfg = config(env, sets, ObsMode::Pixels);
         let mut seen = [false; 256];
         rollout(&cfg, 32, 100, 5, |e| {
@@ -149,7 +134,7 @@ fn thread_count_does_not_change_results() {
 /// observation.
 #[test]
 fn the_lane_step_equals_the_one_at_a_time_step() {
-    for &(env, sets, _) in VARIANTS {
+    for (env, sets, _) in common::variants() {
         let cfg = config(env, sets, ObsMode::State);
         let n = 53;
         let mut lanes = make_cpu(&cfg, n, 3).unwrap();

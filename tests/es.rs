@@ -7,7 +7,7 @@ mod common;
 use common::learn::{assert_resumes_exactly, config, device, load, open_error, tmp};
 
 use gpugym::learn::config::TrainConfig;
-use gpugym::learn::es::config::Fitness;
+use gpugym::learn::config::es::Fitness;
 use gpugym::learn::es::{MlpShape, play_population};
 use gpugym::learn::run::RunDir;
 use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, train};
@@ -19,7 +19,7 @@ fn train_config(cfg: &TrainConfig, name: &str, episodes: usize) -> gpugym::learn
     let mut t = open_trainer(cfg, &run, &device(), &sim, false).unwrap();
     let start = std::time::Instant::now();
     train(t.as_mut(), cfg, &mut run, |_| {}).unwrap();
-    let report = evaluate(t.policy().as_ref(), cfg, &sim, episodes, false).unwrap();
+    let report = evaluate(t.policy().unwrap().as_ref(), cfg, &sim, episodes, false).unwrap();
     eprintln!("{name}: {} decisions in {:.1} s, {}", t.global_step(), start.elapsed().as_secs_f64(), report.summary());
     std::fs::remove_dir_all(&run.path).ok();
     report
@@ -81,7 +81,8 @@ fn an_es_run_resumes_exactly() {
         let cfg = config("es_cartpole.toml", &[&set, "es.generations=6"]);
         let (a, c) = assert_resumes_exactly(&cfg, &format!("resume-{strategy}"), 3);
         let obs = [0.01f32, -0.2, 0.03, 0.1];
-        let act = |t: &dyn Trainer| t.policy().act(&obs, 1, gpugym::learn::dist::Sampling::Mode).unwrap();
+        let act =
+            |t: &dyn Trainer| t.policy().unwrap().act(&obs, 1, gpugym::learn::core::dist::Sampling::Mode).unwrap();
         assert_eq!(act(a.as_ref()), act(c.as_ref()));
     }
 }
@@ -136,7 +137,7 @@ fn a_generation_on_the_gpu_backend_matches_the_cpu_reference() {
 /// outputs as `MlpShape::forward` within float tolerance, on the host.
 #[test]
 fn a_member_as_a_network_computes_its_mlp() {
-    use gpugym::learn::neat::network::Network;
+    use gpugym::learn::population::network::Network;
     let shape = MlpShape { widths: vec![5, 7, 6, 3] };
     let d = shape.params();
     let p: Vec<f32> = (0..d).map(|k| ((k * 7919 % 200) as f32 / 100.0 - 1.0) * 0.8).collect();
@@ -159,8 +160,8 @@ fn a_member_as_a_network_computes_its_mlp() {
 #[test]
 fn a_device_generation_plays_the_cpu_generation() {
     let Some(ctx) = common::gpu_context() else { return };
-    use gpugym::learn::neat::gpu::{DeviceNetworks, play_device};
-    use gpugym::learn::neat::network::Network;
+    use gpugym::learn::population::gpu::{DeviceNetworks, play_device};
+    use gpugym::learn::population::network::Network;
     let shape = MlpShape { widths: vec![4, 8, 2] };
     let d = shape.params();
     let (members, per) = (16, 2);

@@ -59,7 +59,7 @@ fn no_adapter_is_an_error_and_auto_falls_back_to_the_cpu() {
 #[test]
 fn device_actions_and_deferred_outputs_refuse_bad_use() {
     use burn::prelude::*;
-    use gpugym::learn::device::step_with_tensor;
+    use gpugym::learn::core::device::step_with_tensor;
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap().without_autodiff();
     let flex = Device::flex();

@@ -26,23 +26,6 @@ use gpugym::{EnvConfig, ObsMode};
 use rand::SeedableRng;
 use std::sync::Arc;
 
-const VARIANTS: &[(&str, &[&str])] = &[
-    ("moon", &[]),
-    ("moon", &["action_mode=discrete"]),
-    // A large moon and a short limit: touches (moon respawns from the RNG) and truncations.
-    ("moon", &["moon_radius=120", "min_spawn_dist=100", "max_episode_steps=100"]),
-    ("pixel_lander", &["shaped=false"]),
-    ("lander", &[]),
-    ("lander", &["action_mode=continuous", "spawn=anywhere"]),
-    ("lander", &["spawn=left", "preset=source"]),
-    ("quadcopter", &[]),
-    ("quadcopter", &["num_actions=3"]),
-    ("quadcopter", &["mode=planar"]),
-    ("dino", &[]),
-    ("dino", &["rich_obs=true"]),
-    ("cartpole", &[]),
-];
-
 fn config(env: &str, sets: &[&str], obs: ObsMode) -> EnvConfig {
     let mut c = EnvConfig::new(env).unwrap();
     for s in sets {
@@ -210,7 +193,7 @@ fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
 #[test]
 fn gpu_matches_cpu_for_every_env() {
     let Some(ctx) = common::gpu_context() else { return };
-    for &(env, sets) in VARIANTS {
+    for (env, sets, _) in common::variants() {
         let label = format!("{env} {sets:?}");
         let cfg = config(env, sets, ObsMode::State);
         gpugym::with_env!(env, E => {

@@ -9,9 +9,11 @@ mod common;
 use common::learn::{assert_resumes_exactly, config, device, load, open_error, tmp};
 
 use gpugym::learn::config::TrainConfig;
-use gpugym::learn::neat::config::{Activation, Aggregation, NeatConfig};
-use gpugym::learn::neat::genome::{ConnGene, Ctx, Genome, Innovations, NodeGene, creates_cycle, feed_forward_layers};
-use gpugym::learn::neat::network::Network;
+use gpugym::learn::config::neat::{Aggregation, NeatConfig, NodeActivation};
+use gpugym::learn::neat::genome::{
+    ConnGene, Genome, GenomeCtx, Innovations, NodeGene, creates_cycle, feed_forward_layers,
+};
+use gpugym::learn::population::network::Network;
 use gpugym::learn::run::RunDir;
 use gpugym::learn::{SimBackend, evaluate, open_trainer, train};
 use rand::SeedableRng;
@@ -24,7 +26,7 @@ fn train_config(cfg: &TrainConfig, name: &str, episodes: usize) -> (gpugym::lear
     let mut t = open_trainer(cfg, &run, &device(), &sim, false).unwrap();
     let start = std::time::Instant::now();
     train(t.as_mut(), cfg, &mut run, |_| {}).unwrap();
-    let report = evaluate(t.policy().as_ref(), cfg, &sim, episodes, false).unwrap();
+    let report = evaluate(t.policy().unwrap().as_ref(), cfg, &sim, episodes, false).unwrap();
     eprintln!(
         "{name}: {} generations, {} decisions in {:.1} s, {}",
         t.iteration(),
@@ -54,13 +56,13 @@ fn neat_runs_the_dino_to_the_step_limit_with_the_shipped_config() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-fn knobs() -> (NeatConfig, gpugym::learn::neat::config::Resolved) {
+fn knobs() -> (NeatConfig, gpugym::learn::config::neat::Resolved) {
     let c = NeatConfig::default();
     let r = c.resolve().unwrap();
     (c, r)
 }
 
-fn node(key: i64, activation: Activation, bias: f64) -> NodeGene {
+fn node(key: i64, activation: NodeActivation, bias: f64) -> NodeGene {
     NodeGene { key, bias, response: 1.0, activation, aggregation: Aggregation::Sum }
 }
 
@@ -83,10 +85,14 @@ fn genome(key: u64, nodes: Vec<NodeGene>, conns: Vec<ConnGene>, fitness: f64) ->
 #[test]
 fn a_network_computes_what_neat_python_computes() {
     let (c, r) = knobs();
-    let ctx = Ctx::new(&c, &r, 2, 2);
+    let ctx = GenomeCtx::new(&c, &r, 2, 2);
     let mut g = genome(
         1,
-        vec![node(0, Activation::Tanh, 0.1), node(1, Activation::Identity, -0.3), node(5, Activation::Sigmoid, 0.2)],
+        vec![
+            node(0, NodeActivation::Tanh, 0.1),
+            node(1, NodeActivation::Identity, -0.3),
+            node(5, NodeActivation::Sigmoid, 0.2),
+        ],
         vec![conn(-1, 5, 1, 0.5), conn(-2, 5, 2, -1.0), conn(5, 0, 3, 2.0), conn(-1, 0, 4, 1.0), conn(-2, 0, 5, 7.0)],
         0.0,
     );
@@ -108,7 +114,7 @@ fn a_network_computes_what_neat_python_computes() {
 /// matching one's weight from one parent or the other.
 #[test]
 fn crossover_aligns_genes_by_innovation_and_keeps_the_fitter_parents_structure() {
-    let nodes = || vec![node(0, Activation::Tanh, 0.0), node(3, Activation::Tanh, 0.0)];
+    let nodes = || vec![node(0, NodeActivation::Tanh, 0.0), node(3, NodeActivation::Tanh, 0.0)];
     let a = genome(
         1,
         nodes(),
@@ -165,7 +171,7 @@ fn mutations_keep_networks_feed_forward() {
     };
     c.initial_connection = "partial_direct 0.5".into();
     let r = c.resolve().unwrap();
-    let ctx = Ctx::new(&c, &r, 4, 3);
+    let ctx = GenomeCtx::new(&c, &r, 4, 3);
     let mut inn = Innovations::new(3);
     let mut rng = StdRng::seed_from_u64(7);
     let mut grown = 0;
@@ -299,10 +305,10 @@ fn grown_networks(count: usize, inputs: usize, outputs: usize) -> Vec<Network> {
         ..NeatConfig::default()
     };
     c.activation_options =
-        gpugym::learn::neat::config::Options::Words("sigmoid tanh relu identity clamped gauss sin abs".into());
-    c.aggregation_options = gpugym::learn::neat::config::Options::Words("sum product max min maxabs mean".into());
+        gpugym::learn::config::neat::Options::Words("sigmoid tanh relu identity clamped gauss sin abs".into());
+    c.aggregation_options = gpugym::learn::config::neat::Options::Words("sum product max min maxabs mean".into());
     let r = c.resolve().unwrap();
-    let ctx = Ctx::new(&c, &r, inputs, outputs);
+    let ctx = GenomeCtx::new(&c, &r, inputs, outputs);
     let mut inn = Innovations::new(outputs);
     let mut rng = StdRng::seed_from_u64(11);
     (0..count as u64)
@@ -338,7 +344,7 @@ fn device_networks_compute_what_the_host_networks_compute() {
     use rand::RngExt;
     let obs: Vec<f32> = (0..members * per * ni).map(|_| rng.random_range(-2.0f32..2.0)).collect();
     let space = gpugym::ActionSpace::Discrete(no as u32);
-    let device = gpugym::learn::neat::gpu::DeviceNetworks::new(ctx, &nets, per, &space).unwrap();
+    let device = gpugym::learn::population::gpu::DeviceNetworks::new(ctx, &nets, per, &space).unwrap();
     let got = device.forward(&obs).unwrap();
     let mut want = vec![0.0f32; members * per * no];
     for (m, net) in nets.iter().enumerate() {
@@ -373,7 +379,7 @@ fn device_actions_are_the_host_actions() {
         gpugym::ActionSpace::Discrete(no as u32),
         gpugym::ActionSpace::Box { low: vec![-2.0, 0.0, -1.0], high: vec![2.0, 1.0, 3.0] },
     ] {
-        let device = gpugym::learn::neat::gpu::DeviceNetworks::new(ctx.clone(), &nets, per, &space).unwrap();
+        let device = gpugym::learn::population::gpu::DeviceNetworks::new(ctx.clone(), &nets, per, &space).unwrap();
         let obs_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: None,
             size: (obs.len() * 4) as u64,
@@ -412,13 +418,14 @@ fn a_device_generation_plays_the_cpu_generation() {
     let mut cpu = gpugym::sim::make_cpu(&env, members * per, 4).unwrap();
     let (mut gpu, _) = gpugym::sim::make(&env, members * per, 4, gpugym::sim::Backend::Gpu, Some(ctx.clone())).unwrap();
     use gpugym::learn::population::{Fitness, play};
-    let a = play(cpu.as_mut(), &gpugym::learn::neat::network::Networks(nets.clone()), per, Fitness::Return).unwrap();
-    let device = gpugym::learn::neat::gpu::DeviceNetworks::new(ctx, &nets, per, gpu.action_space()).unwrap();
-    let b = gpugym::learn::neat::gpu::play_device(gpu.as_mut(), &device, Fitness::Return).unwrap();
+    let a =
+        play(cpu.as_mut(), &gpugym::learn::population::network::Networks(nets.clone()), per, Fitness::Return).unwrap();
+    let device = gpugym::learn::population::gpu::DeviceNetworks::new(ctx, &nets, per, gpu.action_space()).unwrap();
+    let b = gpugym::learn::population::gpu::play_device(gpu.as_mut(), &device, Fitness::Return).unwrap();
     assert_eq!(a.lengths, b.lengths);
     assert_eq!(a.decisions, b.decisions);
     assert!(
-        a.lengths.iter().any(|&l| l > 2.0 * gpugym::learn::neat::gpu::STEPS_PER_CHUNK as f64),
+        a.lengths.iter().any(|&l| l > 2.0 * gpugym::learn::population::gpu::STEPS_PER_CHUNK as f64),
         "episodes span chunks"
     );
     for (x, y) in a.fitness.iter().zip(&b.fitness) {

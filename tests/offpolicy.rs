@@ -8,7 +8,7 @@ mod common;
 use common::learn::{config, device, tmp};
 
 use gpugym::learn::config::TrainConfig;
-use gpugym::learn::dist::Sampling;
+use gpugym::learn::core::dist::Sampling;
 use gpugym::learn::offpolicy::Collector;
 use gpugym::learn::run::RunDir;
 use gpugym::learn::{SimBackend, Trainer, evaluate, open_trainer, save_checkpoint, train};
@@ -22,7 +22,7 @@ fn train_config(cfg: &TrainConfig, name: &str) -> (Box<dyn Trainer>, gpugym::lea
     let mut t = open_trainer(cfg, &run, &device(), &sim, false).unwrap();
     let start = std::time::Instant::now();
     train(t.as_mut(), cfg, &mut run, |_| {}).unwrap();
-    let report = evaluate(t.policy().as_ref(), cfg, &sim, 100, false).unwrap();
+    let report = evaluate(t.policy().unwrap().as_ref(), cfg, &sim, 100, false).unwrap();
     eprintln!("{name}: {} steps in {:.1} s, {}", t.global_step(), start.elapsed().as_secs_f64(), report.summary());
     std::fs::remove_dir_all(&run.path).ok();
     (t, report)
@@ -57,7 +57,7 @@ fn sac_hovers_the_planar_quadcopter_at_its_target_point() {
     }
     let n = 100;
     let (mut env, _) = gpugym::sim::make(&eval_cfg.env, n, 99, gpugym::Backend::Cpu, None).unwrap();
-    let policy = t.policy();
+    let policy = t.policy().unwrap();
     let mut late = vec![0.0f64; n];
     for step in 0..500 {
         let a = policy.act(env.obs(), n, Sampling::Mode).unwrap();
@@ -183,7 +183,7 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         save_checkpoint(t.as_ref(), &cfg, &run).unwrap();
         assert!(run.replay_path().exists(), "{algo}: replay.bin written");
         let obs = vec![0.01f32, -0.02, 0.03, 0.0, 0.1, 0.2, -0.1, 0.0];
-        let acts = |t: &dyn Trainer| t.policy().act(&obs, 2, Sampling::Mode).unwrap();
+        let acts = |t: &dyn Trainer| t.policy().unwrap().act(&obs, 2, Sampling::Mode).unwrap();
         let mut resumed = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
         let said = resumed.prepare_training().unwrap();
         assert!(said.len() == 1 && said[0].contains("restored 3000 transitions"), "{algo}: {said:?}");
@@ -296,7 +296,7 @@ fn pixel_sac_and_dqn_update_their_cnns() {
         let key = if name == "sac" { "losses/qf1_loss" } else { "losses/td_loss" };
         let loss = m.get(key).unwrap();
         assert!(loss.is_finite() && loss > 0.0, "{name}: {key} = {loss}");
-        let report = evaluate(t.policy().as_ref(), &cfg, &SimBackend::cpu(), 2, true).unwrap();
+        let report = evaluate(t.policy().unwrap().as_ref(), &cfg, &SimBackend::cpu(), 2, true).unwrap();
         assert_eq!(report.mean_length, 30.0);
         let shared = t.notes().iter().any(|l| l.contains("shared by the critics"));
         assert_eq!(shared, sets.contains(&"sac.encoder=\"shared\""), "{:?}", t.notes());
@@ -304,7 +304,7 @@ fn pixel_sac_and_dqn_update_their_cnns() {
             save_checkpoint(t.as_ref(), &cfg, &run).unwrap();
             let resumed = open_trainer(&cfg, &run, &device(), &SimBackend::cpu(), true).unwrap();
             let obs: Vec<f32> = (0..2 * 4 * 64 * 64).map(|i| (i * 37 % 256) as f32).collect();
-            let acts = |t: &dyn Trainer| t.policy().act(&obs, 2, Sampling::Mode).unwrap();
+            let acts = |t: &dyn Trainer| t.policy().unwrap().act(&obs, 2, Sampling::Mode).unwrap();
             assert_eq!(acts(resumed.as_ref()), acts(t.as_ref()), "the resumed shared-torso actor acts the same");
         }
         std::fs::remove_dir_all(&dir).ok();

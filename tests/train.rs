@@ -18,7 +18,7 @@ fn learner(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, r
 
 /// The deterministic evaluation of a trainer's policy.
 fn eval(t: &dyn Trainer, cfg: &TrainConfig, sim: &SimBackend, episodes: usize) -> gpugym::learn::EvalReport {
-    evaluate(t.policy().as_ref(), cfg, sim, episodes, false).unwrap()
+    evaluate(t.policy().unwrap().as_ref(), cfg, sim, episodes, false).unwrap()
 }
 
 /// Train a shipped config to its budget on the CPU; the learner, its config and the 100-episode
@@ -141,7 +141,7 @@ fn checkpoints_restore_weights_optimizer_and_counters() {
     let e = learner(&cfg, &run, &device(), &sim, true).err().expect("a damaged checkpoint is refused").to_string();
     assert!(e.contains("checkpoint.bin") && e.contains("checksum"), "{e}");
     // Another algorithm's checkpoint is refused, naming both.
-    let mut ck = gpugym::learn::checkpoint::Checkpoint::from_bytes(&bytes, &path).unwrap();
+    let mut ck = gpugym::learn::run::checkpoint::Checkpoint::from_bytes(&bytes, &path).unwrap();
     assert_eq!((ck.algorithm.as_str(), ck.config.contains("[ppo]")), ("ppo", true), "it records what wrote it");
     ck.algorithm = "sac".into();
     ck.write(&path).unwrap();
@@ -280,13 +280,13 @@ fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
     // The same weights compute the same policy on both backends.
-    let cpu_model = gpugym::learn::nets::ActorCritic::seeded(3, &device(), |d| {
-        gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, None, d)
+    let cpu_model = gpugym::learn::ppo::nets::ActorCritic::seeded(3, &device(), |d| {
+        gpugym::learn::ppo::nets::ActorCritic::new(4, &[8], 2, false, None, d)
     });
     let record = cpu_model.clone().into_record();
-    let gpu_model = gpugym::learn::nets::ActorCritic::new(4, &[8], 2, false, None, &gpu).load_record(record);
+    let gpu_model = gpugym::learn::ppo::nets::ActorCritic::new(4, &[8], 2, false, None, &gpu).load_record(record);
     let obs: Vec<f32> = (0..3 * 4).map(|i| (i as f32 * 0.7).sin()).collect();
-    let out = |m: &gpugym::learn::nets::ActorCritic, d: &Device| {
+    let out = |m: &gpugym::learn::ppo::nets::ActorCritic, d: &Device| {
         let (p, v) = m.policy_value(Tensor::from_data(TensorData::new(obs.clone(), [3, 4]), d));
         let mut all = p.into_data().try_to_vec::<f32>().unwrap();
         all.extend(v.into_data().try_to_vec::<f32>().unwrap());
@@ -323,9 +323,9 @@ fn the_learner_runs_on_burns_wgpu_backend_sharing_the_simulators_device() {
 fn frame_stacks_reach_the_learners_tensor_on_the_device_as_the_host_path_reads_them() {
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
-    assert!(gpugym::learn::device::FrameGather::supports(&gpu));
-    assert!(!gpugym::learn::device::FrameGather::supports(&device()), "flex has no wgpu buffers");
-    let gather = gpugym::learn::device::FrameGather::new(ctx.clone()).unwrap();
+    assert!(gpugym::learn::core::device::FrameGather::supports(&gpu));
+    assert!(!gpugym::learn::core::device::FrameGather::supports(&device()), "flex has no wgpu buffers");
+    let gather = gpugym::learn::core::device::FrameGather::new(ctx.clone()).unwrap();
     // A short episode limit, so that some instances finish and restart (their stacks are
     // padded with the first frame; their final stacks are the ones before the reset).
     let mut cfg = gpugym::EnvConfig::new("pixel_lander").unwrap();
@@ -367,10 +367,10 @@ fn the_device_samplers_noise_is_the_host_rngs() {
     // `rng::open_uniform` on the host, all inside (0, 1).
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
-    let fill = gpugym::learn::device::NoiseFill::new(ctx).unwrap();
+    let fill = gpugym::learn::core::device::NoiseFill::new(ctx).unwrap();
     for (key, rows, cols) in [(11u32, 3usize, 12usize), (0xDEAD_BEEF, 70, 4)] {
         let got = fill.noise(key, rows, cols, &gpu).unwrap().into_data().try_to_vec::<f32>().unwrap();
-        let want = gpugym::learn::device::host_noise(key, rows, cols, &device().without_autodiff());
+        let want = gpugym::learn::core::device::host_noise(key, rows, cols, &device().without_autodiff());
         assert_eq!(got, want.into_data().try_to_vec::<f32>().unwrap(), "key {key:#x}");
         assert!(got.iter().all(|&u| u > 0.0 && u < 1.0));
     }

@@ -12,32 +12,16 @@ returned arrays share with the batch and how long they hold their values.
 
 from __future__ import annotations
 
-import os
-import tempfile
+import gymnasium
 
-# On a machine without a display the Vulkan loader prints "error: XDG_RUNTIME_DIR is invalid
-# or not set" while wgpu probes the adapters. Harmless, but it reads as a failure: where the
-# variable is unset, point it at a private directory (the loader only checks it).
-if not os.environ.get("XDG_RUNTIME_DIR"):
-    os.environ["XDG_RUNTIME_DIR"] = os.path.join(tempfile.gettempdir(), f"gpugym-xdg-{os.getuid() if hasattr(os, 'getuid') else 0}")
-
-import gymnasium  # noqa: E402
-
-from gpugym._gpugym import Batch, envs as _registry  # noqa: E402
-from gpugym.env import GpugymEnv  # noqa: E402
-from gpugym.vector import GpugymVectorEnv  # noqa: E402
+from gpugym._gpugym import Batch, envs as _registry, registry as _full_registry
+from gpugym.env import GpugymEnv
+from gpugym.vector import GpugymVectorEnv
 
 __all__ = ["Batch", "GpugymEnv", "GpugymVectorEnv", "ENV_IDS", "envs", "make", "make_vec"]
 
-#: gpugym env name -> Gymnasium id (under the ``gpugym/`` namespace).
-ENV_IDS = {
-    "moon": "gpugym/Moon-v0",
-    "pixel_lander": "gpugym/PixelLander-v0",
-    "lander": "gpugym/Lander-v0",
-    "quadcopter": "gpugym/Quadcopter-v0",
-    "dino": "gpugym/Dino-v0",
-    "cartpole": "gpugym/CartPole-v1",
-}
+#: gpugym env name -> Gymnasium id (under the ``gpugym/`` namespace), from the crate's registry.
+ENV_IDS = {name: gym_id for name, gym_id, _obs, _summary, _variants in _full_registry()}
 
 
 def envs() -> list[tuple[str, str, str]]:
@@ -61,9 +45,8 @@ def make(env: str, **kwargs) -> GpugymEnv:
 
 
 def _register() -> None:
-    names = {name for name, _, _ in _registry()}
     for name, env_id in ENV_IDS.items():
-        if name not in names or env_id in gymnasium.registry:
+        if env_id in gymnasium.registry:
             continue
         gymnasium.register(
             id=env_id,

@@ -150,7 +150,8 @@ impl Batch {
             }
         }
         let backend = parse_backend(backend)?;
-        let config = toml::to_string(&cfg).unwrap_or_default();
+        let config = toml::to_string(&cfg)
+            .map_err(|e| PyRuntimeError::new_err(format!("the resolved env config as TOML: {e}")))?;
         let (env, what) = py.detach(|| gpugym::sim::make(&cfg, num_envs, seed, backend, None)).map_err(py_err)?;
         let pixel_bytes = if env.obs_mode() == ObsMode::Pixels { num_envs * STACK * FRAME_PIXELS } else { 0 };
         gpugym::memory::check_host_bytes("num_envs", "the gathered pixel stacks", pixel_bytes as u128)
@@ -439,10 +440,25 @@ fn envs() -> Vec<(&'static str, &'static str, &'static str)> {
         .collect()
 }
 
+/// Every registered env with what the package and its tests need: (name, Gymnasium id,
+/// default obs mode, summary, the test variants as lists of `key=value` overrides).
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn registry() -> Vec<(&'static str, &'static str, &'static str, &'static str, Vec<Vec<&'static str>>)> {
+    gpugym::envs::REGISTRY
+        .iter()
+        .map(|i| {
+            let obs = if i.default_obs == ObsMode::Pixels { "pixels" } else { "state" };
+            (i.name, i.gym_id, obs, i.summary, i.test_variants.iter().map(|v| v.to_vec()).collect())
+        })
+        .collect()
+}
+
 #[pymodule]
 fn _gpugym(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Batch>()?;
     m.add_function(wrap_pyfunction!(envs, m)?)?;
+    m.add_function(wrap_pyfunction!(registry, m)?)?;
     m.add("FRAME_SIDE", 64)?;
     m.add("STACK", STACK)?;
     Ok(())

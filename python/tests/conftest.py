@@ -9,17 +9,32 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
-#: Every env with the variants the tests step (env, params).
-VARIANTS = [
-    ("moon", {}),
-    ("moon", {"action_mode": "discrete"}),
-    ("pixel_lander", {}),
-    ("lander", {}),
-    ("quadcopter", {}),
-    ("quadcopter", {"mode": "planar"}),
-    ("dino", {}),
-    ("cartpole", {}),
-]
+
+
+def _value(v: str):
+    """A `key=value` override's value as the Python value a keyword takes."""
+    if v in ("true", "false"):
+        return v == "true"
+    for cast in (int, float):
+        try:
+            return cast(v)
+        except ValueError:
+            pass
+    return v
+
+
+def _variants() -> list[tuple[str, dict]]:
+    from gpugym._gpugym import registry
+
+    return [
+        (name, {k: _value(v) for k, v in (s.split("=", 1) for s in sets)})
+        for name, _gym_id, _obs, _summary, variants in registry()
+        for sets in variants
+    ]
+
+
+#: Every env with the variants the tests step (env, keywords), from the crate's registry.
+VARIANTS = _variants()
 
 
 def require(var: str) -> bool:

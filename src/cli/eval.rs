@@ -35,7 +35,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let sim = sim_backend(a.backend)?;
     let (device, _) = learner_device(Backend::Cpu, &sim)?;
     let trainer = gpugym::learn::open_trainer(&cfg, &run, &device, &sim, true)?;
-    let policy = trainer.policy();
+    let policy = trainer.policy()?;
     if let Some(path) = &a.gif {
         if a.gif_episodes == 0 {
             bail!("--gif-episodes 0: expected >= 1");
@@ -45,7 +45,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     }
     let report = gpugym::learn::evaluate(policy.as_ref(), &cfg, &sim, a.episodes, a.sample)?;
     if a.json {
-        println!("{}", report.to_json());
+        println!("{}", report.to_json()?);
     } else {
         println!("{}", report.summary());
     }

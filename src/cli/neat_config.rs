@@ -4,8 +4,8 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
+use gpugym::learn::config::neat::NeatConfig;
 use gpugym::learn::config::{AlgoConfig, RunConfig, TrainConfig};
-use gpugym::learn::neat::config::NeatConfig;
 use gpugym::learn::population::output_width;
 use std::path::PathBuf;
 
@@ -34,6 +34,6 @@ pub fn run(a: NeatConfigArgs) -> Result<()> {
     neat.check_pins((batch.obs_dim(), output_width(batch.action_space())), &a.env)?;
     let cfg = TrainConfig { env, algo: AlgoConfig::Neat(Box::new(neat)), run: RunConfig::default() };
     println!("# From the neat-python config {} (gpugym neat-config).", a.file.display());
-    print!("{}", cfg.to_toml());
+    print!("{}", cfg.to_toml()?);
     Ok(())
 }

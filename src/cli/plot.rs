@@ -3,8 +3,9 @@
 
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
-use gpugym::learn::plot::{Curve, Panel, draw, smooth, wall_seconds, window};
+use gpugym::learn::run::plot::{Curve, Panel, draw, smooth, wall_seconds, window};
 use gpugym::learn::run::{RunDir, read_metrics};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -34,8 +35,10 @@ pub struct PlotArgs {
 
 /// One run's points.
 struct Run {
+    /// Its config without the seed, as TOML: runs with the same one are a group.
     group: String,
-    label: String,
+    env: String,
+    algo: String,
     points: Vec<(f64, f64)>,
 }
 
@@ -61,10 +64,10 @@ pub fn run(a: PlotArgs) -> Result<()> {
         // Runs of one config with other seeds form a group.
         let mut unseeded = cfg.clone();
         unseeded.run.seed = 0;
-        let label = format!("{} {}", cfg.env.env, cfg.algo.name().to_uppercase());
         runs.push(Run {
-            group: unseeded.to_toml(),
-            label,
+            group: unseeded.to_toml()?,
+            env: cfg.env.env.clone(),
+            algo: cfg.algo.name().to_uppercase(),
             points: xs.into_iter().zip(ys.iter().map(|p| p.1)).collect(),
         });
     }
@@ -75,16 +78,12 @@ pub fn run(a: PlotArgs) -> Result<()> {
             None => groups.push((r.group.clone(), vec![r])),
         }
     }
-    let mut labels: Vec<String> = Vec::new();
+    let names = Names::of(&groups.iter().map(|(_, m)| m[0]).collect::<Vec<_>>())?;
     let curves: Vec<Curve> = groups
         .iter()
-        .map(|(_, members)| {
-            let mut label = members[0].label.clone();
-            let same = labels.iter().filter(|l| l.starts_with(&label)).count();
-            if same > 0 {
-                label = format!("{label} #{}", same + 1);
-            }
-            labels.push(label.clone());
+        .zip(&names.labels)
+        .map(|((_, members), label)| {
+            let label = label.clone();
             if members.len() == 1 {
                 let raw = members[0].points.clone();
                 return Curve { label, line: smooth(&raw, window(raw.len())), raw, band: Vec::new() };
@@ -100,7 +99,7 @@ pub fn run(a: PlotArgs) -> Result<()> {
         .collect();
     let y_label = match a.y.as_str() {
         "return" => "episodic return".to_string(),
-        "metric" => "the env's metric per episode".to_string(),
+        "metric" => metric_label(&runs)?,
         k => k.to_string(),
     };
     let x_label = match a.x {
@@ -108,10 +107,107 @@ pub fn run(a: PlotArgs) -> Result<()> {
         XAxis::Steps => "physics steps (all instances)",
         XAxis::Wall => "minutes of training",
     };
-    let title = format!("{} run(s), {} config(s)", runs.len(), groups.len());
-    draw(&a.out, &title, x_label, &[Panel { y_label, curves }], None)?;
+    let title = format!("{}{} runs, {} configs", names.common, runs.len(), groups.len());
+    let legend: Vec<String> = curves.iter().map(|c| c.label.clone()).collect();
+    draw(&a.out, &title, x_label, &[Panel { y_label: y_label.clone(), curves }], None)?;
     eprintln!("wrote {} ({} runs in {} groups)", a.out.display(), runs.len(), groups.len());
+    eprintln!("title: {title}; y: {y_label}; legend: {}", legend.join(" | "));
     Ok(())
+}
+
+/// What the chart says about its groups: what they share (in the title) and what differs
+/// between them (each group's legend entry: the env and the algorithm where those differ,
+/// then the config keys whose values differ, `key=value`).
+struct Names {
+    common: String,
+    labels: Vec<String>,
+}
+
+impl Names {
+    fn of(groups: &[&Run]) -> Result<Self> {
+        let flat: Vec<BTreeMap<String, String>> = groups
+            .iter()
+            .map(|r| {
+                let v: toml::Value = toml::from_str(&r.group)?;
+                let mut out = BTreeMap::new();
+                flatten("", &v, &mut out);
+                Ok(out)
+            })
+            .collect::<Result<_>>()?;
+        let all_same = |f: &dyn Fn(&Run) -> &str| groups.iter().all(|r| f(r) == f(groups[0]));
+        let (same_env, same_algo) = (all_same(&|r| &r.env), all_same(&|r| &r.algo));
+        let mut keys: Vec<&String> = flat.iter().flat_map(|m| m.keys()).collect();
+        keys.sort();
+        keys.dedup();
+        // `env.env` and the algorithm's table are said by the env and algorithm names.
+        let differing: Vec<&String> = keys
+            .into_iter()
+            .filter(|k| k.as_str() != "env.env")
+            .filter(|k| flat.iter().any(|m| m.get(*k) != flat[0].get(*k)))
+            .filter(|k| flat.iter().all(|m| m.contains_key(*k)))
+            .collect();
+        let short = |k: &str| -> String {
+            let last = k.rsplit('.').next().unwrap_or(k);
+            let clash = differing.iter().filter(|d| d.rsplit('.').next() == Some(last)).count() > 1;
+            if clash { k.to_string() } else { last.to_string() }
+        };
+        let labels = groups
+            .iter()
+            .zip(&flat)
+            .map(|(r, m)| {
+                let mut parts = Vec::new();
+                if !same_env {
+                    parts.push(r.env.clone());
+                }
+                if !same_algo {
+                    parts.push(r.algo.clone());
+                }
+                parts.extend(differing.iter().map(|k| format!("{}={}", short(k), m[*k])));
+                if parts.is_empty() { format!("{} {}", r.env, r.algo) } else { parts.join(" ") }
+            })
+            .collect();
+        let mut common = String::new();
+        if same_env {
+            common.push_str(&format!("{} · ", groups[0].env));
+        }
+        if same_algo {
+            common.push_str(&format!("{} · ", groups[0].algo));
+        }
+        Ok(Names { common, labels })
+    }
+}
+
+fn flatten(prefix: &str, v: &toml::Value, out: &mut BTreeMap<String, String>) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, x, out);
+            }
+        }
+        toml::Value::String(s) => {
+            out.insert(prefix.to_string(), s.clone());
+        }
+        other => {
+            out.insert(prefix.to_string(), other.to_string());
+        }
+    }
+}
+
+/// The y axis of `--y metric`: the envs' own metric names ("hits per episode").
+fn metric_label(runs: &[Run]) -> Result<String> {
+    let mut names: Vec<String> = Vec::new();
+    for r in runs {
+        let name = gpugym::with_env!(r.env.as_str(), E => <E as gpugym::Env>::metric_name())?;
+        let name = match name {
+            Some(m) => format!("{m} per episode"),
+            None => format!("episodic metric (none for {})", r.env),
+        };
+        if !names.contains(&name) {
+            names.push(name);
+        }
+    }
+    Ok(names.join(" / "))
 }
 
 /// Several runs' smoothed curves on a common x grid (where they all have data), linearly

@@ -155,7 +155,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         println!("continue with: gpugym train --resume {}", run.path.display());
         std::process::exit(130);
     }
-    let policy = trainer.policy();
+    let policy = trainer.policy()?;
     let report = gpugym::learn::evaluate(policy.as_ref(), &cfg, &sim, cfg.run.eval_episodes, false)?;
     std::fs::write(run.path.join("eval.json"), serde_json::to_string_pretty(&report)?)?;
     let gif = run.path.join("episode.gif");
@@ -175,7 +175,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     // The sampled policy too: it is what the training curve measures, and a pixel policy
     // can act well sampled before its argmax does.
     let sampled = gpugym::learn::evaluate(policy.as_ref(), &cfg, &sim, cfg.run.eval_episodes, true)?;
-    let page = gpugym::learn::report::write_report(&run, &cfg, &[report.clone(), sampled.clone()])?;
+    let page = gpugym::learn::run::report::write_report(&run, &cfg, &[report.clone(), sampled.clone()])?;
     println!("  report:     {} (open it in a browser)", page.display());
     println!("  tensorboard: tensorboard --logdir {}", run.path.display());
     for r in [&report, &sampled] {

@@ -178,13 +178,21 @@ pub enum EnvKind {
     CartPole,
 }
 
-/// One registry entry.
+/// One registry entry: everything a consumer of the env list needs (the CLI, the Python
+/// package's Gymnasium ids, the tests' variants).
 pub struct EnvInfo {
     pub name: &'static str,
     pub kind: EnvKind,
     pub summary: &'static str,
     /// The observation mode its config uses unless told otherwise.
     pub default_obs: ObsMode,
+    /// Its Gymnasium id, under the `gpugym/` namespace.
+    pub gym_id: &'static str,
+    /// The configurations the test suites step (parity, determinism, the lane step, the
+    /// Python package), as `--set` overrides; the first is the default config.
+    pub test_variants: &'static [&'static [&'static str]],
+    /// The gray levels its frames may contain (what `draw` paints with).
+    pub gray_levels: &'static [u8],
 }
 
 /// Every registered env, in `docs/ENVS.md` order: the one list of names. Adding an env adds
@@ -195,36 +203,60 @@ pub const REGISTRY: &[EnvInfo] = &[
         kind: EnvKind::Moon,
         summary: "rocket chases the moon (800x600, continuous or 12 discrete actions)",
         default_obs: ObsMode::State,
+        gym_id: "gpugym/Moon-v0",
+        test_variants: &[
+            &[],
+            &["action_mode=discrete"],
+            // A large moon and a short limit: touches (the moon respawns from the RNG) and
+            // truncations.
+            &["moon_radius=120", "min_spawn_dist=100", "max_episode_steps=100"],
+        ],
+        gray_levels: &[0, 128, 255],
     },
     EnvInfo {
         name: "pixel_lander",
         kind: EnvKind::Moon,
         summary: "`moon` through 64x64 pixels, 3 gray levels: the headline",
         default_obs: ObsMode::Pixels,
+        gym_id: "gpugym/PixelLander-v0",
+        test_variants: &[&[], &["shaped=false"]],
+        gray_levels: &[0, 128, 255],
     },
     EnvInfo {
         name: "lander",
         kind: EnvKind::Lander,
         summary: "land the rocket on a platform (8 discrete switch actions)",
         default_obs: ObsMode::State,
+        gym_id: "gpugym/Lander-v0",
+        test_variants: &[&[], &["action_mode=continuous", "spawn=anywhere"], &["spawn=left", "preset=source"]],
+        gray_levels: &[0, 128, 255],
     },
     EnvInfo {
         name: "quadcopter",
         kind: EnvKind::Quadcopter,
         summary: "hover at a target height (1-D, discrete) or point (planar, continuous)",
         default_obs: ObsMode::State,
+        gym_id: "gpugym/Quadcopter-v0",
+        test_variants: &[&[], &["num_actions=3", "preset=source"], &["mode=planar"]],
+        gray_levels: &[0, 128, 255],
     },
     EnvInfo {
         name: "dino",
         kind: EnvKind::Dino,
         summary: "the offline-browser dinosaur runner (jump / duck)",
         default_obs: ObsMode::State,
+        gym_id: "gpugym/Dino-v0",
+        test_variants: &[&[], &["rich_obs=true"]],
+        gray_levels: &[0, 64, 128, 192, 255],
     },
     EnvInfo {
         name: "cartpole",
         kind: EnvKind::CartPole,
         summary: "Gymnasium CartPole-v1, transition for transition",
         default_obs: ObsMode::State,
+        gym_id: "gpugym/CartPole-v1",
+        test_variants: &[&[]],
+        gray_levels: &[0, 64, 192, 255],
     },
 ];
 
@@ -295,10 +327,12 @@ impl ActionSpace {
     pub fn sample(&self, rng: &mut impl rand::RngExt, out: &mut [f32]) {
         match self {
             ActionSpace::Discrete(n) => out.iter_mut().for_each(|a| *a = rng.random_range(0..*n) as f32),
+            // `low + (high - low) u`, u uniform in [0, 1): what the off-policy learners'
+            // warm-up actions are (SB3's uniform box sampling).
             ActionSpace::Box { low, high } => {
                 for a in out.chunks_exact_mut(low.len()) {
-                    for (j, v) in a.iter_mut().enumerate() {
-                        *v = rng.random_range(low[j]..=high[j]);
+                    for ((v, l), h) in a.iter_mut().zip(low).zip(high) {
+                        *v = l + (h - l) * rng.random::<f32>();
                     }
                 }
             }

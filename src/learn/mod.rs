@@ -24,40 +24,28 @@
 //! `ARCHITECTURE.md`). The
 //! device is chosen by the caller (the binary): library code never picks one.
 
-pub mod augment;
-pub mod checkpoint;
 pub mod config;
-pub mod device;
-pub mod dist;
+pub mod core;
 pub mod dqn;
 pub mod es;
-pub mod eval;
 pub mod neat;
 pub mod nets;
-pub mod obs;
 pub mod offpolicy;
-pub mod optim;
-pub mod plot;
-pub mod policy;
 pub mod population;
 pub mod ppo;
-pub mod replay;
-pub mod replay_mirror;
-pub mod report;
 pub mod run;
 pub mod sac;
-pub mod stats;
-pub mod tensorboard;
 pub mod trainer;
 
-pub use eval::{EvalReport, evaluate, record_gif};
-pub use policy::Policy;
-pub use trainer::{SimBackend, Trainer, read_checkpoint, wgpu_learner_device};
+pub use self::core::device::{SimBackend, wgpu_learner_device};
+pub use self::core::policy::Policy;
+pub use run::eval::{EvalReport, evaluate, record_gif};
+pub use trainer::{Trainer, read_checkpoint};
 
 use crate::error::Result;
 use burn::prelude::Device;
-use checkpoint::Checkpoint;
 use config::{AlgoConfig, TrainConfig};
+use run::checkpoint::Checkpoint;
 use run::{Metrics, RunDir};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -85,9 +73,9 @@ pub fn open_trainer(
 /// off-policy learner with `run.save_replay`, its replay buffer first, beside it).
 pub fn save_checkpoint(trainer: &dyn Trainer, cfg: &TrainConfig, run: &RunDir) -> Result<()> {
     if cfg.run.save_replay {
-        trainer.save_replay(&run.replay_path(), &cfg.to_toml())?;
+        trainer.save_replay(&run.replay_path(), &cfg.to_toml()?)?;
     }
-    let ck = Checkpoint { algorithm: trainer.algorithm().into(), config: cfg.to_toml(), learner: trainer.save()? };
+    let ck = Checkpoint { algorithm: trainer.algorithm().into(), config: cfg.to_toml()?, learner: trainer.save()? };
     ck.write(&run.checkpoint_path())
 }
 

@@ -1,16 +1,11 @@
 //! The interface every algorithm implements for `gpugym train`, and what a trainer is built
 //! with: where the simulator runs, the learner's GPU device, the run's checkpoint.
 
-use super::checkpoint::{Checkpoint, LearnerState};
-use super::config::TrainConfig;
-use super::policy::Policy;
-use super::run::{Metrics, RunDir};
-use crate::config::EnvConfig;
 use crate::error::{Error, Result};
-use crate::sim::gpu::GpuContext;
-use crate::sim::{Backend, VecEnv};
-use burn::prelude::Device;
-use std::sync::Arc;
+use crate::learn::config::TrainConfig;
+use crate::learn::core::policy::Policy;
+use crate::learn::run::checkpoint::{Checkpoint, LearnerState};
+use crate::learn::run::{Metrics, RunDir};
 
 /// What `gpugym train` drives, whatever the algorithm.
 pub trait Trainer {
@@ -32,7 +27,7 @@ pub trait Trainer {
         Ok(())
     }
     /// The current policy, for evaluation and GIFs.
-    fn policy(&self) -> Box<dyn Policy + '_>;
+    fn policy(&self) -> Result<Box<dyn Policy + '_>>;
     /// Sample actions on the host and read every step back, where the rollout would stay
     /// on the device (`--host-actions`, to compare the two loops).
     fn sample_on_host(&mut self) -> Result<()> {
@@ -59,42 +54,6 @@ pub trait Trainer {
     fn notes(&self) -> Vec<String> {
         Vec::new()
     }
-}
-
-/// Where the simulator runs during training and evaluation.
-#[derive(Clone)]
-pub struct SimBackend {
-    pub backend: Backend,
-    pub ctx: Option<Arc<GpuContext>>,
-}
-
-impl SimBackend {
-    pub fn cpu() -> Self {
-        Self { backend: Backend::Cpu, ctx: None }
-    }
-
-    pub fn make(&self, env: &EnvConfig, n: usize, seed: u32) -> Result<Box<dyn VecEnv>> {
-        Ok(crate::sim::make(env, n, seed, self.backend, self.ctx.clone())?.0)
-    }
-}
-
-/// burn's wgpu backend on the simulator's own adapter, device and queue (one GPU context
-/// for the env batch and the networks), autodiff-wrapped for training. burn compiles its
-/// kernels to WGSL here (no SPIR-V passthrough, no fusion), so the device needs no
-/// features beyond the ones `GpuContext` opens.
-pub fn wgpu_learner_device(ctx: &GpuContext) -> Result<Device> {
-    let setup = burn::tensor::wgpu::WgpuSetup {
-        instance: ctx.instance.clone(),
-        adapter: ctx.adapter.clone(),
-        device: ctx.device.clone(),
-        queue: ctx.queue.clone(),
-        backend: ctx.info.backend,
-    };
-    let device = Device::wgpu_options()
-        .setup(setup)
-        .init()
-        .map_err(|e| Error::Gpu(format!("burn's wgpu runtime on {}: {e}", ctx.describe())))?;
-    Ok(device.autodiff())
 }
 
 /// The run's checkpoint, read, checked, and refused unless the config's algorithm wrote it.

@@ -194,7 +194,7 @@ pub fn rasterize(scene: &Scene, frame: &mut [u8]) {
                 }
             }
             // One loop per kind, so that the kind is not re-tested per pixel.
-            // Discs over whole rows (through `fill`'s chunks, moon measured 10 % slower).
+            // Discs over whole rows (through `fill`'s chunks was slower).
             Shape::Disc { .. } => fill_rows(frame, (py0, py1), level, |x, y| shape.covers(x, y)),
             Shape::Tri { .. } => fill(frame, (px0, py0, px1, py1), level, |x, y| shape.covers(x, y)),
         }
@@ -226,7 +226,7 @@ fn fill(
 
 /// Set the pixels of rows `[py0, py1)` whose centres `covers` accepts to `level`, over whole
 /// rows: a fixed 64-pixel loop vectorises (faster than four chunks of [`fill_chunks`],
-/// which LLVM compiles less well: moon 0.6 M vs 1.0 M frames/s), and no pixel outside the
+/// which LLVM compiles less well), and no pixel outside the
 /// bounding box is covered, so the frame is the same.
 #[inline(always)]
 fn fill_rows(frame: &mut [u8], (py0, py1): (usize, usize), level: u8, covers: impl Fn(f32, f32) -> bool) {

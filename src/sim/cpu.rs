@@ -155,7 +155,7 @@ impl<E: Env> CpuVecEnv<E> {
         let (od, ad, grain) = (self.spec.obs_dim, self.spec.space.dim(), self.grain());
         let rb = if self.spec.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
         let od = if self.spec.batch.obs == ObsMode::Pixels { 0 } else { od };
-        let ctx = Ctx::<E> {
+        let ctx = LaneCtx::<E> {
             params: &self.params,
             seed: self.spec.batch.seed,
             max_steps: self.spec.max_steps,
@@ -180,7 +180,7 @@ impl<E: Env> CpuVecEnv<E> {
             final_metric: &mut self.out.final_metric,
             actions,
         };
-        fn go<E: Env>(ctx: &Ctx<E>, lanes: Lanes<'_, E::State>, grain: usize, pass: Pass) {
+        fn go<E: Env>(ctx: &LaneCtx<E>, lanes: Lanes<'_, E::State>, grain: usize, pass: Pass) {
             if lanes.len() > grain {
                 let half = lanes.len() / 2;
                 let (a, b) = lanes.split(half, ctx.od, ctx.ad, ctx.rb);
@@ -210,7 +210,7 @@ enum Pass {
 }
 
 /// Everything a lane needs besides its slices.
-struct Ctx<'a, E: Env> {
+struct LaneCtx<'a, E: Env> {
     params: &'a E::Params,
     seed: u32,
     max_steps: u32,
@@ -224,7 +224,7 @@ struct Ctx<'a, E: Env> {
     stream: bool,
 }
 
-impl<E: Env> Ctx<'_, E> {
+impl<E: Env> LaneCtx<'_, E> {
     #[inline(always)]
     fn draw(&self, s: &E::State, ring: &mut [u8], view: StackView) {
         let slot = &mut ring[view.head() as usize * FRAME_PIXELS..(view.head() as usize + 1) * FRAME_PIXELS];
@@ -266,8 +266,7 @@ impl<E: Env> Ctx<'_, E> {
     /// time in vector registers). Pass 2 visits only the finished instances (rare): it keeps
     /// what pass 1 wrote as the final observation, resets, and writes the new episode's first
     /// one. On the lane path pass 2 runs block by block, right after each block's pass 1 and
-    /// only for the lanes that block reports finished (its data still in L1; 1.1x on
-    /// CartPole). `HOLDING`: an instance whose action starts with [`HOLD`] is left as it is (reward
+    /// only for the lanes that block reports finished (its data still in L1). `HOLDING`: an instance whose action starts with [`HOLD`] is left as it is (reward
     /// 0, not done, its observation or frame stack unchanged).
     #[inline(always)]
     fn step_lanes_mode<const PIXELS: bool, const HOLDING: bool>(&self, mut l: Lanes<'_, E::State>) {

@@ -17,9 +17,8 @@
 //! LLVM cannot prove readable: the caller hands [`step_block`] a copy of the parameters on
 //! its own stack frame. The other is a table read at a per-lane index (or a chain of
 //! integer `==`, which LLVM turns into a switch and a table): moon's `controls` is selects
-//! on comparisons. With both in place, on an AVX2 CPU (an AMD EPYC) the lane step runs moon
-//! 2.5-3.1x, lander 2.1-2.3x and cartpole 1.7-2.1x faster than it did compiled scalar
-//! (BENCHMARKS.md, "Machine C").
+//! on comparisons. With both in place the AVX2 loop vectorises too (BENCHMARKS.md has the
+//! lane step against the scalar one).
 //! Two more things keep AVX2 code scalar: Rust's saturating float-to-integer `as`, which it
 //! converts lane by lane (`math::sin_cos`'s quadrant, an action index), and a `match` on an
 //! integer (a switch); the envs compare the float action and select instead.
@@ -28,7 +27,7 @@
 //! The dino runner's observation chooses its two nearest obstacles by selects on their
 //! values rather than by slot index (an index read per lane is a gather), and its rare
 //! obstacle spawn is split off like moon's respawn; the 1-D quadcopter touches 2 of its 6
-//! fields, and still gains 1.3x from the lanes once its action is a select.
+//! fields, and still gains from the lanes once its action is a select.
 
 use crate::envs::Env;
 use crate::rng::Rng;
@@ -443,17 +442,15 @@ mod tests {
     }
 
     #[test]
-    fn a_block_steps_as_sixteen_scalar_steps_for_every_env() {
+    fn a_block_steps_as_sixteen_scalar_steps_for_every_env_variant() {
         for info in REGISTRY {
-            crate::with_env!(info.name, E => block_equals_scalar::<E>(Default::default())).unwrap();
+            for sets in info.test_variants {
+                let mut cfg = crate::config::EnvConfig::new(info.name).unwrap();
+                for s in *sets {
+                    cfg.set(s).unwrap();
+                }
+                crate::with_env!(info.name, E => block_equals_scalar::<E>(cfg.params::<E>().unwrap())).unwrap();
+            }
         }
-        use crate::envs::{dino, quadcopter};
-        let planar = quadcopter::QuadcopterParams { mode: quadcopter::QuadMode::Planar, ..Default::default() };
-        block_equals_scalar::<quadcopter::Quadcopter>(planar);
-        block_equals_scalar::<quadcopter::Quadcopter>(quadcopter::QuadcopterParams {
-            num_actions: 3,
-            ..Default::default()
-        });
-        block_equals_scalar::<dino::Dino>(dino::DinoParams { rich_obs: true, ..Default::default() });
     }
 }

@@ -16,7 +16,9 @@
 //! first, via [`VecEnv::pixels_into`] or zero-copy via the ring), reward `[N]` f32,
 //! terminated / truncated `[N]` u8.
 
+pub mod context;
 pub mod cpu;
+pub mod device;
 pub mod gpu;
 pub mod lanes;
 pub mod make;

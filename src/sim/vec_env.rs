@@ -1,6 +1,6 @@
 use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
-use crate::sim::gpu::device::DeviceBatch;
+use crate::sim::device::DeviceBatch;
 use crate::sim::outputs::{EpisodeStat, Meta, StepOutputs};
 
 /// Batch-level settings (the env's own constants are in its params).

@@ -3,6 +3,12 @@
 use gpugym::sim::gpu::GpuContext;
 use std::sync::Arc;
 
+/// Every registered env's test variants: (env, `--set` overrides, the frames' gray levels).
+#[allow(dead_code)]
+pub fn variants() -> impl Iterator<Item = (&'static str, &'static [&'static str], &'static [u8])> {
+    gpugym::envs::REGISTRY.iter().flat_map(|i| i.test_variants.iter().map(move |&sets| (i.name, sets, i.gray_levels)))
+}
+
 /// The GPU context the GPU-path tests run on (a real GPU, or lavapipe in CI), or `None`
 /// when there is no adapter: those tests print `SKIPPED` and pass, unless
 /// `GPUGYM_REQUIRE_GPU=1` (CI sets it) makes the missing adapter a failure.

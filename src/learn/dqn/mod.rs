@@ -9,31 +9,30 @@
 //!
 //! One iteration is `ceil(1000 / num_envs)` batch steps, one `metrics.csv` row.
 
-pub mod config;
+use crate::learn::config::dqn as config;
 
 pub use config::{DqnConfig, TdLoss};
 
 use crate::envs::ActionSpace;
 use crate::envs::ObsMode;
 use crate::error::{Error, Result};
-use crate::learn::augment;
-use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::TrainConfig;
-use crate::learn::dist::Sampling;
-use crate::learn::nets::{CNN_FEATURES, Cnn, HostNet, Mlp, seeded};
-use crate::learn::obs::obs_len;
-use crate::learn::offpolicy::{
-    Collector, Counters, OffPolicy, Schedule, load_module, module_bytes, polyak, run_iteration, tensor1, tensor2,
-};
-use crate::learn::policy::Policy;
+use crate::learn::core::device::SimBackend;
+use crate::learn::core::dist::Sampling;
+use crate::learn::core::obs::obs_len;
+use crate::learn::core::policy::Policy;
+use crate::learn::nets::{CNN_FEATURES, Cnn, Infer, Mlp, TorsoMlp, seeded};
+use crate::learn::offpolicy::augment;
+use crate::learn::offpolicy::{Collector, Counters, OffPolicy, Schedule, polyak, run_iteration, tensor1};
 use crate::learn::run::Metrics;
-use crate::learn::trainer::{SimBackend, Trainer};
+use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optim, module_bytes, optim_bytes};
+
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::RngExt;
 use rand::rngs::StdRng;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The Q-network: `[b, obs] -> [b, |A|]`; pixels through a CNN torso and a linear head.
 #[derive(Module, Debug)]
@@ -67,33 +66,20 @@ impl QNetwork {
     }
 }
 
-/// Q-values for acting: a host copy of the network (state networks; pixel networks on a
-/// CPU learner), or the burn network (pixels on a GPU learner).
-enum QInfer {
-    Host(Box<HostNet>),
-    Burn(Box<QNetwork>),
-}
-
-impl QInfer {
-    fn new(q: &QNetwork) -> Self {
-        let q = q.valid();
-        match HostNet::new(q.cnn.as_ref(), &q.head) {
-            Some(h) => QInfer::Host(Box::new(h)),
-            None => QInfer::Burn(Box::new(q)),
-        }
+impl TorsoMlp for QNetwork {
+    fn torso(&self) -> Option<&Cnn> {
+        self.cnn.as_ref()
     }
-
-    fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> Vec<f32> {
-        match self {
-            QInfer::Host(m) => m.forward(obs, n),
-            QInfer::Burn(q) => q
-                .forward(tensor2(obs.to_vec(), n, od, device).inner())
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap_or_default(),
-        }
+    fn mlp(&self) -> &Mlp {
+        &self.head
+    }
+    fn forward_obs(&self, obs: Tensor<2>) -> Tensor<2> {
+        self.forward(obs)
     }
 }
+
+/// Q-values for acting.
+type QInfer = Infer<QNetwork>;
 
 fn argmax(row: &[f32]) -> usize {
     row.iter().enumerate().fold(0, |b, (j, &v)| if v > row[b] { j } else { b })
@@ -171,7 +157,7 @@ impl Dqn {
             cfg: c.clone(),
             device: device.clone(),
             target: q.valid(),
-            infer: QInfer::new(&q),
+            infer: QInfer::new(&q)?,
             q,
             optim: AdamConfig::new().with_epsilon(c.adam_eps as f32).init(),
             col,
@@ -183,10 +169,8 @@ impl Dqn {
         if let Some(ck) = ck {
             dqn.q = load_module(dqn.q.clone(), &ck.learner, "q")?;
             dqn.target = load_module(dqn.target.clone(), &ck.learner, "target")?;
-            let optim = ck.learner.part("optim", Path::new("checkpoint.bin"))?.to_vec();
-            let bad = |e: burn::store::RecordError| Error::Config(format!("checkpoint.bin, part `optim`: {e}"));
-            dqn.optim = dqn.optim.clone().from_bytes(burn::tensor::Bytes::from_bytes_vec(optim)).map_err(bad)?;
-            dqn.infer = QInfer::new(&dqn.q);
+            dqn.optim = load_optim(dqn.optim.clone(), &ck.learner, "optim")?;
+            dqn.infer = QInfer::new(&dqn.q)?;
         }
         if let Some(path) = replay {
             dqn.col.restore_later(path);
@@ -248,19 +232,25 @@ impl Dqn {
         ]);
         Ok(Metrics { global_step: self.counters.global_step, update: self.counters.iteration, values })
     }
-
-    pub fn finished(&self) -> bool {
-        self.counters.global_step >= self.cfg.total_steps()
-    }
 }
 
 impl OffPolicy for Dqn {
+    const ALGORITHM: &'static str = "dqn";
+
     fn collector(&mut self) -> &mut Collector {
         &mut self.col
     }
 
+    fn collector_ref(&self) -> &Collector {
+        &self.col
+    }
+
     fn counters(&mut self) -> &mut Counters {
         &mut self.counters
+    }
+
+    fn counters_ref(&self) -> &Counters {
+        &self.counters
     }
 
     fn schedule(&self) -> Schedule {
@@ -274,18 +264,41 @@ impl OffPolicy for Dqn {
         }
     }
 
-    fn act(&mut self, rng: &mut StdRng) -> Vec<f32> {
+    fn act(&mut self, rng: &mut StdRng) -> Result<Vec<f32>> {
         let eps = self.cfg.epsilon(self.counters.global_step);
-        let q = self.infer.forward(&self.col.obs, self.cfg.num_envs, self.od, &self.device);
-        epsilon_greedy(&q, self.actions, eps, rng)
+        let q = self.infer.forward(&self.col.obs, self.cfg.num_envs, self.od, &self.device)?;
+        Ok(epsilon_greedy(&q, self.actions, eps, rng))
     }
 
     fn update(&mut self, rng: &mut StdRng) {
         Dqn::update(self, rng)
     }
 
-    fn refresh(&mut self) {
-        self.infer = QInfer::new(&self.q);
+    fn refresh(&mut self) -> Result<()> {
+        self.infer = QInfer::new(&self.q)?;
+        Ok(())
+    }
+
+    fn learn_iteration(&mut self) -> Result<Metrics> {
+        self.iterate()
+    }
+
+    fn parts(&self) -> Result<Vec<(String, Vec<u8>)>> {
+        Ok(vec![
+            ("q".into(), module_bytes(&self.q)?),
+            ("target".into(), module_bytes(&self.target)?),
+            ("optim".into(), optim_bytes(&self.optim)?),
+        ])
+    }
+
+    fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+        Ok(Box::new(DqnPolicy {
+            infer: QInfer::new(&self.q)?,
+            actions: self.actions,
+            od: self.od,
+            eps: self.cfg.end_e,
+            device: self.device.clone(),
+        }))
     }
 }
 
@@ -300,66 +313,10 @@ pub struct DqnPolicy {
 
 impl Policy for DqnPolicy {
     fn act(&self, obs: &[f32], n: usize, mode: Sampling<'_>) -> Result<Vec<f32>> {
-        let q = self.infer.forward(obs, n, self.od, &self.device);
+        let q = self.infer.forward(obs, n, self.od, &self.device)?;
         Ok(match mode {
             Sampling::Mode => q.chunks_exact(self.actions).map(|r| argmax(r) as f32).collect(),
             Sampling::Sample(rng) => epsilon_greedy(&q, self.actions, self.eps, rng),
         })
-    }
-}
-
-impl Trainer for Dqn {
-    fn algorithm(&self) -> &'static str {
-        "dqn"
-    }
-
-    fn prepare_training(&mut self) -> Result<Vec<String>> {
-        self.col.prepare_training()
-    }
-
-    fn iterate(&mut self) -> Result<Metrics> {
-        Dqn::iterate(self)
-    }
-
-    fn iteration(&self) -> usize {
-        self.counters.iteration
-    }
-
-    fn global_step(&self) -> u64 {
-        self.counters.global_step
-    }
-
-    fn finished(&self) -> bool {
-        Dqn::finished(self)
-    }
-
-    fn save(&self) -> Result<LearnerState> {
-        let err = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
-        Ok(LearnerState {
-            state: serde_json::to_value(&self.counters).map_err(|e| Error::Config(format!("the DQN state: {e}")))?,
-            parts: vec![
-                ("q".into(), module_bytes(&self.q)?),
-                ("target".into(), module_bytes(&self.target)?),
-                ("optim".into(), self.optim.into_bytes().map_err(err)?.to_vec()),
-            ],
-        })
-    }
-
-    fn save_replay(&self, path: &Path, config: &str) -> Result<()> {
-        self.col.save_replay(path, config)
-    }
-
-    fn policy(&self) -> Box<dyn Policy + '_> {
-        Box::new(DqnPolicy {
-            infer: QInfer::new(&self.q),
-            actions: self.actions,
-            od: self.od,
-            eps: self.cfg.end_e,
-            device: self.device.clone(),
-        })
-    }
-
-    fn notes(&self) -> Vec<String> {
-        vec![self.col.replay.describe()]
     }
 }

@@ -5,21 +5,23 @@
 //! Read top to bottom: [`Es::open`] (fresh, or from a checkpoint: the search state), then
 //! [`Es::iterate`] (ask, evaluate, tell, metrics).
 
-pub mod config;
+use crate::learn::config::es as config;
 pub mod strategy;
 
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
-use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
-use crate::learn::dist::Sampling;
-use crate::learn::neat::gpu::{DeviceNetworks, MAX_SLOTS, play_device};
-use crate::learn::neat::network::Network;
+use crate::learn::core::device::SimBackend;
+use crate::learn::core::dist::Sampling;
+use crate::learn::core::policy::Policy;
+use crate::learn::core::seed::{generation_env_seed, iteration_rng};
 use crate::learn::nets::{Activation, dense_into};
-use crate::learn::policy::Policy;
+use crate::learn::population::gpu::{DeviceNetworks, MAX_SLOTS, play_device};
+use crate::learn::population::network::{Aggregation, Network, NodeActivation, NodeEval};
 use crate::learn::population::{self, BoxOutput, Generation, Population, output_width, to_actions};
 use crate::learn::run::Metrics;
-use crate::learn::trainer::{SimBackend, Trainer};
+use crate::learn::run::checkpoint::{Checkpoint, LearnerState};
+use crate::learn::trainer::Trainer;
 use crate::sim::VecEnv;
 use config::{EsConfig, Fitness};
 
@@ -196,7 +198,7 @@ impl Es {
     }
 
     /// The batch's GPU when the members can run there (the device kernel holds up to
-    /// `neat::gpu::MAX_SLOTS` values a network: inputs and every layer's width).
+    /// `population::gpu::MAX_SLOTS` values a network: inputs and every layer's width).
     fn device_context(&self) -> Option<std::sync::Arc<crate::sim::gpu::GpuContext>> {
         let slots: usize = self.shape.widths.iter().sum();
         self.env.device().map(|d| d.context().clone()).filter(|_| slots <= MAX_SLOTS)
@@ -204,12 +206,9 @@ impl Es {
 
     pub fn iterate(&mut self) -> Result<Metrics> {
         let start = std::time::Instant::now();
-        let mut rng = StdRng::seed_from_u64(
-            self.counters.seed ^ (self.counters.iteration as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-        );
+        let mut rng = iteration_rng(self.counters.seed, self.counters.iteration as u64 + 1);
         let params = self.search.ask(&self.cfg, &mut rng);
-        // Fresh episodes every generation, the same for every run of this seed.
-        self.env.reseed(self.run_seed.wrapping_add((self.counters.iteration as u32).wrapping_mul(0x9E37_79B9)));
+        self.env.reseed(generation_env_seed(self.run_seed, self.counters.iteration as u32));
         let per = self.cfg.episodes_per_member;
         let g = match self.device_context() {
             // On a GPU batch the members run there too, as padded networks in NEAT's kernel.
@@ -283,12 +282,12 @@ impl Trainer for Es {
             parts: self.search.vectors(),
         })
     }
-    fn policy(&self) -> Box<dyn Policy + '_> {
-        Box::new(MlpPolicy {
+    fn policy(&self) -> Result<Box<dyn Policy + '_>> {
+        Ok(Box::new(MlpPolicy {
             shape: self.shape.clone(),
             params: self.search.mean.iter().map(|&x| x as f32).collect(),
             space: self.space.clone(),
-        })
+        }))
     }
     fn total_steps(&self) -> Option<u64> {
         Some(population::budget(self.env.as_ref(), self.cfg.generations))
@@ -325,5 +324,43 @@ impl Policy for MlpPolicy {
         let mut a = vec![0.0f32; n * self.space.dim()];
         to_actions(&self.space, &y, &mut a, BoxOutput::Tanh);
         Ok(a)
+    }
+}
+
+impl Network {
+    /// An ES member's MLP (`shape`, parameters `p`: per layer `[in, out]` weights then the
+    /// biases) as a network: tanh layers, and outputs that are the logits (`squash` false:
+    /// argmax picks the same action) or tanh-squashed (a box). The device runs it with the
+    /// NEAT kernel; its sums associate as neat-python's (bias + the links' sum), so it agrees
+    /// with `MlpShape::forward` within float tolerance, not bit for bit.
+    pub fn from_mlp(shape: &MlpShape, p: &[f32], squash: bool) -> Self {
+        let ni = shape.widths[0];
+        let layers = shape.widths.len() - 1;
+        let mut net = Network { num_inputs: ni, nodes: Vec::new(), links: Vec::new(), outputs: Vec::new() };
+        let (mut prev, mut off) = ((0..ni as u32).collect::<Vec<u32>>(), 0);
+        for (l, w) in shape.widths.windows(2).enumerate() {
+            let (din, dout) = (w[0], w[1]);
+            let (wt, b) = (&p[off..off + din * dout], &p[off + din * dout..off + din * dout + dout]);
+            off += din * dout + dout;
+            let last = l + 1 == layers;
+            let activation = if last && !squash { NodeActivation::Identity } else { NodeActivation::MlpTanh };
+            let mut this = Vec::with_capacity(dout);
+            for o in 0..dout {
+                let first = net.links.len() as u32;
+                net.links.extend((0..din).map(|k| (prev[k], wt[k * dout + o])));
+                net.nodes.push(NodeEval {
+                    activation,
+                    aggregation: Aggregation::Sum,
+                    bias: b[o],
+                    response: 1.0,
+                    first,
+                    count: din as u32,
+                });
+                this.push((ni + net.nodes.len() - 1) as u32);
+            }
+            prev = this;
+        }
+        net.outputs = prev.into_iter().map(Some).collect();
+        net
     }
 }

@@ -3,15 +3,15 @@
 //! blue for positive weights and red for negative, thicker for larger ones; nodes the
 //! outputs do not use drawn hollow and grey.
 
-use super::genome::{Ctx, Genome, feed_forward_layers, required_for_output};
+use super::genome::{Genome, GenomeCtx, feed_forward_layers, required_for_output};
 use crate::error::{Error, Result};
-use crate::learn::plot::{font, write_png};
+use crate::learn::run::plot::{font, write_png};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Draw `g` into a PNG at `path`, titled `title`.
-pub fn draw_network(g: &Genome, c: &Ctx, title: &str, path: &Path) -> Result<()> {
+pub fn draw_network(g: &Genome, c: &GenomeCtx, title: &str, path: &Path) -> Result<()> {
     font()?;
     let enabled: Vec<(i64, i64)> = g.conns.values().filter(|x| x.enabled).map(|x| (x.input, x.output)).collect();
     let layers = feed_forward_layers(&c.inputs, &c.outputs, &enabled);

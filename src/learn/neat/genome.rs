@@ -11,14 +11,14 @@ use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
-pub use super::config::{Activation, Aggregation};
+pub use super::config::{Aggregation, NodeActivation};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NodeGene {
     pub key: i64,
     pub bias: f64,
     pub response: f64,
-    pub activation: Activation,
+    pub activation: NodeActivation,
     pub aggregation: Aggregation,
 }
 
@@ -142,14 +142,14 @@ impl Innovations {
 }
 
 /// What genome operations read: the config, its parsed knobs, the pins.
-pub struct Ctx<'a> {
+pub struct GenomeCtx<'a> {
     pub cfg: &'a NeatConfig,
     pub r: &'a Resolved,
     pub inputs: Vec<i64>,
     pub outputs: Vec<i64>,
 }
 
-impl<'a> Ctx<'a> {
+impl<'a> GenomeCtx<'a> {
     pub fn new(cfg: &'a NeatConfig, r: &'a Resolved, num_inputs: usize, num_outputs: usize) -> Self {
         Self {
             cfg,
@@ -196,7 +196,7 @@ fn choose<T: Copy>(v: &[T], rng: &mut StdRng) -> T {
 }
 
 impl NodeGene {
-    fn new(key: i64, c: &Ctx, rng: &mut StdRng) -> Self {
+    fn new(key: i64, c: &GenomeCtx, rng: &mut StdRng) -> Self {
         let r = c.r;
         NodeGene {
             key,
@@ -207,7 +207,7 @@ impl NodeGene {
         }
     }
 
-    fn mutate(&mut self, c: &Ctx, rng: &mut StdRng) {
+    fn mutate(&mut self, c: &GenomeCtx, rng: &mut StdRng) {
         self.bias = float_mutate(self.bias, &c.r.bias, rng);
         self.response = float_mutate(self.response, &c.r.response, rng);
         if c.cfg.activation_mutate_rate > 0.0 && rng.random::<f64>() < c.cfg.activation_mutate_rate {
@@ -218,7 +218,7 @@ impl NodeGene {
         }
     }
 
-    fn distance(&self, o: &NodeGene, c: &Ctx) -> f64 {
+    fn distance(&self, o: &NodeGene, c: &GenomeCtx) -> f64 {
         let mut d = (self.bias - o.bias).abs() + (self.response - o.response).abs();
         d += f64::from(u8::from(self.activation != o.activation))
             + f64::from(u8::from(self.aggregation != o.aggregation));
@@ -239,12 +239,12 @@ impl NodeGene {
 }
 
 impl ConnGene {
-    fn new(input: i64, output: i64, innovation: u64, c: &Ctx, rng: &mut StdRng) -> Self {
+    fn new(input: i64, output: i64, innovation: u64, c: &GenomeCtx, rng: &mut StdRng) -> Self {
         let enabled = c.r.enabled_default.unwrap_or_else(|| rng.random::<f64>() < 0.5);
         ConnGene { input, output, innovation, weight: float_init(&c.r.weight, rng), enabled }
     }
 
-    fn mutate(&mut self, c: &Ctx, rng: &mut StdRng) {
+    fn mutate(&mut self, c: &GenomeCtx, rng: &mut StdRng) {
         self.weight = float_mutate(self.weight, &c.r.weight, rng);
         let cfg = c.cfg;
         let rate = cfg.enabled_mutate_rate
@@ -254,7 +254,7 @@ impl ConnGene {
         }
     }
 
-    fn distance(&self, o: &ConnGene, c: &Ctx) -> f64 {
+    fn distance(&self, o: &ConnGene, c: &GenomeCtx) -> f64 {
         let mut d = (self.weight - o.weight).abs();
         if self.enabled != o.enabled {
             d += c.cfg.compatibility_enable_penalty;
@@ -350,7 +350,7 @@ pub fn feed_forward_layers(inputs: &[i64], outputs: &[i64], conns: &[(i64, i64)]
 impl Genome {
     /// A new genome (neat-python's `configure_new`): output nodes, `num_hidden` hidden nodes,
     /// and the config's initial connections.
-    pub fn new(key: u64, c: &Ctx, inn: &mut Innovations, rng: &mut StdRng) -> Self {
+    pub fn new(key: u64, c: &GenomeCtx, inn: &mut Innovations, rng: &mut StdRng) -> Self {
         let mut g = Genome { key, nodes: BTreeMap::new(), conns: BTreeMap::new(), fitness: None };
         for &o in &c.outputs {
             g.nodes.insert(o, NodeGene::new(o, c, rng));
@@ -434,7 +434,7 @@ impl Genome {
 
     /// neat-python's `mutate`: structural mutations (each with its probability, or one of
     /// them with `single_structural_mutation`), then every gene's attributes.
-    pub fn mutate(&mut self, c: &Ctx, inn: &mut Innovations, rng: &mut StdRng) {
+    pub fn mutate(&mut self, c: &GenomeCtx, inn: &mut Innovations, rng: &mut StdRng) {
         let cfg = c.cfg;
         if cfg.single_structural_mutation {
             let total = cfg.node_add_prob + cfg.node_delete_prob + cfg.conn_add_prob + cfg.conn_delete_prob;
@@ -473,7 +473,7 @@ impl Genome {
 
     /// Split a random connection: it is disabled, a new node (bias 0) takes its place, fed
     /// with weight 1 and feeding on with the old weight.
-    fn add_node(&mut self, c: &Ctx, inn: &mut Innovations, rng: &mut StdRng) {
+    fn add_node(&mut self, c: &GenomeCtx, inn: &mut Innovations, rng: &mut StdRng) {
         if self.conns.is_empty() {
             if c.r.structural_surer {
                 self.add_connection(c, inn, rng);
@@ -502,7 +502,7 @@ impl Genome {
 
     /// A connection from any node or input to any non-input node, unless it exists (with
     /// the surer variant: then it is enabled), joins two outputs, or closes a cycle.
-    fn add_connection(&mut self, c: &Ctx, inn: &mut Innovations, rng: &mut StdRng) {
+    fn add_connection(&mut self, c: &GenomeCtx, inn: &mut Innovations, rng: &mut StdRng) {
         let outs: Vec<i64> = self.nodes.keys().copied().collect();
         let o = choose(&outs, rng);
         let ins: Vec<i64> =
@@ -526,7 +526,7 @@ impl Genome {
     }
 
     /// Delete a random hidden node and its connections.
-    fn delete_node(&mut self, c: &Ctx, rng: &mut StdRng) {
+    fn delete_node(&mut self, c: &GenomeCtx, rng: &mut StdRng) {
         let hidden: Vec<i64> = self.nodes.keys().copied().filter(|&k| !c.is_output(k)).collect();
         if hidden.is_empty() {
             return;
@@ -537,7 +537,7 @@ impl Genome {
         self.prune(c);
     }
 
-    fn delete_connection(&mut self, c: &Ctx, rng: &mut StdRng) {
+    fn delete_connection(&mut self, c: &GenomeCtx, rng: &mut StdRng) {
         if self.conns.is_empty() {
             return;
         }
@@ -547,7 +547,7 @@ impl Genome {
     }
 
     /// Remove hidden nodes that can no longer reach an output, with their connections.
-    fn prune(&mut self, c: &Ctx) {
+    fn prune(&mut self, c: &GenomeCtx) {
         let enabled: Vec<(i64, i64)> = self.conns.values().filter(|g| g.enabled).map(|g| (g.input, g.output)).collect();
         let required = required_for_output(&c.inputs, &c.outputs, &enabled);
         let dead: Vec<i64> = self.nodes.keys().copied().filter(|k| !c.is_output(*k) && !required.contains(k)).collect();
@@ -560,7 +560,7 @@ impl Genome {
     /// neat-python's compatibility distance: node genes (disjoint count and attribute
     /// differences, over the larger genome's node count) plus connection genes by innovation
     /// (homologous differences, disjoint and excess counts, over the larger connection count).
-    pub fn distance(&self, o: &Genome, c: &Ctx) -> f64 {
+    pub fn distance(&self, o: &Genome, c: &GenomeCtx) -> f64 {
         distance(&self.genes_by_innovation(), &o.genes_by_innovation(), self, o, c)
     }
 
@@ -580,7 +580,7 @@ impl Genome {
 
 /// [`Genome::distance`] with each genome's connections already sorted by innovation
 /// ([`Genome::genes_by_innovation`]): one merge, no allocation.
-pub fn distance(a: &[&ConnGene], b: &[&ConnGene], ga: &Genome, gb: &Genome, c: &Ctx) -> f64 {
+pub fn distance(a: &[&ConnGene], b: &[&ConnGene], ga: &Genome, gb: &Genome, c: &GenomeCtx) -> f64 {
     let cfg = c.cfg;
     let mut node_distance = 0.0;
     if cfg.compatibility_include_node_genes && !(ga.nodes.is_empty() && gb.nodes.is_empty()) {

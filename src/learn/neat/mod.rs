@@ -6,25 +6,26 @@
 //! Read top to bottom: [`Neat::open`] (fresh, or the whole pool from a checkpoint), then
 //! [`Neat::iterate`] (compile, evaluate, record the best, reproduce and speciate).
 
-pub mod config;
+use crate::learn::config::neat as config;
 pub mod draw;
 pub mod genome;
-pub mod gpu;
-pub mod network;
+pub mod phenotype;
 pub mod species;
 
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
-use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
-use crate::learn::policy::Policy;
-use crate::learn::population::{self, output_width};
+use crate::learn::core::device::SimBackend;
+use crate::learn::core::policy::Policy;
+use crate::learn::core::seed::{generation_env_seed, iteration_rng};
+use crate::learn::population::network::{Network, NetworkPolicy, Networks};
+use crate::learn::population::{self, gpu, output_width};
 use crate::learn::run::Metrics;
-use crate::learn::trainer::{SimBackend, Trainer};
+use crate::learn::run::checkpoint::{Checkpoint, LearnerState};
+use crate::learn::trainer::Trainer;
 use crate::sim::VecEnv;
 use config::{NeatConfig, Resolved};
-use genome::{Ctx, Genome};
-use network::{Network, NetworkPolicy, Networks};
+use genome::{Genome, GenomeCtx};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
@@ -90,7 +91,7 @@ impl Neat {
                 (pool, counters)
             }
             None => {
-                let ctx = Ctx::new(c, &knobs, pins.0, pins.1);
+                let ctx = GenomeCtx::new(c, &knobs, pins.0, pins.1);
                 let mut rng = StdRng::seed_from_u64(cfg.run.seed ^ 0x4E45_4154);
                 (Pool::new(&ctx, &mut rng), Counters { seed: cfg.run.seed, ..Counters::default() })
             }
@@ -108,17 +109,17 @@ impl Neat {
         })
     }
 
-    fn ctx(&self) -> Ctx<'_> {
-        Ctx::new(&self.cfg, &self.knobs, self.pins.0, self.pins.1)
+    fn ctx(&self) -> GenomeCtx<'_> {
+        GenomeCtx::new(&self.cfg, &self.knobs, self.pins.0, self.pins.1)
     }
 
     pub fn iterate(&mut self) -> Result<Metrics> {
         let start = std::time::Instant::now();
         let generation = self.pool.generation;
-        let c = Ctx::new(&self.cfg, &self.knobs, self.pins.0, self.pins.1);
+        let c = GenomeCtx::new(&self.cfg, &self.knobs, self.pins.0, self.pins.1);
         let nets: Vec<Network> = self.pool.genomes.values().map(|g| Network::compile(g, &c)).collect();
         // Fresh episodes every generation, the same for every run of this seed.
-        self.env.reseed(self.run_seed.wrapping_add((generation as u32).wrapping_mul(0x9E37_79B9)));
+        self.env.reseed(generation_env_seed(self.run_seed, generation as u32));
         let per = self.cfg.episodes_per_genome;
         // On a GPU batch the networks run there too, between its steps (the WGSL kernel);
         // on the CPU, in plain Rust.
@@ -145,8 +146,7 @@ impl Neat {
             self.counters.solved = true;
         }
         let species_before = self.pool.species.len();
-        let mut rng =
-            StdRng::seed_from_u64(self.counters.seed ^ (generation as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng = iteration_rng(self.counters.seed, generation as u64 + 1);
         let dropped = self.pool.reproduce(&c, &mut rng)?;
         self.counters.global_step += g.decisions;
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
@@ -229,8 +229,8 @@ impl Trainer for Neat {
             parts: Vec::new(),
         })
     }
-    fn policy(&self) -> Box<dyn Policy + '_> {
-        Box::new(NetworkPolicy { net: Network::compile(self.best(), &self.ctx()), space: self.space.clone() })
+    fn policy(&self) -> Result<Box<dyn Policy + '_>> {
+        Ok(Box::new(NetworkPolicy { net: Network::compile(self.best(), &self.ctx()), space: self.space.clone() }))
     }
     fn total_steps(&self) -> Option<u64> {
         Some(population::budget(self.env.as_ref(), self.cfg.generations))
@@ -251,7 +251,7 @@ impl Trainer for Neat {
         let best = self.best();
         let json = dir.join("best_genome.json");
         let text = serde_json::to_string_pretty(best).map_err(|e| Error::Config(format!("the best genome: {e}")))?;
-        crate::learn::checkpoint::write_atomic(&json, text.as_bytes())?;
+        crate::learn::run::checkpoint::write_atomic(&json, text.as_bytes())?;
         let png = dir.join("network.png");
         let title = format!(
             "{} · NEAT best genome {} · fitness {:.2}",

@@ -5,7 +5,7 @@
 //! species gets offspring in proportion to its shared (adjusted) fitness, keeps its `elitism`
 //! best, and breeds the rest from its top `survival_threshold`.
 
-use super::genome::{ConnGene, Ctx, Genome, Innovations, distance};
+use super::genome::{ConnGene, Genome, GenomeCtx, Innovations, distance};
 use crate::error::{Error, Result};
 use rand::RngExt;
 use rand::rngs::StdRng;
@@ -40,7 +40,7 @@ pub struct Pool {
 
 impl Pool {
     /// A fresh population (neat-python's `create_new`), speciated.
-    pub fn new(c: &Ctx, rng: &mut StdRng) -> Self {
+    pub fn new(c: &GenomeCtx, rng: &mut StdRng) -> Self {
         let mut p = Pool {
             generation: 0,
             genomes: BTreeMap::new(),
@@ -55,7 +55,7 @@ impl Pool {
         p
     }
 
-    fn create_new(&mut self, c: &Ctx, rng: &mut StdRng) {
+    fn create_new(&mut self, c: &GenomeCtx, rng: &mut StdRng) {
         self.genomes.clear();
         for _ in 0..c.cfg.pop_size {
             let key = self.next_genome;
@@ -67,7 +67,7 @@ impl Pool {
     /// Place genomes into species: each species' new representative is the genome closest to
     /// its old one; every other genome joins the closest representative within the
     /// threshold, or founds a species.
-    pub fn speciate(&mut self, c: &Ctx) {
+    pub fn speciate(&mut self, c: &GenomeCtx) {
         let threshold = c.cfg.compatibility_threshold;
         // Each genome's genes lined up by innovation once; every distance is then a merge.
         let genes: BTreeMap<u64, Vec<&ConnGene>> =
@@ -135,7 +135,7 @@ impl Pool {
 
     /// Species' fitness histories updated; returns the species ids sorted by fitness
     /// (ascending) with whether each is stagnant.
-    fn stagnation(&mut self, c: &Ctx) -> Vec<(u64, bool)> {
+    fn stagnation(&mut self, c: &GenomeCtx) -> Vec<(u64, bool)> {
         let generation = self.generation;
         let mut data: Vec<(u64, f64)> = Vec::new();
         let fits: BTreeMap<u64, Vec<f64>> =
@@ -174,7 +174,7 @@ impl Pool {
     /// The next generation from the evaluated one (every genome has its fitness); then
     /// speciated. Returns how many species were dropped as stagnant. An extinct population
     /// starts over with `reset_on_extinction`, or is an error.
-    pub fn reproduce(&mut self, c: &Ctx, rng: &mut StdRng) -> Result<usize> {
+    pub fn reproduce(&mut self, c: &GenomeCtx, rng: &mut StdRng) -> Result<usize> {
         let cfg = c.cfg;
         self.innovations.reset_generation();
         let status = self.stagnation(c);

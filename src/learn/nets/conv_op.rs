@@ -106,7 +106,8 @@ impl Plan {
 }
 
 fn floats(t: &FlexTensor) -> Vec<f32> {
-    t.to_contiguous().as_slice::<f32>().map(<[f32]>::to_vec).unwrap_or_default()
+    // The op's tensors are f32 by construction (flex's float tensors): anything else is a bug.
+    t.to_contiguous().as_slice::<f32>().map(<[f32]>::to_vec).expect("unfold_conv_relu: a float tensor that is not f32")
 }
 
 fn tensor(v: Vec<f32>, shape: [usize; 2]) -> FlexTensor {

@@ -6,8 +6,9 @@
 //! into a fresh tens-of-MB tensor per layer, then a bias add, a ReLU and the copies between
 //! them, each a full pass over memory); here the patches of a few stacks stay in cache.
 
-use super::{CNN_FEATURES, Cnn, CnnArch, ConvSpec, PIXEL_OBS};
-use burn::prelude::*;
+use super::{CNN_FEATURES, Cnn, CnnArch, ConvSpec, PIXEL_OBS, bias_floats, floats};
+use crate::error::Result;
+
 use rayon::prelude::*;
 
 /// Frame stacks per task: enough rows for the GEMMs of the small later layers (8 stacks:
@@ -17,7 +18,7 @@ pub(super) const TILE_STACKS: usize = 8;
 /// The most patch floats gathered before a product reads them (96 kB, well inside a core's
 /// L2): the first two Nature layers one stack at a time, the third two. Gathering the
 /// whole 8-stack tile first (1.8 MB for the first layer) made the product read its patches
-/// back from L3; measured 1.3-1.4x on an inference batch, with the fixed-size runs below.
+/// back from L3.
 const PATCH_FLOATS: usize = 24 * 1024;
 
 struct HostConv {
@@ -95,16 +96,8 @@ pub struct HostCnn {
     arch: CnnArch,
 }
 
-fn host(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap_or_default()
-}
-
-fn host_bias(l: &burn::nn::Linear, n: usize) -> Vec<f32> {
-    l.bias.as_ref().map_or(vec![0.0; n], |b| b.val().into_data().try_to_vec::<f32>().unwrap_or_default())
-}
-
 impl HostCnn {
-    pub fn new(cnn: &Cnn) -> Self {
+    pub fn new(cnn: &Cnn) -> Result<Self> {
         let arch = cnn.arch;
         let specs = arch.convs();
         let convs = cnn
@@ -114,10 +107,11 @@ impl HostCnn {
             .enumerate()
             .map(|(i, (l, &spec))| {
                 let scale = if i == 0 { 1.0 / 255.0 } else { 1.0 };
-                HostConv::new(spec, host(l.weight.val()), host_bias(l, spec.c_out), i == 0, scale)
+                let w = floats(l.weight.val(), "a convolution's weights")?;
+                Ok(HostConv::new(spec, w, bias_floats(l, spec.c_out, "a convolution's bias")?, i == 0, scale))
             })
-            .collect();
-        let fc = host(cnn.fc.weight.val());
+            .collect::<Result<_>>()?;
+        let fc = floats(cnn.fc.weight.val(), "the CNN's dense layer")?;
         let fc_w = match arch {
             CnnArch::Spatial => fc,
             _ => {
@@ -134,7 +128,7 @@ impl HostCnn {
                 w
             }
         };
-        Self { convs, fc_w, fc_b: host_bias(&cnn.fc, CNN_FEATURES), arch }
+        Ok(Self { convs, fc_w, fc_b: bias_floats(&cnn.fc, CNN_FEATURES, "the CNN's dense bias")?, arch })
     }
 
     /// `[n, 4 * 64 * 64]` flattened NCHW stacks (u8-valued floats) -> `[n, 512]` features.
@@ -230,7 +224,7 @@ pub(super) fn gather_runs(x: &[f32], in_len: usize, starts: &[u32], run: usize, 
     dst.resize(x.len() / in_len * per_map, 0.0);
     // The first layers' runs (one kernel row of one channel: 4 or 8 floats) as fixed-size
     // copies, one or two vector moves each: through `copy_from_slice` every one of them was
-    // a `memcpy` call (17 % of an inference batch).
+    // a `memcpy` call.
     match run {
         4 => gather_fixed::<4>(x, in_len, starts, dst),
         8 => gather_fixed::<8>(x, in_len, starts, dst),

@@ -14,7 +14,8 @@
 //! - two options, off by default: reward normalisation (SB3's `VecNormalize`) and UNREAL's
 //!   auxiliary reward prediction on the pixel torso.
 
-pub mod config;
+use crate::learn::config::ppo as config;
+pub mod nets;
 pub mod policy;
 pub mod rollout;
 
@@ -23,22 +24,24 @@ pub use rollout::{RolloutLog, RolloutMode};
 
 use crate::envs::ObsMode;
 use crate::error::{Error, Result};
-use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::TrainConfig;
-use crate::learn::dist::ActionDist;
-use crate::learn::nets::ActorCritic;
-use crate::learn::obs::obs_len;
-use crate::learn::optim::clip_global_norm;
-use crate::learn::policy::Policy;
+use crate::learn::core::device::SimBackend;
+use crate::learn::core::dist::ActionDist;
+use crate::learn::core::obs::obs_len;
+use crate::learn::core::optim::clip_global_norm;
+use crate::learn::core::policy::Policy;
+use crate::learn::core::seed::iteration_rng;
+use crate::learn::core::stats::{RunningMeanStd, episode_charts};
+use crate::learn::ppo::nets::ActorCritic;
+use crate::learn::run::checkpoint::{Checkpoint, LearnerState, load_module, load_optim, module_bytes, optim_bytes};
 use crate::learn::run::{Metrics, RunDir};
-use crate::learn::stats::{RunningMeanStd, mean_or_nan};
-use crate::learn::trainer::{SimBackend, Trainer, read_checkpoint};
+use crate::learn::trainer::{Trainer, read_checkpoint};
 use crate::sim::VecEnv;
-use burn::module::Module;
+
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use policy::{ActorCriticPolicy, Infer};
-use rand::{RngExt, SeedableRng, rngs::StdRng};
+use rand::{RngExt, rngs::StdRng};
 use rayon::prelude::*;
 use rollout::{Loop, Rollout, rows};
 use serde::{Deserialize, Serialize};
@@ -173,14 +176,8 @@ impl Ppo {
         let env = sim.make(&cfg.env, p.num_envs, env_seed)?;
         let mut ppo = Ppo::new(p.clone(), env, device.clone(), seed)?;
         if let (Some(s), Some(ck)) = (state, ck) {
-            let path = std::path::Path::new("checkpoint.bin");
-            let bad = |e: burn::store::RecordError| Error::Config(format!("checkpoint.bin: {e}"));
-            let model = ck.learner.part("model", path)?.to_vec();
-            let optim = ck.learner.part("optim", path)?.to_vec();
-            let record =
-                burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(model)).map_err(bad)?;
-            ppo.model = ppo.model.clone().try_load_record(record).map_err(bad)?;
-            ppo.optim = ppo.optim.clone().from_bytes(burn::tensor::Bytes::from_bytes_vec(optim)).map_err(bad)?;
+            ppo.model = load_module(ppo.model.clone(), &ck.learner, "model")?;
+            ppo.optim = load_optim(ppo.optim.clone(), &ck.learner, "optim")?;
             ppo.update = s.update;
             ppo.global_step = s.global_step;
             ppo.return_rms = s.return_rms;
@@ -224,10 +221,10 @@ impl Ppo {
         let frac = if c.anneal_lr { 1.0 - (self.update - 1) as f64 / c.num_updates() as f64 } else { 1.0 };
         let lr = frac * c.learning_rate;
         // One RNG per update from (seed, update): a resumed run continues the same stream.
-        let mut rng = StdRng::seed_from_u64(self.seed ^ (self.update as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng = iteration_rng(self.seed, self.update as u64);
         let start = Instant::now();
 
-        let policy = Infer::new(&self.model);
+        let policy = Infer::new(&self.model)?;
         let mut ro = self.rollout(&policy, &mut rng)?;
         self.global_step += (n * t_max) as u64;
 
@@ -257,23 +254,21 @@ impl Ppo {
         Ok(Metrics {
             global_step: self.global_step,
             update: self.update,
-            values: vec![
-                ("charts/episodic_return", mean_or_nan(&ro.ep_returns)),
-                ("charts/episodic_length", mean_or_nan(&ro.ep_lengths)),
-                ("charts/episodes", ro.ep_returns.len() as f64),
-                // The env's own metric per episode (moon hits, landings; 0 where it has none).
-                ("charts/episodic_metric", mean_or_nan(&ro.ep_metrics)),
-                ("charts/learning_rate", lr),
-                ("charts/SPS", (n * t_max) as f64 / secs),
-                ("losses/value_loss", s.v_loss as f64),
-                ("losses/policy_loss", s.pg_loss as f64),
-                ("losses/entropy", s.entropy as f64),
-                ("losses/approx_kl", s.approx_kl as f64),
-                ("losses/clipfrac", s.clipfrac as f64),
-                ("losses/explained_variance", explained_var as f64),
-                // NaN without `aux_reward_coef`.
-                ("losses/aux_reward_loss", s.aux_loss as f64),
-            ],
+            values: episode_charts(&ro.ep_returns, &ro.ep_lengths, &ro.ep_metrics)
+                .into_iter()
+                .chain([
+                    ("charts/learning_rate", lr),
+                    ("charts/SPS", (n * t_max) as f64 / secs),
+                    ("losses/value_loss", s.v_loss as f64),
+                    ("losses/policy_loss", s.pg_loss as f64),
+                    ("losses/entropy", s.entropy as f64),
+                    ("losses/approx_kl", s.approx_kl as f64),
+                    ("losses/clipfrac", s.clipfrac as f64),
+                    ("losses/explained_variance", explained_var as f64),
+                    // NaN without `aux_reward_coef`.
+                    ("losses/aux_reward_loss", s.aux_loss as f64),
+                ])
+                .collect(),
         })
     }
 
@@ -443,9 +438,6 @@ impl Trainer for Ppo {
     }
 
     fn save(&self) -> Result<LearnerState> {
-        let err = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
-        let model = self.model.clone().into_record().into_bytes().map_err(err)?;
-        let optim = self.optim.into_bytes().map_err(err)?;
         let state = PpoState {
             update: self.update,
             global_step: self.global_step,
@@ -454,12 +446,12 @@ impl Trainer for Ppo {
         };
         Ok(LearnerState {
             state: serde_json::to_value(&state).map_err(|e| Error::Config(format!("the PPO state: {e}")))?,
-            parts: vec![("model".into(), model.to_vec()), ("optim".into(), optim.to_vec())],
+            parts: vec![("model".into(), module_bytes(&self.model)?), ("optim".into(), optim_bytes(&self.optim)?)],
         })
     }
 
-    fn policy(&self) -> Box<dyn Policy + '_> {
-        Box::new(ActorCriticPolicy::new(&self.model, self.dist.clone(), obs_len(self.env.as_ref()), &self.device))
+    fn policy(&self) -> Result<Box<dyn Policy + '_>> {
+        Ok(Box::new(ActorCriticPolicy::new(&self.model, self.dist.clone(), obs_len(self.env.as_ref()), &self.device)?))
     }
 
     fn sample_on_host(&mut self) -> Result<()> {

@@ -1,18 +1,11 @@
 //! Inference of PPO's actor-critic outside the update: rollouts, evaluation and GIFs.
 
 use crate::error::Result;
-use crate::learn::dist::{ActionDist, Sampling};
-use crate::learn::nets::{ActorCritic, HostActorCritic, on_host};
-use crate::learn::policy::Policy;
+use crate::learn::core::dist::{ActionDist, Sampling};
+use crate::learn::core::policy::Policy;
+use crate::learn::nets::{floats, on_host};
+use crate::learn::ppo::nets::{ActorCritic, HostActorCritic};
 use burn::prelude::*;
-
-pub(super) fn host2(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap_or_default()
-}
-
-pub(super) fn host1(t: Tensor<1>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap_or_default()
-}
 
 /// The network for inference, taken once per rollout, after the last optimiser step: host
 /// copies of its layers (for state policies a dozen burn ops per step cost more than the
@@ -24,42 +17,42 @@ pub enum Infer {
 }
 
 impl Infer {
-    pub fn new(model: &ActorCritic) -> Self {
+    pub fn new(model: &ActorCritic) -> Result<Self> {
         let valid = model.valid();
         let on_gpu = valid.cnn.as_ref().is_some_and(|_| !on_host(&valid.actor.device()));
-        if on_gpu { Infer::Burn(Box::new(valid)) } else { Infer::Host(Box::new(HostActorCritic::new(&valid))) }
+        Ok(if on_gpu { Infer::Burn(Box::new(valid)) } else { Infer::Host(Box::new(HostActorCritic::new(&valid)?)) })
     }
 
     /// `[n, outputs]` policy outputs and `[n]` values of observations already in a tensor
     /// `[n, obs_len]` (without autodiff).
-    pub fn forward_tensor(&self, obs: Tensor<2>) -> (Vec<f32>, Vec<f32>) {
+    pub fn forward_tensor(&self, obs: Tensor<2>) -> Result<(Vec<f32>, Vec<f32>)> {
         match self {
-            Infer::Burn(m) => {
-                let (p, v) = m.policy_value(obs);
-                (host2(p), host1(v))
-            }
+            Infer::Burn(m) => outputs(m.policy_value(obs)),
             Infer::Host(m) => {
                 let n = obs.dims()[0];
-                m.forward(&host2(obs), n)
+                Ok(m.forward(&floats(obs, "the rollout's observations")?, n))
             }
         }
     }
 
     /// The same for `n` host observations `[n, od]`.
-    pub fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> (Vec<f32>, Vec<f32>) {
+    pub fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> Result<(Vec<f32>, Vec<f32>)> {
         match self {
             Infer::Burn(m) => {
-                let (p, v) = m.policy_value(Tensor::from_data(TensorData::new(obs.to_vec(), [n, od]), device));
-                (host2(p), host1(v))
+                outputs(m.policy_value(Tensor::from_data(TensorData::new(obs.to_vec(), [n, od]), device)))
             }
-            Infer::Host(m) => m.forward(obs, n),
+            Infer::Host(m) => Ok(m.forward(obs, n)),
         }
     }
 }
 
+fn outputs((p, v): (Tensor<2>, Tensor<1>)) -> Result<(Vec<f32>, Vec<f32>)> {
+    Ok((floats(p, "the policy's outputs")?, floats(v, "the values")?))
+}
+
 /// The log std of a continuous policy on the host.
-pub fn log_std(model: &ActorCritic) -> Option<Vec<f32>> {
-    model.log_std.as_ref().map(|p| host1(p.val()))
+pub fn log_std(model: &ActorCritic) -> Result<Option<Vec<f32>>> {
+    model.log_std.as_ref().map(|p| floats(p.val(), "the policy's log std")).transpose()
 }
 
 /// PPO's trained policy as evaluation and GIFs see it.
@@ -72,14 +65,14 @@ pub struct ActorCriticPolicy {
 }
 
 impl ActorCriticPolicy {
-    pub fn new(model: &ActorCritic, dist: ActionDist, obs_len: usize, device: &Device) -> Self {
-        Self { infer: Infer::new(model), dist, log_std: log_std(model), obs_len, device: device.clone() }
+    pub fn new(model: &ActorCritic, dist: ActionDist, obs_len: usize, device: &Device) -> Result<Self> {
+        Ok(Self { infer: Infer::new(model)?, dist, log_std: log_std(model)?, obs_len, device: device.clone() })
     }
 }
 
 impl Policy for ActorCriticPolicy {
     fn act(&self, obs: &[f32], n: usize, mode: Sampling<'_>) -> Result<Vec<f32>> {
-        let (out, _) = self.infer.forward(obs, n, self.obs_len, &self.device);
+        let (out, _) = self.infer.forward(obs, n, self.obs_len, &self.device)?;
         Ok(self.dist.act(&out, self.log_std.as_deref(), n, mode).env)
     }
 }

@@ -4,7 +4,7 @@
 //! - `Host`: observations read to the host, actions sampled there from the network's
 //!   outputs and stepped from host memory (the CPU learner; state policies anywhere).
 //! - `DeviceObservations`: a GPU pixel batch and the learner on burn's wgpu backend share a
-//!   device: frames are gathered into the learner's tensors on the GPU (`learn::device`);
+//!   device: frames are gathered into the learner's tensors on the GPU (`learn::core::device`);
 //!   actions are still sampled on the host and every step is read back.
 //! - `Device`: besides, actions are sampled on the device (noise from the simulator's
 //!   counter-based RNG keyed by seed, update and step) and copied into the batch's action
@@ -13,11 +13,12 @@
 //!   back once per rollout (a few floats per step per instance) for GAE and the metrics.
 
 use super::Ppo;
-use super::policy::{Infer, host1, host2, log_std};
+use super::policy::{Infer, log_std};
 use crate::error::{Error, Result};
-use crate::learn::device::{FrameGather, NoiseFill, step_with_tensor};
-use crate::learn::dist::Sampling;
-use crate::learn::obs::{final_obs, obs_len, read_obs, truncations};
+use crate::learn::core::device::{FrameGather, NoiseFill, step_with_tensor};
+use crate::learn::core::dist::Sampling;
+use crate::learn::core::obs::{final_obs, obs_len, read_obs, truncations};
+use crate::learn::nets::floats;
 use crate::sim::StepOutputs;
 use burn::prelude::*;
 use rand::rngs::StdRng;
@@ -136,10 +137,10 @@ impl Ppo {
         if let (Some(g), Some(frames)) = (self.rollout_loop.gather(), self.env.device().and_then(|d| d.frames())) {
             let all = g.gather(&frames, &self.device, true)?;
             let at = rows(idx, &all.device());
-            return Ok(policy.forward_tensor(all.select(0, at)).1);
+            return Ok(policy.forward_tensor(all.select(0, at))?.1);
         }
         let fin = final_obs(self.env.as_ref(), idx)?;
-        Ok(policy.forward(&fin, idx.len(), obs_len(self.env.as_ref()), &self.device).1)
+        Ok(policy.forward(&fin, idx.len(), obs_len(self.env.as_ref()), &self.device)?.1)
     }
 
     fn empty_rollout(&self) -> Rollout {
@@ -235,7 +236,7 @@ impl Ppo {
     }
 
     /// Policy outputs and values of the current observations.
-    fn forward_current(&self, policy: &Infer) -> (Vec<f32>, Vec<f32>) {
+    fn forward_current(&self, policy: &Infer) -> Result<(Vec<f32>, Vec<f32>)> {
         let n = self.cfg.num_envs;
         match &self.rollout_loop {
             Loop::Host { obs } => policy.forward(obs, n, obs_len(self.env.as_ref()), &self.device),
@@ -250,13 +251,13 @@ impl Ppo {
         let ad = self.dist.action_dim();
         let mut ro = self.empty_rollout();
         self.reset_log();
-        let log_std = log_std(&self.model);
+        let log_std = log_std(&self.model)?;
         for t in 0..t_max {
             match &self.rollout_loop {
                 Loop::Host { obs } => ro.obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(obs),
                 Loop::DeviceObservations { obs, .. } | Loop::Device { obs, .. } => ro.obs_steps.push(obs.clone()),
             }
-            let (out, value) = self.forward_current(policy);
+            let (out, value) = self.forward_current(policy)?;
             let a = self.dist.act(&out, log_std.as_deref(), n, Sampling::Sample(rng));
             ro.val_b[t * n..(t + 1) * n].copy_from_slice(&value);
             ro.act_b[t * n * ad..(t + 1) * n * ad].copy_from_slice(&a.raw);
@@ -268,7 +269,7 @@ impl Ppo {
             self.record_step(t, &out, &trunc, &v, &mut ro);
             self.observe()?;
         }
-        ro.next_value = self.forward_current(policy).1;
+        ro.next_value = self.forward_current(policy)?.1;
         self.last_rollout.actions.copy_from_slice(&ro.act_b);
         Ok(ro)
     }
@@ -315,9 +316,9 @@ impl Ppo {
         }
         let outs = dev.end_deferred()?;
         let next = obs.clone();
-        ro.act_b = host2(Tensor::cat(raw, 0));
-        ro.logp_b = host1(Tensor::cat(logp, 0));
-        ro.val_b = host1(Tensor::cat(val, 0));
+        ro.act_b = floats(Tensor::cat(raw, 0), "the rollout's actions")?;
+        ro.logp_b = floats(Tensor::cat(logp, 0), "the rollout's log-probabilities")?;
+        ro.val_b = floats(Tensor::cat(val, 0), "the rollout's values")?;
         // The final stacks of every truncation in the rollout through the critic at once.
         let truncs: Vec<Vec<usize>> =
             outs.iter().map(|o| if self.cfg.bootstrap_truncated { truncations(o) } else { Vec::new() }).collect();
@@ -327,14 +328,14 @@ impl Ppo {
             .filter(|(idx, _)| !idx.is_empty())
             .map(|(idx, f)| f.clone().select(0, rows(idx, &f.device())))
             .collect();
-        let fin_values = if picked.is_empty() { Vec::new() } else { policy.forward_tensor(Tensor::cat(picked, 0)).1 };
+        let fin_values = if picked.is_empty() { Vec::new() } else { policy.forward_tensor(Tensor::cat(picked, 0))?.1 };
         let mut used = 0;
         for (t, out) in outs.iter().enumerate() {
             let k = truncs[t].len();
             self.record_step(t, out, &truncs[t], &fin_values[used..used + k], &mut ro);
             used += k;
         }
-        ro.next_value = policy.forward_tensor(next).1;
+        ro.next_value = policy.forward_tensor(next)?.1;
         self.last_rollout.actions.copy_from_slice(&ro.act_b);
         Ok(ro)
     }

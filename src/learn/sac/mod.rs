@@ -18,30 +18,29 @@
 //! the actions (the expectation) and average over the batch: the same gradient direction,
 //! `|A|` times larger.
 
-pub mod config;
+use crate::learn::config::sac as config;
 
 pub use config::{Encoder, SacConfig};
 
 use crate::envs::{ActionSpace, ObsMode};
 use crate::error::{Error, Result};
-use crate::learn::checkpoint::{Checkpoint, LearnerState};
 use crate::learn::config::{AlgoConfig, TrainConfig};
-use crate::learn::dist::{ActionDist, Sampling, TanhGaussian};
-use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, HostNet, Mlp, seeded};
-use crate::learn::obs::obs_len;
-use crate::learn::offpolicy::{
-    Collector, Counters, OffPolicy, Schedule, load_module, module_bytes, polyak, run_iteration, tensor1, tensor2,
-};
-use crate::learn::policy::Policy;
+use crate::learn::core::device::SimBackend;
+use crate::learn::core::dist::{ActionDist, Sampling, TanhGaussian};
+use crate::learn::core::obs::obs_len;
+use crate::learn::core::policy::Policy;
+use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, Infer, Mlp, TorsoMlp, seeded};
+use crate::learn::offpolicy::{Collector, Counters, OffPolicy, Schedule, polyak, run_iteration, tensor1, tensor2};
 use crate::learn::run::Metrics;
-use crate::learn::trainer::{SimBackend, Trainer};
+use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optim, module_bytes, optim_bytes};
+
 use burn::module::{Module, Param};
 use burn::nn::Initializer;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, softmax};
 use rand::rngs::StdRng;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A network of SAC: an optional CNN torso, then an MLP. The actor outputs `2 dim(A)`
 /// (means, raw log stds) or `|A|` logits; a critic takes `obs ++ action` to one Q
@@ -117,33 +116,20 @@ enum Kind {
     Discrete(usize),
 }
 
-/// The actor for acting: a host copy of it (state actors; pixel actors on a CPU learner),
-/// or the burn network (pixels on a GPU learner).
-enum ActorInfer {
-    Host(Box<HostNet>),
-    Burn(Box<Net>),
-}
-
-impl ActorInfer {
-    fn new(actor: &Net) -> Self {
-        let actor = actor.valid();
-        match HostNet::new(actor.cnn.as_ref(), &actor.mlp) {
-            Some(h) => ActorInfer::Host(Box::new(h)),
-            None => ActorInfer::Burn(Box::new(actor)),
-        }
+impl TorsoMlp for Net {
+    fn torso(&self) -> Option<&Cnn> {
+        self.cnn.as_ref()
     }
-
-    fn forward(&self, obs: &[f32], n: usize, od: usize, device: &Device) -> Vec<f32> {
-        match self {
-            ActorInfer::Host(m) => m.forward(obs, n),
-            ActorInfer::Burn(a) => a
-                .forward(tensor2(obs.to_vec(), n, od, device).inner(), None)
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap_or_default(),
-        }
+    fn mlp(&self) -> &Mlp {
+        &self.mlp
+    }
+    fn forward_obs(&self, obs: Tensor<2>) -> Tensor<2> {
+        self.forward(obs, None)
     }
 }
+
+/// The actor for acting.
+type ActorInfer = Infer<Net>;
 
 fn act(kind: &Kind, out: &[f32], n: usize, mode: Sampling<'_>) -> Vec<f32> {
     match kind {
@@ -257,7 +243,7 @@ impl Sac {
             cfg: c.clone(),
             device: device.clone(),
             target: critics.valid(),
-            infer: ActorInfer::new(&critics.acting(&actor)),
+            infer: ActorInfer::new(&critics.acting(&actor))?,
             actor,
             critics,
             log_alpha,
@@ -277,15 +263,10 @@ impl Sac {
             sac.critics = load_module(sac.critics.clone(), s, "critics")?;
             sac.target = load_module(sac.target.clone(), s, "target")?;
             sac.log_alpha = load_module(sac.log_alpha.clone(), s, "log_alpha")?;
-            let optim = |o: ModuleOptimizer, part: &str| -> Result<ModuleOptimizer> {
-                let bytes = s.part(part, Path::new("checkpoint.bin"))?.to_vec();
-                o.from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
-                    .map_err(|e| Error::Config(format!("checkpoint.bin, part `{part}`: {e}")))
-            };
-            sac.actor_optim = optim(sac.actor_optim.clone(), "actor_optim")?;
-            sac.q_optim = optim(sac.q_optim.clone(), "q_optim")?;
-            sac.alpha_optim = optim(sac.alpha_optim.clone(), "alpha_optim")?;
-            sac.infer = ActorInfer::new(&sac.critics.acting(&sac.actor));
+            sac.actor_optim = load_optim(sac.actor_optim.clone(), s, "actor_optim")?;
+            sac.q_optim = load_optim(sac.q_optim.clone(), s, "q_optim")?;
+            sac.alpha_optim = load_optim(sac.alpha_optim.clone(), s, "alpha_optim")?;
+            sac.infer = ActorInfer::new(&sac.critics.acting(&sac.actor))?;
         }
         if let Some(path) = replay {
             sac.col.restore_later(path);
@@ -440,19 +421,25 @@ impl Sac {
         ]);
         Ok(Metrics { global_step: self.counters.global_step, update: self.counters.iteration, values })
     }
-
-    pub fn finished(&self) -> bool {
-        self.counters.global_step >= self.cfg.total_steps()
-    }
 }
 
 impl OffPolicy for Sac {
+    const ALGORITHM: &'static str = "sac";
+
     fn collector(&mut self) -> &mut Collector {
         &mut self.col
     }
 
+    fn collector_ref(&self) -> &Collector {
+        &self.col
+    }
+
     fn counters(&mut self) -> &mut Counters {
         &mut self.counters
+    }
+
+    fn counters_ref(&self) -> &Counters {
+        &self.counters
     }
 
     fn schedule(&self) -> Schedule {
@@ -466,18 +453,60 @@ impl OffPolicy for Sac {
         }
     }
 
-    fn act(&mut self, rng: &mut StdRng) -> Vec<f32> {
+    fn act(&mut self, rng: &mut StdRng) -> Result<Vec<f32>> {
         let n = self.cfg.num_envs;
-        let out = self.infer.forward(&self.col.obs, n, self.od, &self.device);
-        act(&self.kind, &out, n, Sampling::Sample(rng))
+        let out = self.infer.forward(&self.col.obs, n, self.od, &self.device)?;
+        Ok(act(&self.kind, &out, n, Sampling::Sample(rng)))
     }
 
     fn update(&mut self, rng: &mut StdRng) {
         Sac::update(self, rng)
     }
 
-    fn refresh(&mut self) {
-        self.infer = ActorInfer::new(&self.critics.acting(&self.actor));
+    fn refresh(&mut self) -> Result<()> {
+        self.infer = ActorInfer::new(&self.critics.acting(&self.actor))?;
+        Ok(())
+    }
+
+    fn learn_iteration(&mut self) -> Result<Metrics> {
+        self.iterate()
+    }
+
+    fn parts(&self) -> Result<Vec<(String, Vec<u8>)>> {
+        Ok(vec![
+            ("actor".into(), module_bytes(&self.actor)?),
+            ("critics".into(), module_bytes(&self.critics)?),
+            ("target".into(), module_bytes(&self.target)?),
+            ("log_alpha".into(), module_bytes(&self.log_alpha)?),
+            ("actor_optim".into(), optim_bytes(&self.actor_optim)?),
+            ("q_optim".into(), optim_bytes(&self.q_optim)?),
+            ("alpha_optim".into(), optim_bytes(&self.alpha_optim)?),
+        ])
+    }
+
+    fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+        Ok(Box::new(SacPolicy {
+            infer: ActorInfer::new(&self.critics.acting(&self.actor))?,
+            kind: self.kind.clone(),
+            od: self.od,
+            device: self.device.clone(),
+        }))
+    }
+
+    fn describe(&self) -> Vec<String> {
+        let what = match &self.kind {
+            Kind::Continuous(_) => format!("continuous actions, target entropy {:.2}", self.target_entropy),
+            Kind::Discrete(k) => format!(
+                "discrete actions ({k}), target entropy {:.3}{}",
+                self.target_entropy,
+                if self.critics.torso.is_some() {
+                    ", one pixel torso shared by the critics and read by the actor"
+                } else {
+                    ""
+                }
+            ),
+        };
+        vec![format!("sac: {what}")]
     }
 }
 
@@ -498,80 +527,8 @@ pub struct SacPolicy {
 
 impl Policy for SacPolicy {
     fn act(&self, obs: &[f32], n: usize, mode: Sampling<'_>) -> Result<Vec<f32>> {
-        let out = self.infer.forward(obs, n, self.od, &self.device);
+        let out = self.infer.forward(obs, n, self.od, &self.device)?;
         Ok(act(&self.kind, &out, n, mode))
-    }
-}
-
-impl Trainer for Sac {
-    fn algorithm(&self) -> &'static str {
-        "sac"
-    }
-
-    fn prepare_training(&mut self) -> Result<Vec<String>> {
-        self.col.prepare_training()
-    }
-
-    fn iterate(&mut self) -> Result<Metrics> {
-        Sac::iterate(self)
-    }
-
-    fn iteration(&self) -> usize {
-        self.counters.iteration
-    }
-
-    fn global_step(&self) -> u64 {
-        self.counters.global_step
-    }
-
-    fn finished(&self) -> bool {
-        Sac::finished(self)
-    }
-
-    fn save(&self) -> Result<LearnerState> {
-        let err = |e: burn::store::RecordError| Error::Config(format!("serialising the checkpoint: {e}"));
-        let optim = |o: &ModuleOptimizer| -> Result<Vec<u8>> { Ok(o.into_bytes().map_err(err)?.to_vec()) };
-        Ok(LearnerState {
-            state: serde_json::to_value(&self.counters).map_err(|e| Error::Config(format!("the SAC state: {e}")))?,
-            parts: vec![
-                ("actor".into(), module_bytes(&self.actor)?),
-                ("critics".into(), module_bytes(&self.critics)?),
-                ("target".into(), module_bytes(&self.target)?),
-                ("log_alpha".into(), module_bytes(&self.log_alpha)?),
-                ("actor_optim".into(), optim(&self.actor_optim)?),
-                ("q_optim".into(), optim(&self.q_optim)?),
-                ("alpha_optim".into(), optim(&self.alpha_optim)?),
-            ],
-        })
-    }
-
-    fn save_replay(&self, path: &Path, config: &str) -> Result<()> {
-        self.col.save_replay(path, config)
-    }
-
-    fn policy(&self) -> Box<dyn Policy + '_> {
-        Box::new(SacPolicy {
-            infer: ActorInfer::new(&self.critics.acting(&self.actor)),
-            kind: self.kind.clone(),
-            od: self.od,
-            device: self.device.clone(),
-        })
-    }
-
-    fn notes(&self) -> Vec<String> {
-        let what = match &self.kind {
-            Kind::Continuous(_) => format!("continuous actions, target entropy {:.2}", self.target_entropy),
-            Kind::Discrete(k) => format!(
-                "discrete actions ({k}), target entropy {:.3}{}",
-                self.target_entropy,
-                if self.critics.torso.is_some() {
-                    ", one pixel torso shared by the critics and read by the actor"
-                } else {
-                    ""
-                }
-            ),
-        };
-        vec![format!("sac: {what}"), self.col.replay.describe()]
     }
 }
 
@@ -612,9 +569,9 @@ mod tests {
         assert_ne!(torso(&sac), t0, "a critic update moves the torso");
         // Acting reads the torso the critics train: after `refresh`, the host copy's logits
         // are the burn torso and head's.
-        sac.refresh();
+        sac.refresh().unwrap();
         let x: Vec<f32> = (0..2 * crate::learn::nets::PIXEL_OBS).map(|i| (i * 37 % 256) as f32).collect();
-        let host = sac.infer.forward(&x, 2, sac.od, &sac.device);
+        let host = sac.infer.forward(&x, 2, sac.od, &sac.device).unwrap();
         let feats = sac.critics.torso.as_ref().unwrap().valid().forward(tensor2(x, 2, sac.od, &sac.device).inner());
         let burn: Vec<f32> = sac.actor.valid().forward(feats, None).into_data().try_to_vec().unwrap();
         assert_eq!(host.len(), burn.len());

@@ -6,11 +6,9 @@
 //! learner asks a batch for with [`crate::sim::VecEnv::device`]: the batch contract itself
 //! holds no GPU type.
 
-pub mod context;
-pub mod device;
 pub mod vec_env;
 pub mod words;
 
-pub use context::GpuContext;
-pub use device::{DeviceBatch, DeviceFrames};
+pub use crate::sim::context::GpuContext;
+pub use crate::sim::device::{DeviceBatch, DeviceFrames};
 pub use vec_env::{BatchUniform, GpuVecEnv};

@@ -3,11 +3,11 @@
 //! in pixel mode) and, when readback is on, copies the outputs back into host mirrors so
 //! that the [`VecEnv`] getters behave exactly as on the CPU.
 
-use super::context::{GpuContext, align4};
-use super::device::{DeviceBatch, DeviceFrames};
 use crate::envs::{ActionSpace, Env, ObsMode};
 use crate::error::{Error, Result};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
+use crate::sim::context::{GpuContext, align4};
+use crate::sim::device::{DeviceBatch, DeviceFrames};
 use crate::sim::outputs::{Meta, StepOutputs};
 use crate::sim::vec_env::{BatchConfig, BatchSpec, VecEnv, check_actions};
 use bytemuck::{Pod, Zeroable};
@@ -220,7 +220,7 @@ impl<E: Env> GpuVecEnv<E> {
             label: Some(E::NAME),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
-        let entry = super::context::buffer_entry;
+        let entry = crate::sim::context::buffer_entry;
         let rw = wgpu::BufferBindingType::Storage { read_only: false };
         let mut entries = vec![
             entry(0, wgpu::BufferBindingType::Storage { read_only: true }),
