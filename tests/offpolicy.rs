@@ -329,6 +329,15 @@ fn off_policy_config_errors_name_the_key() {
     assert!(e.contains("dqn.buffer_size") && e.contains("batch_size"), "{e}");
     let e = load("sac_quadcopter_planar.toml", &["sac.tau=0"]);
     assert!(e.contains("sac.tau"), "{e}");
+    for (config, key) in [
+        ("dqn_cartpole.toml", "dqn.n_steps"),
+        ("dqn_cartpole.toml", "dqn.batch_size"),
+        ("sac_quadcopter_planar.toml", "sac.policy_frequency"),
+        ("sac_quadcopter_planar.toml", "sac.num_envs"),
+    ] {
+        let e = load(config, &[&format!("{key}=0")]);
+        assert!(e.contains(key) && e.contains("expected >= 1"), "{key}: {e}");
+    }
     let e = load("dqn_cartpole.toml", &["dqn.end_e=1.5"]);
     assert!(e.contains("dqn.end_e"), "{e}");
     let e = load("sac_quadcopter_planar.toml", &["sac.buffer_size=100000000000"]);

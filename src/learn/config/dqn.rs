@@ -91,12 +91,9 @@ impl Default for DqnConfig {
     }
 }
 
-impl DqnConfig {
-    /// The budget in decisions: whole batch steps.
-    pub fn total_steps(&self) -> u64 {
-        self.total_timesteps / self.num_envs.max(1) as u64 * self.num_envs as u64
-    }
+crate::learn::config::off_policy_sizes!(DqnConfig);
 
+impl DqnConfig {
     /// Epsilon after `global_step` transitions.
     pub fn epsilon(&self, global_step: u64) -> f64 {
         let duration = self.exploration_fraction * self.total_timesteps as f64;
@@ -105,24 +102,15 @@ impl DqnConfig {
 
     pub fn validate(&self) -> Result<()> {
         let bad = |f: &str, m: String| Err(Error::invalid(format!("dqn.{f}"), m));
-        crate::learn::config::CommonSizes {
-            total_timesteps: self.total_timesteps,
-            num_envs: self.num_envs,
-            batch_size: self.batch_size,
-            buffer_size: self.buffer_size,
-            gamma: self.gamma,
-            tau: self.tau,
-        }
-        .validate("dqn")?;
-        for (f, v) in [
-            ("train_frequency", self.train_frequency as u64),
-            ("target_network_frequency", self.target_network_frequency),
-            ("n_steps", self.n_steps as u64),
-        ] {
-            if v == 0 {
-                return bad(f, "0; expected >= 1".into());
-            }
-        }
+        self.sizes().validate("dqn")?;
+        crate::learn::config::require_nonzero(
+            "dqn",
+            &[
+                ("train_frequency", self.train_frequency as u64),
+                ("target_network_frequency", self.target_network_frequency),
+                ("n_steps", self.n_steps as u64),
+            ],
+        )?;
         for (f, v) in [("learning_rate", self.learning_rate), ("adam_eps", self.adam_eps)] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(f, format!("{v}; expected a finite value > 0"));

@@ -272,14 +272,46 @@ pub struct CommonSizes {
     pub tau: f32,
 }
 
-impl CommonSizes {
-    pub fn validate(&self, table: &str) -> Result<()> {
-        let bad = |f: &str, m: String| Err(Error::invalid(format!("{table}.{f}"), m));
-        for (f, v) in [("num_envs", self.num_envs), ("batch_size", self.batch_size)] {
-            if v == 0 {
-                return bad(f, "0; expected >= 1".into());
+/// `sizes()` and `total_steps()` for an off-policy table with [`CommonSizes`]'s fields.
+macro_rules! off_policy_sizes {
+    ($table:ty) => {
+        impl $table {
+            pub fn sizes(&self) -> crate::learn::config::CommonSizes {
+                crate::learn::config::CommonSizes {
+                    total_timesteps: self.total_timesteps,
+                    num_envs: self.num_envs,
+                    batch_size: self.batch_size,
+                    buffer_size: self.buffer_size,
+                    gamma: self.gamma,
+                    tau: self.tau,
+                }
+            }
+
+            /// The budget in decisions: whole batch steps.
+            pub fn total_steps(&self) -> u64 {
+                self.sizes().total_steps()
             }
         }
+    };
+}
+pub(crate) use off_policy_sizes;
+
+/// An error naming `<table>.<field>` for the first of `fields` that is 0.
+pub fn require_nonzero(table: &str, fields: &[(&str, u64)]) -> Result<()> {
+    match fields.iter().find(|(_, v)| *v == 0) {
+        Some((f, _)) => Err(Error::invalid(format!("{table}.{f}"), "0; expected >= 1")),
+        None => Ok(()),
+    }
+}
+
+impl CommonSizes {
+    pub fn total_steps(&self) -> u64 {
+        self.total_timesteps / self.num_envs.max(1) as u64 * self.num_envs as u64
+    }
+
+    pub fn validate(&self, table: &str) -> Result<()> {
+        let bad = |f: &str, m: String| Err(Error::invalid(format!("{table}.{f}"), m));
+        require_nonzero(table, &[("num_envs", self.num_envs as u64), ("batch_size", self.batch_size as u64)])?;
         if self.total_timesteps < self.num_envs as u64 {
             return bad(
                 "total_timesteps",

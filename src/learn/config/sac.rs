@@ -95,32 +95,20 @@ impl Default for SacConfig {
     }
 }
 
-impl SacConfig {
-    /// The budget in decisions: whole batch steps.
-    pub fn total_steps(&self) -> u64 {
-        self.total_timesteps / self.num_envs.max(1) as u64 * self.num_envs as u64
-    }
+crate::learn::config::off_policy_sizes!(SacConfig);
 
+impl SacConfig {
     pub fn validate(&self) -> Result<()> {
         let bad = |f: &str, m: String| Err(Error::invalid(format!("sac.{f}"), m));
-        crate::learn::config::CommonSizes {
-            total_timesteps: self.total_timesteps,
-            num_envs: self.num_envs,
-            batch_size: self.batch_size,
-            buffer_size: self.buffer_size,
-            gamma: self.gamma,
-            tau: self.tau,
-        }
-        .validate("sac")?;
-        for (f, v) in [
-            ("train_freq", self.train_freq as u64),
-            ("policy_frequency", self.policy_frequency),
-            ("target_network_frequency", self.target_network_frequency),
-        ] {
-            if v == 0 {
-                return bad(f, "0; expected >= 1".into());
-            }
-        }
+        self.sizes().validate("sac")?;
+        crate::learn::config::require_nonzero(
+            "sac",
+            &[
+                ("train_freq", self.train_freq as u64),
+                ("policy_frequency", self.policy_frequency),
+                ("target_network_frequency", self.target_network_frequency),
+            ],
+        )?;
         for (f, v) in
             [("policy_lr", self.policy_lr), ("q_lr", self.q_lr), ("adam_eps", self.adam_eps), ("alpha", self.alpha)]
         {
