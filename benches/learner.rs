@@ -43,5 +43,46 @@ fn cnn(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, cnn);
+/// PPO's minibatch step on CleanRL's CartPole sizes (64x64 tanh actor and critic, 128 rows):
+/// the fused host step (`ppo.fused`, what a CPU learner runs) and one MLP's forward and
+/// backward alone.
+fn ppo_mlp(c: &mut Criterion) {
+    use gpugym::learn::core::dist::ActionDist;
+    use gpugym::learn::nets::fused::{MlpLayout, MlpScratch, read_params};
+    use gpugym::learn::ppo::fused::{FusedActorCritic, LossCfg, Minibatch};
+    let device = Device::flex().autodiff();
+    let b = 128;
+    let model = ActorCritic::new(4, &[64, 64], 2, false, None, &device);
+    let mut fused = FusedActorCritic::new(&model, ActionDist::Categorical { k: 2 }, 1e-5).expect("flat copy");
+    let obs: Vec<f32> = (0..b * 4).map(|i| ((i * 37) % 19) as f32 / 9.0 - 1.0).collect();
+    let act: Vec<f32> = (0..b).map(|i| (i % 2) as f32).collect();
+    let logp = vec![-std::f32::consts::LN_2; b];
+    let adv: Vec<f32> = (0..b).map(|i| ((i * 7) % 5) as f32 - 2.0).collect();
+    let ret: Vec<f32> = (0..b).map(|i| (i % 11) as f32).collect();
+    let val = vec![0.5; b];
+    let loss = LossCfg { clip_coef: 0.2, clip_vloss: true, ent_coef: 0.01, vf_coef: 0.5, max_grad_norm: 0.5 };
+    let mut g = c.benchmark_group("ppo_mlp");
+    g.sample_size(20).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+    g.throughput(Throughput::Elements(b as u64));
+    g.bench_function("minibatch128_fused_step", |bench| {
+        bench.iter(|| {
+            let mb = Minibatch { obs: &obs, act: &act, logp: &logp, adv: &adv, ret: &ret, val: &val };
+            fused.step(&mb, &loss, 1e-6)
+        })
+    });
+    let layout = MlpLayout::of(&model.actor);
+    let (flat, _) = read_params(&model.actor).expect("actor");
+    let mut s = MlpScratch::default();
+    let mut grads = vec![0.0; flat.len()];
+    let d_out = vec![0.01; b * 2];
+    g.bench_function("minibatch128_actor_forward_backward", |bench| {
+        bench.iter(|| {
+            layout.forward(&flat, &obs, b, &mut s);
+            layout.backward(&flat, &obs, b, &d_out, &mut s, &mut grads);
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, cnn, ppo_mlp);
 criterion_main!(benches);

@@ -2,8 +2,9 @@
 //! buffer: the continuous update of Stable-Baselines3's SAC benchmark (batch 256, 256x256
 //! MLPs, twin critics + actor + alpha every update) on the planar quadcopter's 6 floats, and
 //! one discrete-SAC update on pixels (batch 64; Nature-CNN torsos for the actor and both
-//! critics, and one torso the critics share and the actor reads). Run:
-//! `cargo bench --bench offpolicy`.
+//! critics, and one torso the critics share and the actor reads); DQN's update at CleanRL's
+//! `dqn.py` sizes (batch 128, 120x84 ReLU MLP, CartPole), fused (`dqn.fused = true`) and on burn's
+//! ops (the default). Run: `cargo bench --bench offpolicy`.
 
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -48,5 +49,28 @@ fn sac(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, sac);
+fn dqn(c: &mut Criterion) {
+    use gpugym::learn::dqn::Dqn;
+    use gpugym::learn::offpolicy::OffPolicy;
+    let mut g = c.benchmark_group("dqn_flex");
+    g.sample_size(20).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+    g.throughput(Throughput::Elements(1));
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    for fused in [true, false] {
+        let toml = format!(
+            "[env]\nenv = \"cartpole\"\n[dqn]\nnum_envs = 4\nlearning_starts = 1000000000\ntotal_timesteps = 2000000000\n\
+             batch_size = 128\nhidden = [120, 84]\nfused = {fused}\n"
+        );
+        let cfg = TrainConfig::from_toml(&toml, &[]).unwrap();
+        let mut dqn = Dqn::open(&cfg, &SimBackend::cpu(), &Device::flex().autodiff(), None, None).unwrap();
+        for _ in 0..3 {
+            dqn.iterate().unwrap();
+        }
+        let name = if fused { "update/batch128_120x84_fused" } else { "update/batch128_120x84_burn_ops" };
+        g.bench_function(name, |b| b.iter(|| OffPolicy::update(&mut dqn, &mut rng)));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, sac, dqn);
 criterion_main!(benches);

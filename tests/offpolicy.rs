@@ -168,11 +168,17 @@ fn a_wgpu_learner_gathers_pixel_minibatches_on_its_device_as_the_host_does() {
 /// `run.save_replay = false` there is none and the resumed run fills the buffer again.
 #[test]
 fn an_off_policy_run_resumes_with_its_replay_buffer() {
-    for algo in ["dqn_cartpole.toml", "sac_cartpole_discrete.toml"] {
+    // DQN on both update paths: burn's optimiser and the fused one's flat Adam.
+    for (algo, path) in [
+        ("dqn_cartpole.toml", "dqn.fused=false"),
+        ("dqn_cartpole.toml", "dqn.fused=true"),
+        ("sac_cartpole_discrete.toml", "run.seed=1"),
+    ] {
         let budget = if algo.starts_with("dqn") { "dqn.total_timesteps=6000" } else { "sac.total_timesteps=6000" };
         let starts = if algo.starts_with("dqn") { "dqn.learning_starts=2000" } else { "sac.learning_starts=2000" };
-        let cfg = config(algo, &[budget, starts, "run.checkpoint_every=3"]);
-        let dir = tmp(&format!("resume-{algo}"));
+        let cfg = config(algo, &[budget, starts, "run.checkpoint_every=3", path]);
+        let algo = &format!("{algo} {path}");
+        let dir = tmp(&format!("resume-{}", algo.replace([' ', '='], "-")));
         let mut run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
         let sim = SimBackend::cpu();
         let mut t = open_trainer(&cfg, &run, &device(), &sim, false).unwrap();

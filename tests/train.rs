@@ -87,10 +87,20 @@ fn ppo_hovers_the_quadcopter_better_than_the_thesis() {
     assert!(worst_late < 5.0, "{worst_late}");
 }
 
+/// Both update paths: burn's optimiser (`ppo.fused = false`) and the fused one's flat Adam.
 #[test]
 fn checkpoints_restore_weights_optimizer_and_counters() {
-    let cfg = config("ppo_cartpole.toml", &["ppo.total_timesteps=4096", "run.checkpoint_every=1"]);
-    let mut run = RunDir::create(Some(tmp("resume")), &cfg).unwrap();
+    for fused in [false, true] {
+        checkpoints_restore(fused);
+    }
+}
+
+fn checkpoints_restore(fused: bool) {
+    let cfg = config(
+        "ppo_cartpole.toml",
+        &["ppo.total_timesteps=4096", "run.checkpoint_every=1", &format!("ppo.fused={fused}")],
+    );
+    let mut run = RunDir::create(Some(tmp(&format!("resume-{fused}"))), &cfg).unwrap();
     let sim = SimBackend::cpu();
     let mut a = learner(&cfg, &run, &device(), &sim, false).unwrap();
     for _ in 0..3 {
@@ -104,6 +114,20 @@ fn checkpoints_restore_weights_optimizer_and_counters() {
     let probe = Tensor::<2>::from_data(TensorData::new(vec![0.1f32, -0.2, 0.03, 0.4], [1, 4]), &a.device);
     let (pa, pb) = (a.model.policy(probe.clone()).into_data(), b.model.policy(probe.clone()).into_data());
     assert_eq!(pa, pb, "weights restored");
+    assert_eq!(a.fused.is_some(), fused, "ppo.fused = {fused} picks the update path");
+    if let (Some(fa), Some(fb)) = (&a.fused, &b.fused) {
+        // The flat Adam's moments and step count came back, and the flat copy is the model.
+        assert_eq!(fa.adam, fb.adam, "the fused update's Adam state restored");
+        assert_eq!(fa.params, fb.params, "the flat parameters are the restored model's");
+        assert_ne!(fa.adam, gpugym::learn::core::optim::FlatAdam::new(fa.params.len(), 1e-5), "it had taken steps");
+        // A checkpoint of one path does not resume on the other: the error says which to use.
+        let other =
+            config("ppo_cartpole.toml", &["ppo.total_timesteps=4096", "run.checkpoint_every=1", "ppo.fused=false"]);
+        let e = learner(&other, &run, &device(), &sim, true).err().expect("the other path is refused").to_string();
+        assert!(e.contains("`adam`") && e.contains("--set ppo.fused=true"), "{e}");
+        std::fs::remove_dir_all(&run.path).ok();
+        return;
+    }
     // The optimizer's state (Adam moments, step count) came back too: the same gradient
     // moves both models to the same place (a fresh Adam would take a different first step).
     let step = |p: &mut Ppo| {

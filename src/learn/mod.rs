@@ -48,6 +48,10 @@ use config::{AlgoConfig, TrainConfig};
 use run::checkpoint::Checkpoint;
 use run::{Metrics, RunDir};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// The least training time between two redraws of a run's `curve.png`.
+const PLOT_EVERY: Duration = Duration::from_secs(10);
 
 /// The trainer a config's algorithm table names, fresh or (`resume`) from the run's
 /// checkpoint.
@@ -99,6 +103,7 @@ pub fn train_until(
     stop: &AtomicBool,
     mut on_update: impl FnMut(&Metrics),
 ) -> Result<bool> {
+    let mut last_plot: Option<Instant> = None;
     while !trainer.finished() {
         let m = trainer.iterate()?;
         run.log(&m)?;
@@ -107,7 +112,12 @@ pub fn train_until(
         if stopping || trainer.iteration().is_multiple_of(cfg.run.checkpoint_every.max(1)) || trainer.finished() {
             save_checkpoint(trainer, cfg, run)?;
             trainer.write_artifacts(&run.path)?;
-            run.plot(cfg)?;
+            // Drawing the curve costs more than a small learner's ten updates: at most once
+            // per PLOT_EVERY of training, and when the run stops.
+            if stopping || trainer.finished() || last_plot.is_none_or(|t: Instant| t.elapsed() >= PLOT_EVERY) {
+                run.plot(cfg)?;
+                last_plot = Some(Instant::now());
+            }
         }
         if stopping {
             return Ok(false);

@@ -53,6 +53,11 @@ pub struct PpoConfig {
     /// default) or, with `false`, one each (twice the CNN cost). State policies always have
     /// separate actor and critic MLPs.
     pub share_features_extractor: bool,
+    /// State policies on the CPU learner: each minibatch's update as one host step over
+    /// flat parameters (`learn::ppo::fused`), the actor on one core and the critic on the
+    /// other. `false`: burn's autodiff ops, the reference it is tested against. Elsewhere
+    /// (pixels, the GPU learner) burn's ops always.
+    pub fused: bool,
 }
 
 impl Default for PpoConfig {
@@ -80,6 +85,7 @@ impl Default for PpoConfig {
             norm_reward: false,
             aux_reward_coef: 0.0,
             share_features_extractor: true,
+            fused: true,
         }
     }
 }

@@ -45,6 +45,119 @@ pub fn clip_global_norm<M: Module>(model: &M, grads: &mut GradientsParams, max: 
     Some(norm)
 }
 
+/// Adam over one flat parameter buffer, burn's `Adam` step for step (its bias correction
+/// folded into the step size and epsilon), for learners that keep their parameters flat
+/// (`learn::nets::fused`). The moments are checkpointed with [`FlatAdam::to_bytes`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlatAdam {
+    pub beta_1: f32,
+    pub beta_2: f32,
+    pub epsilon: f32,
+    /// Steps taken.
+    pub time: u64,
+    m: Vec<f32>,
+    v: Vec<f32>,
+}
+
+/// The first bytes of a [`FlatAdam`] checkpoint part.
+const FLAT_ADAM_MAGIC: &[u8; 8] = b"ADAMFLT1";
+
+impl FlatAdam {
+    /// burn's `AdamConfig` defaults with `epsilon`, for `len` parameters.
+    pub fn new(len: usize, epsilon: f32) -> Self {
+        Self { beta_1: 0.9, beta_2: 0.999, epsilon, time: 0, m: vec![0.0; len], v: vec![0.0; len] }
+    }
+
+    pub fn len(&self) -> usize {
+        self.m.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.m.is_empty()
+    }
+
+    /// `p -= lr * m_hat / (sqrt(v_hat) + eps)` for every parameter, after the moments take
+    /// `g` in.
+    pub fn step(&mut self, lr: f32, p: &mut [f32], g: &[f32]) {
+        assert!(p.len() == self.m.len() && g.len() == self.m.len(), "FlatAdam: buffers of one length");
+        self.time += 1;
+        let t = self.time.min(i32::MAX as u64) as i32;
+        let (b1, b2) = (self.beta_1, self.beta_2);
+        let bc2 = (1.0 - b2.powi(t)).sqrt();
+        let k = lr * bc2 / (1.0 - b1.powi(t));
+        let eps = self.epsilon * bc2;
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked above).
+            return unsafe { adam_avx2(p, g, &mut self.m, &mut self.v, [b1, b2, k, eps]) };
+        }
+        adam_any(p, g, &mut self.m, &mut self.v, [b1, b2, k, eps])
+    }
+
+    /// The moments and the step count, for a checkpoint part.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(32 + 8 * self.m.len());
+        out.extend_from_slice(FLAT_ADAM_MAGIC);
+        out.extend_from_slice(&self.time.to_le_bytes());
+        out.extend_from_slice(&(self.m.len() as u64).to_le_bytes());
+        for x in self.m.iter().chain(&self.v) {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out
+    }
+
+    /// The state [`FlatAdam::to_bytes`] wrote, for `len` parameters; anything else is an
+    /// error saying what does not match.
+    pub fn load_bytes(&mut self, bytes: &[u8]) -> std::result::Result<(), String> {
+        let head = 8 + 8 + 8;
+        if bytes.len() < head || &bytes[..8] != FLAT_ADAM_MAGIC {
+            return Err("not a flat Adam state".into());
+        }
+        let word = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap());
+        let (time, len) = (word(8), word(16) as usize);
+        if len != self.m.len() {
+            return Err(format!("{len} parameters, the network has {}", self.m.len()));
+        }
+        if bytes.len() != head + 8 * len {
+            return Err(format!("{} bytes, expected {}", bytes.len(), head + 8 * len));
+        }
+        let floats: Vec<f32> =
+            bytes[head..].chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        self.m.copy_from_slice(&floats[..len]);
+        self.v.copy_from_slice(&floats[len..]);
+        self.time = time;
+        Ok(())
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn adam_avx2(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: [f32; 4]) {
+    adam_any(p, g, m, v, k)
+}
+
+/// The moments' update and the step, `[beta_1, beta_2, step size, epsilon]` with the bias
+/// corrections folded in.
+#[inline(always)]
+fn adam_any(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], [b1, b2, k, eps]: [f32; 4]) {
+    for (((p, g), m), v) in p.iter_mut().zip(g).zip(m).zip(v) {
+        *m = *m * b1 + g * (1.0 - b1);
+        *v = *v * b2 + g * g * (1.0 - b2);
+        *p -= k * *m / (v.sqrt() + eps);
+    }
+}
+
+/// [`clip_global_norm`] on a flat gradient buffer: every gradient scaled by
+/// `min(1, max / (norm + 1e-6))`. Returns the norm before clipping.
+pub fn clip_global_norm_flat(g: &mut [f32], max: f32) -> f32 {
+    let norm = g.iter().map(|x| x * x).sum::<f32>().sqrt();
+    let k = (max / (norm + 1e-6)).min(1.0);
+    if k < 1.0 {
+        g.iter_mut().for_each(|x| *x *= k);
+    }
+    norm
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -52,17 +165,7 @@ mod tests {
 
     /// Every gradient of the model, flattened, in visiting order.
     fn all_grads(model: &Mlp, grads: &GradientsParams) -> Vec<f32> {
-        struct Collect<'a>(&'a GradientsParams, Vec<f32>);
-        impl ModuleVisitor for Collect<'_> {
-            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-                if let Some(g) = self.0.get::<D>(param.id) {
-                    self.1.extend(g.into_data().try_to_vec::<f32>().unwrap());
-                }
-            }
-        }
-        let mut c = Collect(grads, Vec::new());
-        model.visit(&mut c);
-        c.1
+        crate::learn::nets::fused::read_grads(model, grads)
     }
 
     /// Above `max` every gradient is scaled by the same factor, to a global norm of `max`;
@@ -96,5 +199,48 @@ mod tests {
         let mut g = fresh();
         clip_global_norm(&model, &mut g, norm * 2.0);
         assert_eq!(all_grads(&model, &g), before, "under the limit nothing changes");
+    }
+
+    /// FlatAdam takes burn's Adam steps: the same parameters after three steps of the same
+    /// gradients, and its state survives its bytes.
+    #[test]
+    fn flat_adam_steps_as_burns_adam() {
+        use crate::learn::nets::fused::read_params;
+        use burn::optim::{AdamConfig, GradientsParams};
+        let device = Device::flex().autodiff();
+        let mut model = seeded(4, &device, |d| Mlp::new(3, &[8], 2, 1.0, d));
+        let (mut flat, _) = read_params(&model).unwrap();
+        let mut optim = AdamConfig::new().with_epsilon(1e-5).init();
+        let mut adam = FlatAdam::new(flat.len(), 1e-5);
+        for step in 0..3 {
+            let x = Tensor::<2>::from_data(
+                TensorData::new((0..12).map(|i| (i + step) as f32 * 0.2 - 1.0).collect::<Vec<_>>(), [4, 3]),
+                &device,
+            );
+            let grads = GradientsParams::from_grads(model.forward(x).powf_scalar(2.0).sum().backward(), &model);
+            let g = all_grads(&model, &grads);
+            model = optim.step(1e-2, model, grads);
+            adam.step(1e-2, &mut flat, &g);
+        }
+        let want = read_params(&model).unwrap().0;
+        for (i, (a, b)) in flat.iter().zip(&want).enumerate() {
+            assert!((a - b).abs() <= 1e-6 * (1.0 + b.abs()), "parameter {i}: {a} vs {b}");
+        }
+        let mut back = FlatAdam::new(flat.len(), 1e-5);
+        back.load_bytes(&adam.to_bytes()).unwrap();
+        assert_eq!(back, adam);
+        let mut short = FlatAdam::new(flat.len() - 1, 1e-5);
+        assert!(short.load_bytes(&adam.to_bytes()).unwrap_err().contains("parameters"));
+        assert!(back.load_bytes(&adam.to_bytes()[..40]).is_err(), "a truncated state");
+    }
+
+    #[test]
+    fn the_flat_clip_scales_by_the_global_norm() {
+        let mut g = vec![3.0, 4.0];
+        assert_eq!(clip_global_norm_flat(&mut g, 1.0), 5.0);
+        assert!((g[0] - 0.6).abs() < 1e-6 && (g[1] - 0.8).abs() < 1e-6, "{g:?}");
+        let mut g = vec![0.3, 0.4];
+        clip_global_norm_flat(&mut g, 1.0);
+        assert_eq!(g, vec![0.3, 0.4], "under the limit nothing changes");
     }
 }

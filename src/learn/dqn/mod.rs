@@ -11,6 +11,7 @@
 
 use crate::learn::config::dqn as config;
 
+pub mod fused;
 pub use config::{DqnConfig, TdLoss};
 
 use crate::envs::ActionSpace;
@@ -21,6 +22,7 @@ use crate::learn::core::device::SimBackend;
 use crate::learn::core::dist::Sampling;
 use crate::learn::core::obs::obs_len;
 use crate::learn::core::policy::Policy;
+use crate::learn::nets::fused::write_params;
 use crate::learn::nets::{CNN_FEATURES, Cnn, Infer, Mlp, TorsoMlp, seeded};
 use crate::learn::offpolicy::augment;
 use crate::learn::offpolicy::{Collector, Counters, OffPolicy, Schedule, polyak, run_iteration, tensor1};
@@ -107,7 +109,16 @@ pub struct Dqn {
     infer: QInfer,
     /// The last update's TD loss and mean Q of the taken actions.
     last: Option<(Tensor<1>, Tensor<1>)>,
+    /// The fused update's flat networks and Adam state (`dqn.fused = true` where it applies); `q`
+    /// is written back after each round of updates, `target` when a checkpoint is taken.
+    /// `None`: burn's `optim` trains.
+    pub fused: Option<fused::FusedQ>,
+    /// The fused update's last TD loss and mean Q.
+    last_host: Option<(f32, f32)>,
 }
+
+/// The checkpoint part of the fused update's Adam state.
+const FUSED_ADAM: &str = "adam";
 
 impl Dqn {
     /// The learner for a run config, fresh or from a checkpoint (`replay`: the replay file to
@@ -165,12 +176,45 @@ impl Dqn {
             actions,
             od,
             last: None,
+            fused: None,
+            last_host: None,
         };
         if let Some(ck) = ck {
             dqn.q = load_module(dqn.q.clone(), &ck.learner, "q")?;
             dqn.target = load_module(dqn.target.clone(), &ck.learner, "target")?;
-            dqn.optim = load_optim(dqn.optim.clone(), &ck.learner, "optim")?;
             dqn.infer = QInfer::new(&dqn.q)?;
+        }
+        let use_fused = c.fused && fused::applies(&dqn.q);
+        if use_fused {
+            dqn.fused = Some(fused::FusedQ::new(&dqn.q, &dqn.target, c.adam_eps as f32)?);
+        }
+        if let Some(ck) = ck {
+            // The fused update keeps its Adam moments flat (part `adam`), burn's optimiser
+            // its own record (`optim`): a checkpoint resumes on the path that wrote it.
+            let has = |name: &str| ck.learner.parts.iter().any(|(n, _)| n == name);
+            let other = |part: &str, fused: bool| {
+                Error::Config(format!(
+                    "checkpoint.bin: the optimiser state is part `{part}`, written with dqn.fused = {fused}; \
+                     resume with --set dqn.fused={fused}"
+                ))
+            };
+            match dqn.fused.as_mut() {
+                Some(f) => {
+                    if !has(FUSED_ADAM) && has("optim") {
+                        return Err(other("optim", false));
+                    }
+                    let bytes = ck.learner.part(FUSED_ADAM, std::path::Path::new("checkpoint.bin"))?;
+                    f.adam
+                        .load_bytes(bytes)
+                        .map_err(|e| Error::Config(format!("checkpoint.bin, part `{FUSED_ADAM}`: {e}")))?;
+                }
+                None => {
+                    if !has("optim") && has(FUSED_ADAM) {
+                        return Err(other(FUSED_ADAM, true));
+                    }
+                    dqn.optim = load_optim(dqn.optim.clone(), &ck.learner, "optim")?;
+                }
+            }
         }
         if let Some(path) = replay {
             dqn.col.restore_later(path);
@@ -179,35 +223,26 @@ impl Dqn {
     }
 
     fn update(&mut self, rng: &mut StdRng) {
+        if let Some(f) = self.fused.as_mut() {
+            let batch = self.col.replay.sample(self.cfg.batch_size, rng);
+            self.last_host = Some(f.step(&batch, &self.cfg));
+            self.counters.updates += 1;
+            if self.counters.updates.is_multiple_of(self.cfg.target_network_frequency) {
+                f.update_target(self.cfg.tau);
+            }
+            return;
+        }
         let (c, d) = (&self.cfg, &self.device);
-        let (b, k) = (c.batch_size, self.actions);
-        let batch = self.col.replay.minibatch(b, rng, d);
+        let batch = self.col.replay.minibatch(c.batch_size, rng, d);
         let obs = augment::random_shift(batch.obs, c.random_shift, rng);
         let next = augment::random_shift(batch.next_obs, c.random_shift, rng);
-        let target_q = self.target.forward(next.clone()); // [b, k]
-        let next_value = if c.double_q {
-            let pick = self.q.valid().forward(next).argmax(1); // [b, 1]
-            target_q.gather(1, pick)
-        } else {
-            target_q.max_dim(1)
-        }
-        .reshape([b]);
-        let not_done = tensor1(batch.terminated, d).inner().neg().add_scalar(1.0);
-        let discount = not_done * tensor1(batch.discounts, d).inner();
-        let y = tensor1(batch.rewards, d).inner() + next_value * discount;
-        let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, k as i64 - 1)).collect();
-        let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), d);
-        let old = self.q.forward(obs).gather(1, idx).reshape([b]);
-        let err = old.clone() - y;
-        let loss = match c.loss {
-            TdLoss::Mse => err.powf_scalar(2.0).mean(),
-            TdLoss::Huber => {
-                // 0.5 e^2 inside |e| < 1, |e| - 0.5 outside: with q = min(|e|, 1), 0.5 q^2 + (|e| - q).
-                let a = err.abs();
-                let q = a.clone().clamp_max(1.0);
-                (q.clone().powf_scalar(2.0).mul_scalar(0.5) + (a - q)).mean()
-            }
+        let td = TdBatch {
+            actions: &batch.actions,
+            rewards: &batch.rewards,
+            terminated: &batch.terminated,
+            discounts: &batch.discounts,
         };
+        let (loss, old) = td_loss(&self.q, &self.target, obs, next, &td, c, d);
         self.last = Some((loss.clone().detach(), old.detach().mean()));
         let grads = GradientsParams::from_grads(loss.backward(), &self.q);
         self.q = self.optim.step(c.learning_rate, self.q.clone(), grads);
@@ -222,7 +257,11 @@ impl Dqn {
         // Epsilon of the iteration's last batch step.
         let eps = self.cfg.epsilon(self.counters.global_step.saturating_sub(self.cfg.num_envs as u64));
         let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>() as f64;
-        let (td, qv) = self.last.as_ref().map_or((f64::NAN, f64::NAN), |(l, q)| (scalar(l), scalar(q)));
+        let (td, qv) = match (&self.last_host, &self.last) {
+            (Some((l, q)), _) => (*l as f64, *q as f64),
+            (None, Some((l, q))) => (scalar(l), scalar(q)),
+            (None, None) => (f64::NAN, f64::NAN),
+        };
         let mut values = self.col.take_episodes();
         values.extend([
             ("charts/epsilon", eps),
@@ -232,6 +271,54 @@ impl Dqn {
         ]);
         Ok(Metrics { global_step: self.counters.global_step, update: self.counters.iteration, values })
     }
+}
+
+/// A minibatch's actions (indices), rewards, termination flags and discounts, `[b]` each.
+pub(crate) struct TdBatch<'a> {
+    pub actions: &'a [f32],
+    pub rewards: &'a [f32],
+    pub terminated: &'a [f32],
+    pub discounts: &'a [f32],
+}
+
+/// DQN's TD loss on burn's ops for a sampled minibatch `batch` whose observations are `obs`
+/// and `next` (after any augmentation): the loss, and `Q(s, a)` of the taken actions `[b]`.
+pub(crate) fn td_loss(
+    q: &QNetwork,
+    target: &QNetwork,
+    obs: Tensor<2>,
+    next: Tensor<2>,
+    batch: &TdBatch<'_>,
+    c: &DqnConfig,
+    d: &Device,
+) -> (Tensor<1>, Tensor<1>) {
+    let b = batch.rewards.len();
+    let k = target.head.layers.last().map_or(0, |l| l.weight.val().dims()[1]);
+    let target_q = target.forward(next.clone()); // [b, k]
+    let next_value = if c.double_q {
+        let pick = q.valid().forward(next).argmax(1); // [b, 1]
+        target_q.gather(1, pick)
+    } else {
+        target_q.max_dim(1)
+    }
+    .reshape([b]);
+    let not_done = tensor1(batch.terminated.to_vec(), d).inner().neg().add_scalar(1.0);
+    let discount = not_done * tensor1(batch.discounts.to_vec(), d).inner();
+    let y = tensor1(batch.rewards.to_vec(), d).inner() + next_value * discount;
+    let idx: Vec<i64> = batch.actions.iter().map(|&a| (a as i64).clamp(0, k as i64 - 1)).collect();
+    let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, 1]), d);
+    let old = q.forward(obs).gather(1, idx).reshape([b]);
+    let err = old.clone() - y;
+    let loss = match c.loss {
+        TdLoss::Mse => err.powf_scalar(2.0).mean(),
+        TdLoss::Huber => {
+            // 0.5 e^2 inside |e| < 1, |e| - 0.5 outside: with q = min(|e|, 1), 0.5 q^2 + (|e| - q).
+            let a = err.abs();
+            let q = a.clone().clamp_max(1.0);
+            (q.clone().powf_scalar(2.0).mul_scalar(0.5) + (a - q)).mean()
+        }
+    };
+    (loss, old)
 }
 
 impl OffPolicy for Dqn {
@@ -266,7 +353,10 @@ impl OffPolicy for Dqn {
 
     fn act(&mut self, rng: &mut StdRng) -> Result<Vec<f32>> {
         let eps = self.cfg.epsilon(self.counters.global_step);
-        let q = self.infer.forward(&self.col.obs, self.cfg.num_envs, self.od, &self.device)?;
+        let q = match self.fused.as_mut() {
+            Some(f) => f.q_values(&self.col.obs, self.cfg.num_envs),
+            None => self.infer.forward(&self.col.obs, self.cfg.num_envs, self.od, &self.device)?,
+        };
         Ok(epsilon_greedy(&q, self.actions, eps, rng))
     }
 
@@ -275,7 +365,11 @@ impl OffPolicy for Dqn {
     }
 
     fn refresh(&mut self) -> Result<()> {
-        self.infer = QInfer::new(&self.q)?;
+        match &self.fused {
+            // Acting reads the flat network; `q` follows it for whoever reads the model.
+            Some(f) => self.q = write_params(self.q.clone(), &f.q),
+            None => self.infer = QInfer::new(&self.q)?,
+        }
         Ok(())
     }
 
@@ -284,16 +378,30 @@ impl OffPolicy for Dqn {
     }
 
     fn parts(&self) -> Result<Vec<(String, Vec<u8>)>> {
-        Ok(vec![
-            ("q".into(), module_bytes(&self.q)?),
-            ("target".into(), module_bytes(&self.target)?),
-            ("optim".into(), optim_bytes(&self.optim)?),
-        ])
+        Ok(match &self.fused {
+            Some(f) => {
+                let (q, target) = f.write_to(self.q.clone(), self.target.clone());
+                vec![
+                    ("q".into(), module_bytes(&q)?),
+                    ("target".into(), module_bytes(&target)?),
+                    (FUSED_ADAM.into(), f.adam.to_bytes()),
+                ]
+            }
+            None => vec![
+                ("q".into(), module_bytes(&self.q)?),
+                ("target".into(), module_bytes(&self.target)?),
+                ("optim".into(), optim_bytes(&self.optim)?),
+            ],
+        })
     }
 
     fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+        let q = match &self.fused {
+            Some(f) => write_params(self.q.clone(), &f.q),
+            None => self.q.clone(),
+        };
         Ok(Box::new(DqnPolicy {
-            infer: QInfer::new(&self.q)?,
+            infer: QInfer::new(&q)?,
             actions: self.actions,
             od: self.od,
             eps: self.cfg.end_e,

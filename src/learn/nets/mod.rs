@@ -97,6 +97,7 @@ impl Mlp {
 }
 
 mod conv_op;
+pub mod fused;
 mod host;
 pub use host::HostCnn;
 

@@ -15,6 +15,7 @@
 //!   auxiliary reward prediction on the pixel torso.
 
 use crate::learn::config::ppo as config;
+pub mod fused;
 pub mod nets;
 pub mod policy;
 pub mod rollout;
@@ -37,6 +38,7 @@ use crate::learn::run::checkpoint::{Checkpoint, LearnerState, load_module, load_
 use crate::learn::run::{Metrics, RunDir};
 use crate::learn::trainer::{Trainer, read_checkpoint};
 use crate::sim::VecEnv;
+use fused::{FusedActorCritic, LossCfg};
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
@@ -53,6 +55,9 @@ pub struct Ppo {
     pub device: Device,
     pub model: ActorCritic,
     pub optim: ModuleOptimizer,
+    /// The fused update's flat copy of `model` with its Adam state (`ppo.fused` where it
+    /// applies); `model` is written back after every update. `None`: burn's `optim` trains.
+    pub fused: Option<FusedActorCritic>,
     pub env: Box<dyn VecEnv>,
     pub seed: u64,
     pub update: usize,
@@ -81,6 +86,12 @@ struct PpoState {
     seed: u64,
     return_rms: RunningMeanStd,
 }
+
+/// burn's Adam epsilon, as CleanRL's `eps=1e-5`.
+const ADAM_EPS: f32 = 1e-5;
+
+/// The checkpoint part of the fused update's Adam state.
+const FUSED_ADAM: &str = "adam";
 
 /// What one update's epochs measured.
 struct UpdateStats {
@@ -129,13 +140,19 @@ impl Ppo {
             let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(d) } else { m };
             if cfg.share_features_extractor { m } else { m.with_critic_torso(d) }
         });
-        let optim = AdamConfig::new().with_epsilon(1e-5).init();
+        let optim = AdamConfig::new().with_epsilon(ADAM_EPS).init();
+        let fused = if cfg.fused && fused::applies(&model) {
+            Some(FusedActorCritic::new(&model, dist.clone(), ADAM_EPS)?)
+        } else {
+            None
+        };
         let n = cfg.num_envs;
         let mut ppo = Self {
             cfg,
             device,
             model,
             optim,
+            fused,
             env,
             seed,
             update: 0,
@@ -177,7 +194,33 @@ impl Ppo {
         let mut ppo = Ppo::new(p.clone(), env, device.clone(), seed)?;
         if let (Some(s), Some(ck)) = (state, ck) {
             ppo.model = load_module(ppo.model.clone(), &ck.learner, "model")?;
-            ppo.optim = load_optim(ppo.optim.clone(), &ck.learner, "optim")?;
+            // The fused update keeps its Adam moments flat (part `adam`), burn's optimiser
+            // its own record (`optim`): a checkpoint resumes on the path that wrote it.
+            let has = |name: &str| ck.learner.parts.iter().any(|(n, _)| n == name);
+            let other = |part: &str, fused: bool| {
+                Error::Config(format!(
+                    "checkpoint.bin: the optimiser state is part `{part}`, written with ppo.fused = {fused}; \
+                     resume with --set ppo.fused={fused}"
+                ))
+            };
+            match ppo.fused.as_mut() {
+                Some(f) => {
+                    if !has(FUSED_ADAM) && has("optim") {
+                        return Err(other("optim", false));
+                    }
+                    *f = FusedActorCritic::new(&ppo.model, ppo.dist.clone(), ADAM_EPS)?;
+                    let bytes = ck.learner.part(FUSED_ADAM, std::path::Path::new("checkpoint.bin"))?;
+                    f.adam
+                        .load_bytes(bytes)
+                        .map_err(|e| Error::Config(format!("checkpoint.bin, part `{FUSED_ADAM}`: {e}")))?;
+                }
+                None => {
+                    if !has("optim") && has(FUSED_ADAM) {
+                        return Err(other(FUSED_ADAM, true));
+                    }
+                    ppo.optim = load_optim(ppo.optim.clone(), &ck.learner, "optim")?;
+                }
+            }
             ppo.update = s.update;
             ppo.global_step = s.global_step;
             ppo.return_rms = s.return_rms;
@@ -224,7 +267,7 @@ impl Ppo {
         let mut rng = iteration_rng(self.seed, self.update as u64);
         let start = Instant::now();
 
-        let policy = Infer::new(&self.model)?;
+        let policy = if self.fused.is_some() { Infer::flat(&self.model)? } else { Infer::new(&self.model)? };
         let mut ro = self.rollout(&policy, &mut rng)?;
         self.global_step += (n * t_max) as u64;
 
@@ -241,7 +284,11 @@ impl Ppo {
             ro.prev_rew_b.iter_mut().for_each(|r| *r = (*r - m) / (sd + 1e-8));
         }
 
-        let s = self.update_epochs(&mut ro, &adv_b, &ret_b, lr, &mut rng)?;
+        let s = if self.fused.is_some() {
+            self.update_epochs_fused(&ro, &adv_b, &ret_b, lr, &mut rng)
+        } else {
+            self.update_epochs(&mut ro, &adv_b, &ret_b, lr, &mut rng)?
+        };
 
         let var = |v: &[f32]| {
             let m = v.iter().sum::<f32>() / v.len() as f32;
@@ -305,45 +352,22 @@ impl Ppo {
                 let take = |src: &[f32], w: usize| take_rows(src, w, chunk);
                 let mut adv = take(adv_b, 1);
                 if c.norm_adv {
-                    let mean = adv.iter().sum::<f32>() / adv.len() as f32;
-                    let std = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f32>() / (adv.len() as f32 - 1.0).max(1.0))
-                        .sqrt();
-                    adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
+                    normalize(&mut adv);
                 }
                 let x = match &obs_all {
                     Some(all) => all.clone().select(0, rows(chunk, &all.device())).autodiff(),
                     None => Tensor::from_data(TensorData::new(take(&ro.obs_b, od), [chunk.len(), od]), d),
                 };
-                let (out, newvalue, aux) = self.model.policy_value_aux(x); // [mb, k], [mb], [mb]
-                let log_std = self.model.log_std.as_ref().map(|p| p.val()); // [ad]
-                let (newlogprob, entropy) = self.dist.log_prob_entropy(out, log_std, take(&ro.act_b, ad), d)?;
-                let logratio = newlogprob - tensor1(take(&ro.logp_b, 1));
-                let ratio = logratio.clone().exp();
-                // Diagnostics as device tensors, read once after the update (CleanRL's
-                // approx_kl = mean((r - 1) - log r), clipfrac = share of |r - 1| > clip).
-                {
-                    let (lr_d, r_d) = (logratio.clone().detach(), ratio.clone().detach());
-                    kl = Some((r_d.clone().sub_scalar(1.0) - lr_d).mean());
-                    clipfracs.push(r_d.sub_scalar(1.0).abs().greater_elem(c.clip_coef).float().mean());
-                }
-                let adv_t = tensor1(adv);
-                let pg_loss1 = -adv_t.clone() * ratio.clone();
-                let pg_loss2 = -adv_t * ratio.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef);
-                let pg_loss = pg_loss1.max_pair(pg_loss2).mean();
-                let returns = tensor1(take(ret_b, 1));
-                let v_loss = if c.clip_vloss {
-                    let old = tensor1(take(&ro.val_b, 1));
-                    let unclipped = (newvalue.clone() - returns.clone()).powf_scalar(2.0);
-                    let clipped = old.clone() + (newvalue - old).clamp(-c.clip_coef, c.clip_coef);
-                    unclipped.max_pair((clipped - returns).powf_scalar(2.0)).mean().mul_scalar(0.5)
-                } else {
-                    (newvalue - returns).powf_scalar(2.0).mean().mul_scalar(0.5)
-                };
-                let entropy_loss = entropy.mean();
-                pg_l = Some(pg_loss.clone().detach());
-                v_l = Some(v_loss.clone().detach());
-                ent_l = Some(entropy_loss.clone().detach());
-                let mut loss = pg_loss - entropy_loss.mul_scalar(c.ent_coef) + v_loss.mul_scalar(c.vf_coef);
+                let (act, logp, ret, val) =
+                    (take(&ro.act_b, ad), take(&ro.logp_b, 1), take(ret_b, 1), take(&ro.val_b, 1));
+                let mb = fused::Minibatch { obs: &[], act: &act, logp: &logp, adv: &adv, ret: &ret, val: &val };
+                let l = burn_loss(&self.model, &self.dist, x, &mb, &c, d)?;
+                kl = Some(l.approx_kl);
+                clipfracs.push(l.clipfrac);
+                pg_l = Some(l.pg_loss);
+                v_l = Some(l.v_loss);
+                ent_l = Some(l.entropy);
+                let (mut loss, aux) = (l.loss, l.aux);
                 if let Some(pred) = aux {
                     // Observations that start an episode follow no step of theirs: masked.
                     let mask: Vec<f32> = chunk.iter().map(|&j| 1.0 - ro.done_b[j]).collect();
@@ -373,6 +397,130 @@ impl Ppo {
             aux_loss: scalar(aux_l),
         })
     }
+}
+
+/// The burn path's loss of one minibatch and its diagnostics (detached, `[1]` each).
+pub(crate) struct BurnLoss {
+    pub loss: Tensor<1>,
+    pub pg_loss: Tensor<1>,
+    pub v_loss: Tensor<1>,
+    pub entropy: Tensor<1>,
+    pub approx_kl: Tensor<1>,
+    pub clipfrac: Tensor<1>,
+    /// The auxiliary head's predictions `[b]`, for the caller's auxiliary loss.
+    pub aux: Option<Tensor<1>>,
+}
+
+/// PPO's loss on burn's ops: the clipped surrogate, the (clipped) value loss and the entropy
+/// bonus of `model` on observations `x` and the minibatch's host rows (`mb.obs` unused).
+pub(crate) fn burn_loss(
+    model: &ActorCritic,
+    dist: &ActionDist,
+    x: Tensor<2>,
+    mb: &fused::Minibatch<'_>,
+    c: &PpoConfig,
+    d: &Device,
+) -> Result<BurnLoss> {
+    let tensor1 = |data: &[f32]| Tensor::<1>::from_data(TensorData::new(data.to_vec(), [data.len()]), d);
+    let (out, newvalue, aux) = model.policy_value_aux(x); // [mb, k], [mb], [mb]
+    let log_std = model.log_std.as_ref().map(|p| p.val()); // [ad]
+    let (newlogprob, entropy) = dist.log_prob_entropy(out, log_std, mb.act.to_vec(), d)?;
+    let logratio = newlogprob - tensor1(mb.logp);
+    let ratio = logratio.clone().exp();
+    // Diagnostics as device tensors, read once after the update (CleanRL's
+    // approx_kl = mean((r - 1) - log r), clipfrac = share of |r - 1| > clip).
+    let (lr_d, r_d) = (logratio.clone().detach(), ratio.clone().detach());
+    let approx_kl = (r_d.clone().sub_scalar(1.0) - lr_d).mean();
+    let clipfrac = r_d.sub_scalar(1.0).abs().greater_elem(c.clip_coef).float().mean();
+    let adv_t = tensor1(mb.adv);
+    let pg_loss1 = -adv_t.clone() * ratio.clone();
+    let pg_loss2 = -adv_t * ratio.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef);
+    let pg_loss = pg_loss1.max_pair(pg_loss2).mean();
+    let returns = tensor1(mb.ret);
+    let v_loss = if c.clip_vloss {
+        let old = tensor1(mb.val);
+        let unclipped = (newvalue.clone() - returns.clone()).powf_scalar(2.0);
+        let clipped = old.clone() + (newvalue - old).clamp(-c.clip_coef, c.clip_coef);
+        unclipped.max_pair((clipped - returns).powf_scalar(2.0)).mean().mul_scalar(0.5)
+    } else {
+        (newvalue - returns).powf_scalar(2.0).mean().mul_scalar(0.5)
+    };
+    let entropy_loss = entropy.mean();
+    let loss = pg_loss.clone() - entropy_loss.clone().mul_scalar(c.ent_coef) + v_loss.clone().mul_scalar(c.vf_coef);
+    Ok(BurnLoss {
+        loss,
+        pg_loss: pg_loss.detach(),
+        v_loss: v_loss.detach(),
+        entropy: entropy_loss.detach(),
+        approx_kl,
+        clipfrac,
+        aux,
+    })
+}
+
+impl Ppo {
+    /// [`Ppo::update_epochs`] through the fused step: the same shuffles, minibatches and
+    /// losses (without the auxiliary head, which needs pixels), on the flat parameters;
+    /// `model` takes the result at the end.
+    fn update_epochs_fused(
+        &mut self,
+        ro: &Rollout,
+        adv_b: &[f32],
+        ret_b: &[f32],
+        lr: f64,
+        rng: &mut StdRng,
+    ) -> UpdateStats {
+        let c = &self.cfg;
+        let batch = c.batch_size();
+        let (od, ad) = (obs_len(self.env.as_ref()), self.dist.action_dim());
+        let loss = LossCfg {
+            clip_coef: c.clip_coef,
+            clip_vloss: c.clip_vloss,
+            ent_coef: c.ent_coef,
+            vf_coef: c.vf_coef,
+            max_grad_norm: c.max_grad_norm,
+        };
+        let f = self.fused.as_mut().expect("the fused update has its flat copy");
+        let mut inds: Vec<usize> = (0..batch).collect();
+        let (mut last, mut clipfrac, mut steps) = (fused::StepStats::default(), 0.0f32, 0usize);
+        'epochs: for _ in 0..c.update_epochs {
+            for i in (1..batch).rev() {
+                inds.swap(i, rng.random_range(0..=i));
+            }
+            for chunk in inds.chunks(c.minibatch_size()) {
+                let take = |src: &[f32], w: usize| take_rows(src, w, chunk);
+                let mut adv = take(adv_b, 1);
+                if c.norm_adv {
+                    normalize(&mut adv);
+                }
+                let (obs, act, logp, ret, val) =
+                    (take(&ro.obs_b, od), take(&ro.act_b, ad), take(&ro.logp_b, 1), take(ret_b, 1), take(&ro.val_b, 1));
+                let mb = fused::Minibatch { obs: &obs, act: &act, logp: &logp, adv: &adv, ret: &ret, val: &val };
+                last = f.step(&mb, &loss, lr as f32);
+                clipfrac += last.clipfrac;
+                steps += 1;
+            }
+            if c.target_kl > 0.0 && last.approx_kl > c.target_kl {
+                break 'epochs;
+            }
+        }
+        self.model = f.write_to(self.model.clone());
+        UpdateStats {
+            pg_loss: last.pg_loss,
+            v_loss: last.v_loss,
+            entropy: last.entropy,
+            approx_kl: last.approx_kl,
+            clipfrac: if steps == 0 { 0.0 } else { clipfrac / steps as f32 },
+            aux_loss: f32::NAN,
+        }
+    }
+}
+
+/// Standardise a minibatch's advantages: mean 0, (sample) std 1 (CleanRL's `norm_adv`).
+fn normalize(adv: &mut [f32]) {
+    let mean = adv.iter().sum::<f32>() / adv.len() as f32;
+    let std = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f32>() / (adv.len() as f32 - 1.0).max(1.0)).sqrt();
+    adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
 }
 
 /// Rows `idx` of the row-major `src` (rows of `w` floats), in that order. A minibatch of
@@ -446,7 +594,13 @@ impl Trainer for Ppo {
         };
         Ok(LearnerState {
             state: serde_json::to_value(&state).map_err(|e| Error::Config(format!("the PPO state: {e}")))?,
-            parts: vec![("model".into(), module_bytes(&self.model)?), ("optim".into(), optim_bytes(&self.optim)?)],
+            parts: vec![
+                ("model".into(), module_bytes(&self.model)?),
+                match &self.fused {
+                    Some(f) => (FUSED_ADAM.into(), f.adam.to_bytes()),
+                    None => ("optim".into(), optim_bytes(&self.optim)?),
+                },
+            ],
         })
     }
 

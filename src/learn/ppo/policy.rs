@@ -3,6 +3,7 @@
 use crate::error::Result;
 use crate::learn::core::dist::{ActionDist, Sampling};
 use crate::learn::core::policy::Policy;
+use crate::learn::nets::fused::{MlpLayout, MlpScratch, read_params};
 use crate::learn::nets::{floats, on_host};
 use crate::learn::ppo::nets::{ActorCritic, HostActorCritic};
 use burn::prelude::*;
@@ -14,6 +15,26 @@ use burn::prelude::*;
 pub enum Infer {
     Burn(Box<ActorCritic>),
     Host(Box<HostActorCritic>),
+    /// A state policy trained by the fused update: its flat parameters through the same
+    /// kernels as the update.
+    Flat(Box<FlatActorCritic>),
+}
+
+/// An MLP actor-critic's flat parameters (`learn::nets::fused`) for inference.
+pub struct FlatActorCritic {
+    params: Vec<f32>,
+    actor: MlpLayout,
+    critic: MlpLayout,
+}
+
+impl FlatActorCritic {
+    fn forward(&self, obs: &[f32], n: usize) -> (Vec<f32>, Vec<f32>) {
+        let (pa, pc) = self.params.split_at(self.actor.len());
+        let (mut sa, mut sc) = (MlpScratch::default(), MlpScratch::default());
+        self.actor.forward(pa, obs, n, &mut sa);
+        self.critic.forward(&pc[..self.critic.len()], obs, n, &mut sc);
+        (sa.output().to_vec(), sc.output().to_vec())
+    }
 }
 
 impl Infer {
@@ -23,12 +44,26 @@ impl Infer {
         Ok(if on_gpu { Infer::Burn(Box::new(valid)) } else { Infer::Host(Box::new(HostActorCritic::new(&valid)?)) })
     }
 
+    /// For the fused update's rollouts: a state policy on the host through its kernels.
+    pub fn flat(model: &ActorCritic) -> Result<Self> {
+        let (params, _) = read_params(model)?;
+        Ok(Infer::Flat(Box::new(FlatActorCritic {
+            params,
+            actor: MlpLayout::of(&model.actor),
+            critic: MlpLayout::of(&model.critic),
+        })))
+    }
+
     /// `[n, outputs]` policy outputs and `[n]` values of observations already in a tensor
     /// `[n, obs_len]` (without autodiff).
     pub fn forward_tensor(&self, obs: Tensor<2>) -> Result<(Vec<f32>, Vec<f32>)> {
         match self {
             Infer::Burn(m) => outputs(m.policy_value(obs)),
             Infer::Host(m) => {
+                let n = obs.dims()[0];
+                Ok(m.forward(&floats(obs, "the rollout's observations")?, n))
+            }
+            Infer::Flat(m) => {
                 let n = obs.dims()[0];
                 Ok(m.forward(&floats(obs, "the rollout's observations")?, n))
             }
@@ -42,6 +77,7 @@ impl Infer {
                 outputs(m.policy_value(Tensor::from_data(TensorData::new(obs.to_vec(), [n, od]), device)))
             }
             Infer::Host(m) => Ok(m.forward(obs, n)),
+            Infer::Flat(m) => Ok(m.forward(obs, n)),
         }
     }
 }

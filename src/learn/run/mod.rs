@@ -7,7 +7,7 @@
 //!   metrics.csv      global_step, update, then one column per metric key ever logged
 //!                    (and `time/time_elapsed`: wall-clock seconds of the run, resumes added)
 //!   events.out.tfevents.*  the same rows for TensorBoard (`tensorboard --logdir runs`)
-//!   curve.png        return and the env's metric against decisions, redrawn at every checkpoint
+//!   curve.png        return and the env's metric against decisions, redrawn at checkpoints (at most every 10 s) and at the end
 //!   checkpoint.bin   see `learn::checkpoint`
 //!   replay.bin       the replay buffer of an off-policy run (`run.save_replay`)
 //!   eval.json        the final evaluation

@@ -221,6 +221,8 @@ pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
         let mut enc = png::Encoder::new(&mut bytes, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        // A run redraws its curve at every checkpoint: the fast deflate, not the default.
+        enc.set_compression(png::Compression::Fast);
         let e = |e: png::EncodingError| Error::Config(format!("writing {}: {e}", path.display()));
         enc.write_header().map_err(e)?.write_image_data(rgb).map_err(e)?;
     }

@@ -1,0 +1,523 @@
+//! Small MLPs on the host with their own backward, for learners whose networks are a few
+//! thousand weights: at a 128-row minibatch of 64-wide layers, burn's per-op cost (dispatch,
+//! allocation, the autodiff graph) is most of an update, not the arithmetic. Here a module's
+//! parameters live in one flat buffer, in the order burn's visitor walks them; an MLP over
+//! that buffer runs forward (keeping its activations), backward into a gradient buffer of
+//! the same layout, through register-blocked products and vectorised loops, with
+//! scratch reused across minibatches. [`read_params`] / [`write_params`] move the buffer from
+//! and back into the burn module, which stays the model everything else (checkpoints,
+//! evaluation, the GPU learner) reads.
+
+use super::{Activation, Mlp};
+use crate::error::Result;
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::prelude::*;
+
+/// Every float parameter of `module`, in visiting order, concatenated; and each one's shape.
+pub fn read_params<M: Module>(module: &M) -> Result<(Vec<f32>, Vec<Vec<usize>>)> {
+    struct Read {
+        flat: Vec<f32>,
+        shapes: Vec<Vec<usize>>,
+        err: Option<crate::error::Error>,
+    }
+    impl ModuleVisitor for Read {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let t = param.val();
+            self.shapes.push(t.dims().to_vec());
+            match super::floats(t, "a parameter of the network") {
+                Ok(v) => self.flat.extend(v),
+                Err(e) => self.err = self.err.take().or(Some(e)),
+            }
+        }
+    }
+    let mut r = Read { flat: Vec::new(), shapes: Vec::new(), err: None };
+    module.visit(&mut r);
+    match r.err {
+        Some(e) => Err(e),
+        None => Ok((r.flat, r.shapes)),
+    }
+}
+
+/// `module` with its float parameters replaced, in visiting order, by consecutive runs of
+/// `flat` (the layout [`read_params`] gives); ids and the trainable flag are kept.
+pub fn write_params<M: Module>(module: M, flat: &[f32]) -> M {
+    struct Write<'a> {
+        flat: &'a [f32],
+        at: usize,
+    }
+    impl ModuleMapper for Write<'_> {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let (flat, at) = (self.flat, &mut self.at);
+            param.map(|old| {
+                let shape = old.dims();
+                let n: usize = shape.iter().product();
+                let data = TensorData::new(flat[*at..*at + n].to_vec(), shape);
+                *at += n;
+                let t = Tensor::<D>::from_data(data, &old.device());
+                if old.is_require_grad() { t.require_grad() } else { t }
+            })
+        }
+    }
+    module.map(&mut Write { flat, at: 0 })
+}
+
+/// The gradients `grads` holds for `module`'s float parameters in the flat layout of
+/// [`read_params`] (zeros for a parameter without one).
+pub fn read_grads<M: Module>(module: &M, grads: &burn::optim::GradientsParams) -> Vec<f32> {
+    struct Collect<'a>(&'a burn::optim::GradientsParams, Vec<f32>);
+    impl ModuleVisitor for Collect<'_> {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            let n: usize = p.val().dims().iter().product();
+            match self.0.get::<D>(p.id).and_then(|g| g.into_data().try_to_vec::<f32>().ok()) {
+                Some(g) => self.1.extend(g),
+                None => self.1.extend(std::iter::repeat_n(0.0, n)),
+            }
+        }
+    }
+    let mut c = Collect(grads, Vec::new());
+    module.visit(&mut c);
+    c.1
+}
+
+/// Where one MLP's layers lie in a flat parameter buffer: per layer the offset of its
+/// `[d_in, d_out]` row-major weight (its bias `[d_out]` follows), relative to the MLP's
+/// first float, as [`read_params`] lays out an [`Mlp`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct MlpLayout {
+    /// `(weight offset, d_in, d_out)` per layer.
+    layers: Vec<(usize, usize, usize)>,
+    activation: Activation,
+}
+
+/// An MLP's activations of one forward pass and the scratch of its backward, kept between
+/// minibatches so that a step allocates nothing once the sizes are seen.
+#[derive(Clone, Debug, Default)]
+pub struct MlpScratch {
+    /// Each layer's output `[rows, d_out]` (after the activation for hidden layers).
+    outs: Vec<Vec<f32>>,
+    dz: Vec<f32>,
+    dh: Vec<f32>,
+    /// A weight matrix transposed, for the backward product through it.
+    wt: Vec<f32>,
+}
+
+impl MlpScratch {
+    /// The last layer's outputs of the last forward pass, `[rows, d_out]`.
+    pub fn output(&self) -> &[f32] {
+        self.outs.last().map_or(&[], |v| v.as_slice())
+    }
+}
+
+impl MlpLayout {
+    pub fn of(mlp: &Mlp) -> Self {
+        let mut at = 0;
+        let layers = mlp
+            .layers
+            .iter()
+            .map(|l| {
+                let [d_in, d_out] = l.weight.val().dims();
+                let off = at;
+                at += d_in * d_out + if l.bias.is_some() { d_out } else { 0 };
+                (off, d_in, d_out)
+            })
+            .collect();
+        Self { layers, activation: mlp.activation }
+    }
+
+    /// Floats of the MLP in the flat buffer.
+    pub fn len(&self) -> usize {
+        self.layers.last().map_or(0, |&(off, d_in, d_out)| off + d_in * d_out + d_out)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.layers.is_empty()
+    }
+
+    pub fn d_in(&self) -> usize {
+        self.layers.first().map_or(0, |l| l.1)
+    }
+
+    pub fn d_out(&self) -> usize {
+        self.layers.last().map_or(0, |l| l.2)
+    }
+
+    /// `x` `[rows, d_in]` through the MLP whose floats are `p` (its slice of the flat
+    /// buffer); the activations stay in `s`, the outputs are [`MlpScratch::output`].
+    pub fn forward(&self, p: &[f32], x: &[f32], rows: usize, s: &mut MlpScratch) {
+        s.outs.resize_with(self.layers.len(), Vec::new);
+        let last = self.layers.len() - 1;
+        for (i, &(off, d_in, d_out)) in self.layers.iter().enumerate() {
+            let (done, rest) = s.outs.split_at_mut(i);
+            let input: &[f32] = if i == 0 { x } else { &done[i - 1] };
+            let out = &mut rest[0];
+            out.resize(rows * d_out, 0.0);
+            let (w, b) = (&p[off..off + d_in * d_out], &p[off + d_in * d_out..off + d_in * d_out + d_out]);
+            product(rows, d_in, d_out, input, (d_in, 1), w, out);
+            bias_act(out, b, (i < last).then_some(self.activation));
+        }
+    }
+
+    /// The gradient of a loss with respect to the MLP's floats, written into `g` (same
+    /// layout as `p`), from its gradient `d_out` `[rows, d_out]` with respect to the outputs
+    /// of the last [`MlpLayout::forward`] of `x`, whose activations are in `s`.
+    pub fn backward(&self, p: &[f32], x: &[f32], rows: usize, d_out: &[f32], s: &mut MlpScratch, g: &mut [f32]) {
+        let MlpScratch { outs, dz, dh, wt } = s;
+        dz.clear();
+        dz.extend_from_slice(&d_out[..rows * self.d_out()]);
+        for (i, &(off, d_in, d_o)) in self.layers.iter().enumerate().rev() {
+            let input: &[f32] = if i == 0 { x } else { &outs[i - 1] };
+            let (gw, gb) = g[off..off + d_in * d_o + d_o].split_at_mut(d_in * d_o);
+            // dW = input^T dz, db = column sums of dz.
+            product(d_in, rows, d_o, input, (1, d_in), dz, gw);
+            column_sums(dz, d_o, gb);
+            if i > 0 {
+                // dh = dz W^T, then through the activation whose outputs are `input`.
+                dh.resize(rows * d_in, 0.0);
+                transpose_into(&p[off..off + d_in * d_o], d_in, d_o, wt);
+                product(rows, d_o, d_in, dz, (d_o, 1), wt, dh);
+                act_backward(dh, input, self.activation);
+                std::mem::swap(dz, dh);
+            }
+        }
+    }
+}
+
+/// `out [m, n] = a [m, k] @ b [k, n]`, `a` given by its (row, column) strides, `b` and
+/// `out` row-major: the products of these networks' shapes (64-wide layers, 128-row
+/// minibatches, a rollout's 4 rows) are too small for a packing GEMM to pay off.
+fn product(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usize), b: &[f32], out: &mut [f32]) {
+    let last = if m == 0 || k == 0 { 0 } else { (m - 1) * a_strides.0 + (k - 1) * a_strides.1 + 1 };
+    assert!(a.len() >= last && b.len() >= k * n && out.len() >= m * n, "product: operands too short");
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: as in `bias_act`.
+        return unsafe { product_avx2(m, k, n, a, a_strides, b, out) };
+    }
+    product_any::<false>(m, k, n, a, a_strides, b, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn product_avx2(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usize), b: &[f32], out: &mut [f32]) {
+    product_any::<true>(m, k, n, a, a_strides, b, out)
+}
+
+/// Four rows by sixteen columns of `out` at a time in registers, each row of `b` read once
+/// per four rows; then eight columns; the leftover rows and columns one by one.
+#[inline(always)]
+fn product_any<const FMA: bool>(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    strides: (usize, usize),
+    b: &[f32],
+    out: &mut [f32],
+) {
+    const R: usize = 4;
+    let full_r = m / R * R;
+    let c16 = n / 16 * 16;
+    let c8 = c16 + (n - c16) / 8 * 8;
+    for r0 in (0..full_r).step_by(R) {
+        for j0 in (0..c16).step_by(16) {
+            block::<FMA, 16>(r0, j0, k, n, a, strides, b, out);
+        }
+        for j0 in (c16..c8).step_by(8) {
+            block::<FMA, 8>(r0, j0, k, n, a, strides, b, out);
+        }
+    }
+    let (a_rs, a_cs) = strides;
+    // What the blocks left: the last columns (an output layer's one or two) of the blocked
+    // rows, eight rows at a time (eight independent sums, not one chain of dependent adds),
+    // then every column of the last rows.
+    let one = |r: usize, j: usize| {
+        let mut acc = 0.0f32;
+        for kk in 0..k {
+            acc = madd::<FMA>(a[r * a_rs + kk * a_cs], b[kk * n + j], acc);
+        }
+        acc
+    };
+    for j in c8..n {
+        let mut r0 = 0;
+        while r0 + 8 <= full_r {
+            let mut acc = [0.0f32; 8];
+            for kk in 0..k {
+                // SAFETY: `product` checked that `a` reaches row m - 1, column k - 1 and that
+                // `b` holds k rows of n; r0 + 8 <= m, kk < k, j < n.
+                let bv = unsafe { *b.get_unchecked(kk * n + j) };
+                for (q, acc) in acc.iter_mut().enumerate() {
+                    *acc = madd::<FMA>(unsafe { *a.get_unchecked((r0 + q) * a_rs + kk * a_cs) }, bv, *acc);
+                }
+            }
+            for (q, acc) in acc.iter().enumerate() {
+                out[(r0 + q) * n + j] = *acc;
+            }
+            r0 += 8;
+        }
+        for r in r0..full_r {
+            out[r * n + j] = one(r, j);
+        }
+    }
+    for r in full_r..m {
+        for j in 0..n {
+            out[r * n + j] = one(r, j);
+        }
+    }
+}
+
+/// `out[r0..r0 + 4, j0..j0 + C]` in registers.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn block<const FMA: bool, const C: usize>(
+    r0: usize,
+    j0: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    (a_rs, a_cs): (usize, usize),
+    b: &[f32],
+    out: &mut [f32],
+) {
+    const R: usize = 4;
+    let mut acc = [[0.0f32; C]; R];
+    for kk in 0..k {
+        // SAFETY: `product` checked that `a` reaches row m - 1, column k - 1 and that `b`
+        // holds k rows of n; the callers keep r0 + 4 <= m, kk < k, j0 + C <= n.
+        let br: &[f32; C] = unsafe { &*(b.as_ptr().add(kk * n + j0) as *const [f32; C]) };
+        for (r, acc) in acc.iter_mut().enumerate() {
+            let av = unsafe { *a.get_unchecked((r0 + r) * a_rs + kk * a_cs) };
+            for c in 0..C {
+                acc[c] = madd::<FMA>(av, br[c], acc[c]);
+            }
+        }
+    }
+    for (r, acc) in acc.iter().enumerate() {
+        out[(r0 + r) * n + j0..(r0 + r) * n + j0 + C].copy_from_slice(acc);
+    }
+}
+
+/// `t [cols, rows] = m [rows, cols]` transposed.
+fn transpose_into(m: &[f32], rows: usize, cols: usize, t: &mut Vec<f32>) {
+    t.resize(rows * cols, 0.0);
+    for r in 0..rows {
+        for c in 0..cols {
+            t[c * rows + r] = m[r * cols + c];
+        }
+    }
+}
+
+/// `out[r, j] = act(out[r, j] + b[j])` over rows of `b.len()`.
+pub fn bias_act(out: &mut [f32], b: &[f32], act: Option<Activation>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function is compiled for (checked above).
+        return unsafe { bias_act_avx2(out, b, act) };
+    }
+    bias_act_any::<false>(out, b, act)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn bias_act_avx2(out: &mut [f32], b: &[f32], act: Option<Activation>) {
+    bias_act_any::<true>(out, b, act)
+}
+
+#[inline(always)]
+fn bias_act_any<const FMA: bool>(out: &mut [f32], b: &[f32], act: Option<Activation>) {
+    for row in out.chunks_exact_mut(b.len()) {
+        match act {
+            Some(Activation::Tanh) => row.iter_mut().zip(b).for_each(|(v, b)| *v = tanh_with::<FMA>(*v + b)),
+            Some(Activation::Relu) => row.iter_mut().zip(b).for_each(|(v, b)| *v = (*v + b).max(0.0)),
+            None => row.iter_mut().zip(b).for_each(|(v, b)| *v += b),
+        }
+    }
+}
+
+/// `dh *= act'(.)` given the activation's outputs `h`: `1 - h^2` for tanh, `h > 0` for ReLU.
+fn act_backward(dh: &mut [f32], h: &[f32], act: Activation) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: as in `bias_act`.
+        return unsafe { act_backward_avx2(dh, h, act) };
+    }
+    act_backward_any(dh, h, act)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn act_backward_avx2(dh: &mut [f32], h: &[f32], act: Activation) {
+    act_backward_any(dh, h, act)
+}
+
+#[inline(always)]
+fn act_backward_any(dh: &mut [f32], h: &[f32], act: Activation) {
+    match act {
+        Activation::Tanh => dh.iter_mut().zip(h).for_each(|(d, h)| *d *= 1.0 - h * h),
+        Activation::Relu => dh.iter_mut().zip(h).for_each(|(d, h)| *d = if *h > 0.0 { *d } else { 0.0 }),
+    }
+}
+
+/// `out[j] = sum over rows of m[r, j]`, rows of `out.len()`.
+fn column_sums(m: &[f32], width: usize, out: &mut [f32]) {
+    out.fill(0.0);
+    for row in m.chunks_exact(width) {
+        out.iter_mut().zip(row).for_each(|(o, v)| *o += v);
+    }
+}
+
+/// `tanh x = 1 - 2 / (e^2x + 1)`, `e^2x` by range reduction and a polynomial, with no call
+/// and no branch, so that a loop of it vectorises. Absolute error below 2e-7.
+#[inline(always)]
+pub fn tanh(x: f32) -> f32 {
+    tanh_with::<false>(x)
+}
+
+/// [`tanh`], its polynomial with fused multiply-adds where `FMA` (only inside functions
+/// compiled for the FMA instructions: elsewhere `mul_add` is a library call).
+#[inline(always)]
+fn tanh_with<const FMA: bool>(x: f32) -> f32 {
+    let c = x.clamp(-9.0, 9.0);
+    1.0 - 2.0 / (exp_reduced::<FMA>(2.0 * c) + 1.0)
+}
+
+/// `a * b + c`, fused where `FMA`.
+#[inline(always)]
+fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+/// `e^x` for `|x| <= 18`: `x = n ln 2 + r` with `|r| <= ln 2 / 2`, `e^r` by its Taylor series
+/// to `r^7`, `2^n` through the exponent bits.
+#[inline(always)]
+fn exp_reduced<const FMA: bool>(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // ln 2 split in two so that n * LN2_HI is exact.
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // Adding and subtracting 1.5 * 2^23 rounds to the nearest integer.
+    const ROUND: f32 = 12_582_912.0;
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let mut p = 1.0 / 5040.0;
+    for c in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+        p = madd::<FMA>(p, r, c);
+    }
+    // n sits in the low mantissa bits of `shifted`: 2^n from integer lane arithmetic (a
+    // float-to-int cast, saturating in Rust, would not vectorise).
+    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    p * f32::from_bits(n_bits.wrapping_add(127) << 23)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::nets::seeded;
+    use burn::optim::GradientsParams;
+
+    #[test]
+    fn tanh_is_within_2e_7_of_libm() {
+        let mut worst = 0.0f32;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4;
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+        }
+        for x in [-1e4f32, -30.0, 30.0, 1e4, 1e-30, -1e-30, 0.0] {
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst < 2e-7, "{worst}");
+    }
+
+    /// Forward and backward over the flat buffer give burn's outputs and burn's autodiff
+    /// gradients, for both activations, with nonzero biases and an odd row count.
+    #[test]
+    fn the_flat_mlp_equals_burns_forward_and_autodiff() {
+        let device = Device::flex().autodiff();
+        for relu in [false, true] {
+            let mlp =
+                seeded(
+                    3,
+                    &device,
+                    |d| if relu { Mlp::relu(5, &[16, 8], 3, d) } else { Mlp::new(5, &[16, 8], 3, 1.0, d) },
+                );
+            // Nonzero biases (the tanh MLP's start at 0).
+            let (mut flat, _) = read_params(&mlp).unwrap();
+            flat.iter_mut().enumerate().for_each(|(i, v)| *v += 0.01 * ((i % 7) as f32 - 3.0));
+            let mlp = write_params(mlp, &flat);
+            let rows = 13;
+            let x: Vec<f32> = (0..rows * 5).map(|i| ((i * 37) % 19) as f32 / 9.0 - 1.0).collect();
+            let w: Vec<f32> = (0..rows * 3).map(|i| ((i * 11) % 7) as f32 - 3.0).collect();
+            let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, 5]), &device);
+            let wt = Tensor::<2>::from_data(TensorData::new(w.clone(), [rows, 3]), &device);
+            let y = mlp.forward(xt);
+            let loss = (y.clone() * wt).sum() + y.clone().powf_scalar(2.0).sum().mul_scalar(0.5);
+            let grads = GradientsParams::from_grads(loss.backward(), &mlp);
+            let want_y = y.into_data().try_to_vec::<f32>().unwrap();
+            let want_g = read_grads(&mlp, &grads);
+
+            let layout = MlpLayout::of(&mlp);
+            assert_eq!(layout.len(), flat.len());
+            let mut s = MlpScratch::default();
+            layout.forward(&flat, &x, rows, &mut s);
+            let got_y = s.output().to_vec();
+            let dy: Vec<f32> = got_y.iter().zip(&w).map(|(y, w)| w + y).collect();
+            let mut g = vec![f32::NAN; flat.len()];
+            layout.backward(&flat, &x, rows, &dy, &mut s, &mut g);
+            let close = |a: &[f32], b: &[f32], what: &str| {
+                let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                assert!(scale > 1e-3, "{what}: all zero");
+                for (i, (a, b)) in a.iter().zip(b).enumerate() {
+                    assert!((a - b).abs() <= 2e-5 * scale, "relu {relu}, {what} {i}: {a} vs {b}");
+                }
+            };
+            close(&got_y, &want_y, "output");
+            close(&g, &want_g, "gradient");
+        }
+    }
+
+    /// The blocked product equals the plain sum for every leftover shape, with `a` row-major
+    /// and transposed (integers and quarters: every sum is exact).
+    #[test]
+    fn the_blocked_product_is_the_matrix_product() {
+        for (rows, d_in, d_out) in [
+            (4, 4, 64),
+            (3, 5, 2),
+            (7, 64, 17),
+            (16, 3, 33),
+            (1, 1, 1),
+            (128, 64, 64),
+            (12, 9, 120),
+            (9, 7, 84),
+            (8, 3, 27),
+        ] {
+            let x: Vec<f32> = (0..rows * d_in).map(|i| ((i * 13) % 11) as f32 - 5.0).collect();
+            let w: Vec<f32> = (0..d_in * d_out).map(|i| ((i * 7) % 9) as f32 * 0.25 - 1.0).collect();
+            let mut xt = Vec::new();
+            transpose_into(&x, rows, d_in, &mut xt);
+            for (a, strides) in [(&x, (d_in, 1)), (&xt, (1, rows))] {
+                let mut out = vec![f32::NAN; rows * d_out];
+                product(rows, d_in, d_out, a, strides, &w, &mut out);
+                for r in 0..rows {
+                    for j in 0..d_out {
+                        let want: f32 = (0..d_in).map(|k| x[r * d_in + k] * w[k * d_out + j]).sum();
+                        assert_eq!(out[r * d_out + j], want, "{rows}x{d_in}x{d_out} {strides:?} at ({r}, {j})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn write_params_then_read_params_is_the_identity() {
+        let device = Device::flex().autodiff();
+        let mlp = seeded(1, &device, |d| Mlp::new(4, &[8], 2, 1.0, d));
+        let (flat, shapes) = read_params(&mlp).unwrap();
+        assert_eq!(shapes, vec![vec![4, 8], vec![8], vec![8, 2], vec![2]]);
+        let moved: Vec<f32> = flat.iter().map(|v| v * 2.0 + 1.0).collect();
+        let ids: Vec<_> = mlp.layers.iter().map(|l| l.weight.id).collect();
+        let mlp = write_params(mlp, &moved);
+        assert_eq!(read_params(&mlp).unwrap().0, moved);
+        assert_eq!(mlp.layers.iter().map(|l| l.weight.id).collect::<Vec<_>>(), ids, "ids kept");
+        assert!(mlp.layers[0].weight.val().is_require_grad(), "still trainable");
+    }
+}
