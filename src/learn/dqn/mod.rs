@@ -27,7 +27,7 @@ use crate::learn::nets::{CNN_FEATURES, Cnn, Infer, Mlp, TorsoMlp, seeded};
 use crate::learn::offpolicy::augment;
 use crate::learn::offpolicy::{Collector, Counters, OffPolicy, Schedule, polyak, run_iteration, tensor1};
 use crate::learn::run::Metrics;
-use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optim, module_bytes, optim_bytes};
+use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optimizer, module_bytes, optimizer_part};
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -117,9 +117,6 @@ pub struct Dqn {
     last_host: Option<(f32, f32)>,
 }
 
-/// The checkpoint part of the fused update's Adam state.
-const FUSED_ADAM: &str = "adam";
-
 impl Dqn {
     /// The learner for a run config, fresh or from a checkpoint (`replay`: the replay file to
     /// restore before the first step).
@@ -189,32 +186,8 @@ impl Dqn {
             dqn.fused = Some(fused::FusedQ::new(&dqn.q, &dqn.target, c.adam_eps as f32)?);
         }
         if let Some(ck) = ck {
-            // The fused update keeps its Adam moments flat (part `adam`), burn's optimiser
-            // its own record (`optim`): a checkpoint resumes on the path that wrote it.
-            let has = |name: &str| ck.learner.parts.iter().any(|(n, _)| n == name);
-            let other = |part: &str, fused: bool| {
-                Error::Config(format!(
-                    "checkpoint.bin: the optimiser state is part `{part}`, written with dqn.fused = {fused}; \
-                     resume with --set dqn.fused={fused}"
-                ))
-            };
-            match dqn.fused.as_mut() {
-                Some(f) => {
-                    if !has(FUSED_ADAM) && has("optim") {
-                        return Err(other("optim", false));
-                    }
-                    let bytes = ck.learner.part(FUSED_ADAM, std::path::Path::new("checkpoint.bin"))?;
-                    f.adam
-                        .load_bytes(bytes)
-                        .map_err(|e| Error::Config(format!("checkpoint.bin, part `{FUSED_ADAM}`: {e}")))?;
-                }
-                None => {
-                    if !has("optim") && has(FUSED_ADAM) {
-                        return Err(other(FUSED_ADAM, true));
-                    }
-                    dqn.optim = load_optim(dqn.optim.clone(), &ck.learner, "optim")?;
-                }
-            }
+            let flat = dqn.fused.as_mut().map(|f| &mut f.adam);
+            dqn.optim = load_optimizer(&ck.learner, "dqn.fused", flat, dqn.optim.clone())?;
         }
         if let Some(path) = replay {
             dqn.col.restore_later(path);
@@ -378,21 +351,15 @@ impl OffPolicy for Dqn {
     }
 
     fn parts(&self) -> Result<Vec<(String, Vec<u8>)>> {
-        Ok(match &self.fused {
-            Some(f) => {
-                let (q, target) = f.write_to(self.q.clone(), self.target.clone());
-                vec![
-                    ("q".into(), module_bytes(&q)?),
-                    ("target".into(), module_bytes(&target)?),
-                    (FUSED_ADAM.into(), f.adam.to_bytes()),
-                ]
-            }
-            None => vec![
-                ("q".into(), module_bytes(&self.q)?),
-                ("target".into(), module_bytes(&self.target)?),
-                ("optim".into(), optim_bytes(&self.optim)?),
-            ],
-        })
+        let (q, target) = match &self.fused {
+            Some(f) => f.write_to(self.q.clone(), self.target.clone()),
+            None => (self.q.clone(), self.target.clone()),
+        };
+        Ok(vec![
+            ("q".into(), module_bytes(&q)?),
+            ("target".into(), module_bytes(&target)?),
+            optimizer_part(self.fused.as_ref().map(|f| &f.adam), &self.optim)?,
+        ])
     }
 
     fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {

@@ -34,7 +34,9 @@ use crate::learn::core::policy::Policy;
 use crate::learn::core::seed::iteration_rng;
 use crate::learn::core::stats::{RunningMeanStd, episode_charts};
 use crate::learn::ppo::nets::ActorCritic;
-use crate::learn::run::checkpoint::{Checkpoint, LearnerState, load_module, load_optim, module_bytes, optim_bytes};
+use crate::learn::run::checkpoint::{
+    Checkpoint, LearnerState, load_module, load_optimizer, module_bytes, optimizer_part,
+};
 use crate::learn::run::{Metrics, RunDir};
 use crate::learn::trainer::{Trainer, read_checkpoint};
 use crate::sim::VecEnv;
@@ -89,9 +91,6 @@ struct PpoState {
 
 /// burn's Adam epsilon, as CleanRL's `eps=1e-5`.
 const ADAM_EPS: f32 = 1e-5;
-
-/// The checkpoint part of the fused update's Adam state.
-const FUSED_ADAM: &str = "adam";
 
 /// What one update's epochs measured.
 struct UpdateStats {
@@ -194,33 +193,11 @@ impl Ppo {
         let mut ppo = Ppo::new(p.clone(), env, device.clone(), seed)?;
         if let (Some(s), Some(ck)) = (state, ck) {
             ppo.model = load_module(ppo.model.clone(), &ck.learner, "model")?;
-            // The fused update keeps its Adam moments flat (part `adam`), burn's optimiser
-            // its own record (`optim`): a checkpoint resumes on the path that wrote it.
-            let has = |name: &str| ck.learner.parts.iter().any(|(n, _)| n == name);
-            let other = |part: &str, fused: bool| {
-                Error::Config(format!(
-                    "checkpoint.bin: the optimiser state is part `{part}`, written with ppo.fused = {fused}; \
-                     resume with --set ppo.fused={fused}"
-                ))
-            };
-            match ppo.fused.as_mut() {
-                Some(f) => {
-                    if !has(FUSED_ADAM) && has("optim") {
-                        return Err(other("optim", false));
-                    }
-                    *f = FusedActorCritic::new(&ppo.model, ppo.dist.clone(), ADAM_EPS)?;
-                    let bytes = ck.learner.part(FUSED_ADAM, std::path::Path::new("checkpoint.bin"))?;
-                    f.adam
-                        .load_bytes(bytes)
-                        .map_err(|e| Error::Config(format!("checkpoint.bin, part `{FUSED_ADAM}`: {e}")))?;
-                }
-                None => {
-                    if !has("optim") && has(FUSED_ADAM) {
-                        return Err(other(FUSED_ADAM, true));
-                    }
-                    ppo.optim = load_optim(ppo.optim.clone(), &ck.learner, "optim")?;
-                }
+            if let Some(f) = ppo.fused.as_mut() {
+                *f = FusedActorCritic::new(&ppo.model, ppo.dist.clone(), ADAM_EPS)?;
             }
+            let flat = ppo.fused.as_mut().map(|f| &mut f.adam);
+            ppo.optim = load_optimizer(&ck.learner, "ppo.fused", flat, ppo.optim.clone())?;
             ppo.update = s.update;
             ppo.global_step = s.global_step;
             ppo.return_rms = s.return_rms;
@@ -596,10 +573,7 @@ impl Trainer for Ppo {
             state: serde_json::to_value(&state).map_err(|e| Error::Config(format!("the PPO state: {e}")))?,
             parts: vec![
                 ("model".into(), module_bytes(&self.model)?),
-                match &self.fused {
-                    Some(f) => (FUSED_ADAM.into(), f.adam.to_bytes()),
-                    None => ("optim".into(), optim_bytes(&self.optim)?),
-                },
+                optimizer_part(self.fused.as_ref().map(|f| &f.adam), &self.optim)?,
             ],
         })
     }

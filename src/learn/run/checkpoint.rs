@@ -187,6 +187,53 @@ pub fn load_optim(
 
 const CHECKPOINT: &str = "checkpoint.bin";
 
+/// The checkpoint part of a fused update's flat Adam state (burn's optimiser writes `optim`).
+pub const FLAT_ADAM: &str = "adam";
+
+/// The optimiser's checkpoint part: the fused update's flat Adam (`flat`), or burn's record.
+pub fn optimizer_part(
+    flat: Option<&crate::learn::core::optim::FlatAdam>,
+    optim: &burn::optim::ModuleOptimizer,
+) -> Result<(String, Vec<u8>)> {
+    Ok(match flat {
+        Some(adam) => (FLAT_ADAM.into(), adam.to_bytes()),
+        None => ("optim".into(), optim_bytes(optim)?),
+    })
+}
+
+/// The optimiser state a checkpoint holds: with `flat`, the fused update's Adam (part
+/// `adam`) into it; else burn's record (part `optim`) into `optim`. A checkpoint the other
+/// path wrote is an error saying which `--set {key}=...` resumes it (`key`: `ppo.fused`).
+pub fn load_optimizer(
+    state: &LearnerState,
+    key: &str,
+    flat: Option<&mut crate::learn::core::optim::FlatAdam>,
+    optim: burn::optim::ModuleOptimizer,
+) -> Result<burn::optim::ModuleOptimizer> {
+    let has = |name: &str| state.parts.iter().any(|(n, _)| n == name);
+    let other = |part: &str, fused: bool| {
+        Error::Config(format!(
+            "{CHECKPOINT}: the optimiser state is part `{part}`, written with {key} = {fused}; \
+             resume with --set {key}={fused}"
+        ))
+    };
+    match flat {
+        Some(adam) => {
+            if !has(FLAT_ADAM) && has("optim") {
+                return Err(other("optim", false));
+            }
+            adam.load_bytes(state.part(FLAT_ADAM, Path::new(CHECKPOINT))?).map_err(|e| unreadable(FLAT_ADAM, e))?;
+            Ok(optim)
+        }
+        None => {
+            if !has("optim") && has(FLAT_ADAM) {
+                return Err(other(FLAT_ADAM, true));
+            }
+            load_optim(optim, state, "optim")
+        }
+    }
+}
+
 fn unwritable(e: burn::store::RecordError) -> Error {
     Error::Learner(format!("serialising the checkpoint: {e}"))
 }
