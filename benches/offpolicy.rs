@@ -1,6 +1,7 @@
 //! Gradient updates per second of SAC on burn's CPU backend (flex), from a filled replay
 //! buffer: the continuous update of Stable-Baselines3's SAC benchmark (batch 256, 256x256
-//! MLPs, twin critics + actor + alpha every update) on the planar quadcopter's 6 floats, and
+//! MLPs, twin critics + actor + alpha every update) on the planar quadcopter's 6 floats, fused
+//! (`sac.fused = true`, the default) and on burn's ops, and
 //! one discrete-SAC update on pixels (batch 64; Nature-CNN torsos for the actor and both
 //! critics, and one torso the critics share and the actor reads); DQN's update at CleanRL's
 //! `dqn.py` sizes (batch 128, 120x84 ReLU MLP, CartPole), fused (`dqn.fused = true`) and on burn's
@@ -28,11 +29,15 @@ fn sac(c: &mut Criterion) {
     g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(5));
     g.throughput(Throughput::Elements(1));
     let mut rng = rand::rngs::StdRng::seed_from_u64(1);
-    let mut state = filled(
-        "[env]\nenv = \"quadcopter\"\n[env.params]\nmode = \"planar\"\n[sac]\nnum_envs = 8\nlearning_starts = 1000000000\n\
-         total_timesteps = 2000000000\nbatch_size = 256\nhidden = [256, 256]\npolicy_frequency = 1\n",
-    );
-    g.bench_function("continuous_update/batch256_256x256", |b| b.iter(|| state.update(&mut rng)));
+    for fused in [true, false] {
+        let mut state = filled(&format!(
+            "[env]\nenv = \"quadcopter\"\n[env.params]\nmode = \"planar\"\n[sac]\nnum_envs = 8\nlearning_starts = 1000000000\n\
+             total_timesteps = 2000000000\nbatch_size = 256\nhidden = [256, 256]\npolicy_frequency = 1\nfused = {fused}\n",
+        ));
+        let name =
+            if fused { "continuous_update/batch256_256x256_fused" } else { "continuous_update/batch256_256x256" };
+        g.bench_function(name, |b| b.iter(|| state.update(&mut rng)));
+    }
     let mut pixels = filled(
         "[env]\nenv = \"pixel_lander\"\nobs = \"pixels\"\naction_repeat = 4\n[env.params]\naction_mode = \"discrete\"\n\
          [sac]\nnum_envs = 16\nbuffer_size = 4000\nlearning_starts = 1000000000\ntotal_timesteps = 2000000000\nbatch_size = 64\n\

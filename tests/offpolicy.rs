@@ -168,15 +168,19 @@ fn a_wgpu_learner_gathers_pixel_minibatches_on_its_device_as_the_host_does() {
 /// `run.save_replay = false` there is none and the resumed run fills the buffer again.
 #[test]
 fn an_off_policy_run_resumes_with_its_replay_buffer() {
-    // DQN on both update paths: burn's optimiser and the fused one's flat Adam.
+    // DQN and continuous SAC on both update paths: burn's optimisers and the fused ones' flat
+    // Adam.
     for (algo, path) in [
         ("dqn_cartpole.toml", "dqn.fused=false"),
         ("dqn_cartpole.toml", "dqn.fused=true"),
         ("sac_cartpole_discrete.toml", "run.seed=1"),
+        ("sac_quadcopter_planar.toml", "sac.fused=true"),
+        ("sac_quadcopter_planar.toml", "sac.fused=false"),
     ] {
         let budget = if algo.starts_with("dqn") { "dqn.total_timesteps=6000" } else { "sac.total_timesteps=6000" };
         let starts = if algo.starts_with("dqn") { "dqn.learning_starts=2000" } else { "sac.learning_starts=2000" };
-        let cfg = config(algo, &[budget, starts, "run.checkpoint_every=3", path]);
+        let small = if algo.starts_with("sac_quad") { "sac.hidden=[32,32]" } else { "run.seed=1" };
+        let (file, cfg) = (algo, config(algo, &[budget, starts, "run.checkpoint_every=3", small, path]));
         let algo = &format!("{algo} {path}");
         let dir = tmp(&format!("resume-{}", algo.replace([' ', '='], "-")));
         let mut run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
@@ -188,7 +192,8 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         }
         save_checkpoint(t.as_ref(), &cfg, &run).unwrap();
         assert!(run.replay_path().exists(), "{algo}: replay.bin written");
-        let obs = vec![0.01f32, -0.02, 0.03, 0.0, 0.1, 0.2, -0.1, 0.0];
+        let obs_len = if algo.starts_with("sac_quad") { 6 } else { 4 };
+        let obs: Vec<f32> = (0..2 * obs_len).map(|i| ((i * 7) % 5) as f32 * 0.05 - 0.1).collect();
         let acts = |t: &dyn Trainer| t.policy().unwrap().act(&obs, 2, Sampling::Mode).unwrap();
         let mut resumed = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
         let said = resumed.prepare_training().unwrap();
@@ -197,6 +202,14 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         assert_eq!(acts(resumed.as_ref()), acts(t.as_ref()), "{algo}: the same policy");
         resumed.iterate().unwrap();
         assert_eq!(resumed.global_step(), 4000);
+        // The other update path cannot take this optimiser state: an error saying which resumes.
+        if let Some(fused) = path.strip_prefix("sac.fused=") {
+            let other = if fused == "true" { "sac.fused=false" } else { "sac.fused=true" };
+            let cfg = config(file, &[budget, starts, "run.checkpoint_every=3", small, other]);
+            let e =
+                open_trainer(&cfg, &run, &device(), &sim, true).err().expect("the other path is refused").to_string();
+            assert!(e.contains(&format!("--set {path}")), "{algo}: {e}");
+        }
         // A damaged replay file is an error naming it.
         let path = run.replay_path();
         let mut bytes = std::fs::read(&path).unwrap();

@@ -66,6 +66,10 @@ pub struct SacConfig {
     pub encoder: Encoder,
     /// Adam's epsilon (PyTorch's 1e-8; `sac_atari.py` uses 1e-4).
     pub adam_eps: f64,
+    /// Continuous actions from state observations on the CPU learner: each update as host
+    /// steps over flat parameters (`learn::sac::fused`), the twin critics on the two cores.
+    /// Discrete actions, pixels and the GPU learner always use burn's ops.
+    pub fused: bool,
 }
 
 impl Default for SacConfig {
@@ -91,6 +95,7 @@ impl Default for SacConfig {
             cnn: CnnArch::Nature,
             encoder: Encoder::Separate,
             adam_eps: 1e-8,
+            fused: true,
         }
     }
 }

@@ -267,6 +267,16 @@ impl TanhGaussian {
         self.scale.len()
     }
 
+    /// `(high - low) / 2` per component.
+    pub fn scale(&self) -> &[f32] {
+        &self.scale
+    }
+
+    /// `(high + low) / 2` per component.
+    pub fn bias(&self) -> &[f32] {
+        &self.bias
+    }
+
     fn row(&self, v: &[f32], n: usize, device: &Device) -> Tensor<2> {
         Tensor::<2>::from_data(TensorData::new(v.to_vec(), [1, v.len()]), device).expand([n, v.len()])
     }
@@ -328,13 +338,17 @@ impl TanhGaussian {
     /// Gaussian's host sampler draws them).
     pub fn host_eps(&self, n: usize, rng: &mut StdRng, device: &Device) -> Tensor<2> {
         let d = self.action_dim();
-        let eps: Vec<f32> = (0..n * d)
+        Tensor::from_data(TensorData::new(self.host_normals(n, rng), [n, d]), device)
+    }
+
+    /// The normals of [`TanhGaussian::host_eps`] on the host, `[n, d]` row-major.
+    pub fn host_normals(&self, n: usize, rng: &mut StdRng) -> Vec<f32> {
+        (0..n * self.action_dim())
             .map(|_| {
                 let (u1, u2): (f32, f32) = (rng.random::<f32>().max(1e-12), rng.random());
                 (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
             })
-            .collect();
-        Tensor::from_data(TensorData::new(eps, [n, d]), device)
+            .collect()
     }
 }
 

@@ -187,7 +187,7 @@ impl Dqn {
         }
         if let Some(ck) = ck {
             let flat = dqn.fused.as_mut().map(|f| &mut f.adam);
-            dqn.optim = load_optimizer(&ck.learner, "dqn.fused", flat, dqn.optim.clone())?;
+            dqn.optim = load_optimizer(&ck.learner, "dqn.fused", "", flat, dqn.optim.clone())?;
         }
         if let Some(path) = replay {
             dqn.col.restore_later(path);
@@ -358,7 +358,7 @@ impl OffPolicy for Dqn {
         Ok(vec![
             ("q".into(), module_bytes(&q)?),
             ("target".into(), module_bytes(&target)?),
-            optimizer_part(self.fused.as_ref().map(|f| &f.adam), &self.optim)?,
+            optimizer_part("", self.fused.as_ref().map(|f| &f.adam), &self.optim)?,
         ])
     }
 

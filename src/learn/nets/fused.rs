@@ -3,8 +3,8 @@
 //! allocation, the autodiff graph) is most of an update, not the arithmetic. Here a module's
 //! parameters live in one flat buffer, in the order burn's visitor walks them; an MLP over
 //! that buffer runs forward (keeping its activations), backward into a gradient buffer of
-//! the same layout, through register-blocked products and vectorised loops, with
-//! scratch reused across minibatches. [`read_params`] / [`write_params`] move the buffer from
+//! the same layout, through register-blocked products (a wide layer's through the `gemm`
+//! crate) and vectorised loops, with scratch reused across minibatches. [`read_params`] / [`write_params`] move the buffer from
 //! and back into the burn module, which stays the model everything else (checkpoints,
 //! evaluation, the GPU learner) reads.
 
@@ -87,6 +87,8 @@ pub struct MlpLayout {
     /// `(weight offset, d_in, d_out)` per layer.
     layers: Vec<(usize, usize, usize)>,
     activation: Activation,
+    /// Threads of the large products ([`MlpLayout::threads`]).
+    threads: usize,
 }
 
 /// An MLP's activations of one forward pass and the scratch of its backward, kept between
@@ -121,7 +123,15 @@ impl MlpLayout {
                 (off, d_in, d_out)
             })
             .collect();
-        Self { layers, activation: mlp.activation }
+        Self { layers, activation: mlp.activation, threads: 1 }
+    }
+
+    /// This layout with its wide layers' products (those [`gemm_for`] hands to the packing
+    /// GEMM) spread over `n` threads: for a network that runs alone, not beside another one in a
+    /// `rayon::join`.
+    pub fn threads(mut self, n: usize) -> Self {
+        self.threads = n.max(1);
+        self
     }
 
     /// Floats of the MLP in the flat buffer.
@@ -152,42 +162,168 @@ impl MlpLayout {
             let out = &mut rest[0];
             out.resize(rows * d_out, 0.0);
             let (w, b) = (&p[off..off + d_in * d_out], &p[off + d_in * d_out..off + d_in * d_out + d_out]);
-            product(rows, d_in, d_out, input, (d_in, 1), w, out);
+            product(rows, d_in, d_out, input, (d_in, 1), w, out, gemm_for(d_in, d_out, self.threads));
             bias_act(out, b, (i < last).then_some(self.activation));
         }
+    }
+
+    /// The gradient of a loss with respect to the input `x` `[rows, d_in]` into `dx`, from
+    /// its gradient `d_out` with respect to the outputs of the last [`MlpLayout::forward`]
+    /// of `x` (a critic's gradient in its action, the parameters held fixed).
+    pub fn input_gradient(&self, p: &[f32], rows: usize, d_out: &[f32], s: &mut MlpScratch, dx: &mut Vec<f32>) {
+        self.backward_into(p, &[], rows, d_out, s, None, Some(dx));
     }
 
     /// The gradient of a loss with respect to the MLP's floats, written into `g` (same
     /// layout as `p`), from its gradient `d_out` `[rows, d_out]` with respect to the outputs
     /// of the last [`MlpLayout::forward`] of `x`, whose activations are in `s`.
     pub fn backward(&self, p: &[f32], x: &[f32], rows: usize, d_out: &[f32], s: &mut MlpScratch, g: &mut [f32]) {
+        self.backward_into(p, x, rows, d_out, s, Some(g), None);
+    }
+
+    /// The backward pass into the parameter gradient `g` and/or the input gradient `dx`.
+    #[allow(clippy::too_many_arguments)]
+    fn backward_into(
+        &self,
+        p: &[f32],
+        x: &[f32],
+        rows: usize,
+        d_out: &[f32],
+        s: &mut MlpScratch,
+        mut g: Option<&mut [f32]>,
+        dx: Option<&mut Vec<f32>>,
+    ) {
         let MlpScratch { outs, dz, dh, wt } = s;
         dz.clear();
         dz.extend_from_slice(&d_out[..rows * self.d_out()]);
+        let mut dx = dx;
         for (i, &(off, d_in, d_o)) in self.layers.iter().enumerate().rev() {
-            let input: &[f32] = if i == 0 { x } else { &outs[i - 1] };
-            let (gw, gb) = g[off..off + d_in * d_o + d_o].split_at_mut(d_in * d_o);
-            // dW = input^T dz, db = column sums of dz.
-            product(d_in, rows, d_o, input, (1, d_in), dz, gw);
-            column_sums(dz, d_o, gb);
+            let gemm = gemm_for(d_in, d_o, self.threads);
+            if let Some(g) = g.as_deref_mut() {
+                let input: &[f32] = if i == 0 { x } else { &outs[i - 1] };
+                let (gw, gb) = g[off..off + d_in * d_o + d_o].split_at_mut(d_in * d_o);
+                // dW = input^T dz, db = column sums of dz.
+                product(d_in, rows, d_o, input, (1, d_in), dz, gw, gemm);
+                column_sums(dz, d_o, gb);
+            }
+            // dh = dz W^T, then (below the first layer) through the activation whose outputs
+            // are this layer's input.
+            let into: &mut Vec<f32> = match (i, dx.as_deref_mut()) {
+                (0, Some(dx)) => dx,
+                (0, None) => break,
+                _ => &mut *dh,
+            };
+            into.resize(rows * d_in, 0.0);
+            product_bt(rows, d_o, d_in, dz, &p[off..off + d_in * d_o], wt, into, gemm);
             if i > 0 {
-                // dh = dz W^T, then through the activation whose outputs are `input`.
-                dh.resize(rows * d_in, 0.0);
-                transpose_into(&p[off..off + d_in * d_o], d_in, d_o, wt);
-                product(rows, d_o, d_in, dz, (d_o, 1), wt, dh);
-                act_backward(dh, input, self.activation);
+                act_backward(dh, &outs[i - 1], self.activation);
                 std::mem::swap(dz, dh);
             }
         }
     }
 }
 
+/// Units on either side from which a layer's products go to the packing GEMM: every layer of
+/// SAC's 128- and 256-wide MLPs; PPO's 64-wide layers and DQN's 120x84 stay on the blocked
+/// loops, which are faster at their sizes (and keep their runs' float order).
+const GEMM_WIDTH: usize = 128;
+
+/// How a layer's products run: the blocked loops, or the GEMM on this many threads.
+fn gemm_for(d_in: usize, d_out: usize, threads: usize) -> Option<usize> {
+    (d_in >= GEMM_WIDTH || d_out >= GEMM_WIDTH).then_some(threads)
+}
+
+/// `out [m, n] = a [m, k] @ w^T`, `a` and `w` `[n, k]` row-major: the GEMM reads `w` by
+/// its strides, the blocked loops from its transpose (into `wt`).
+#[allow(clippy::too_many_arguments)]
+fn product_bt(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    w: &[f32],
+    wt: &mut Vec<f32>,
+    out: &mut [f32],
+    gemm: Option<usize>,
+) {
+    if let Some(threads) = gemm {
+        assert!(a.len() >= m * k && w.len() >= n * k && out.len() >= m * n, "product_bt: operands too short");
+        // SAFETY: checked above: `a` `[m, k]`, `w` `[n, k]` (read as `[k, n]` with row stride
+        // 1 and column stride k) and `out` `[m, n]`; `out` is separate and exclusive.
+        unsafe { gemm_strided(m, k, n, (a.as_ptr(), k, 1), (w.as_ptr(), 1, k), out.as_mut_ptr(), threads) };
+        return;
+    }
+    transpose_into(w, n, k, wt);
+    product(m, k, n, a, (k, 1), wt, out, None);
+}
+
+/// `out [m, n] = a [m, k] @ b [k, n]` with the GEMM, `a` and `b` as (pointer, row stride,
+/// column stride), `out` row-major.
+///
+/// # Safety
+/// `a` and `b` reach every element their shapes and strides name, `out` holds `m * n`
+/// floats and overlaps neither.
+unsafe fn gemm_strided(
+    m: usize,
+    k: usize,
+    n: usize,
+    (a, a_rs, a_cs): (*const f32, usize, usize),
+    (b, b_rs, b_cs): (*const f32, usize, usize),
+    out: *mut f32,
+    threads: usize,
+) {
+    let par = if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
+    // SAFETY: the caller's contract.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            out,
+            1,
+            n as isize,
+            false,
+            a,
+            a_cs as isize,
+            a_rs as isize,
+            b,
+            b_cs as isize,
+            b_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            par,
+        );
+    }
+}
+
 /// `out [m, n] = a [m, k] @ b [k, n]`, `a` given by its (row, column) strides, `b` and
-/// `out` row-major: the products of these networks' shapes (64-wide layers, 128-row
-/// minibatches, a rollout's 4 rows) are too small for a packing GEMM to pay off.
-fn product(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usize), b: &[f32], out: &mut [f32]) {
+/// `out` row-major. The products of small networks (64-wide layers, 128-row minibatches, a
+/// rollout's 4 rows) are too small for a packing GEMM to pay off: register-blocked loops;
+/// with `gemm` (a wide layer's, [`gemm_for`]), the GEMM on that many threads.
+#[allow(clippy::too_many_arguments)]
+fn product(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    a_strides: (usize, usize),
+    b: &[f32],
+    out: &mut [f32],
+    gemm: Option<usize>,
+) {
     let last = if m == 0 || k == 0 { 0 } else { (m - 1) * a_strides.0 + (k - 1) * a_strides.1 + 1 };
     assert!(a.len() >= last && b.len() >= k * n && out.len() >= m * n, "product: operands too short");
+    if let Some(threads) = gemm {
+        // SAFETY: the assert above: `a` reaches element (m - 1, k - 1) by its strides, `b` is
+        // `[k, n]` and `out` `[m, n]` row-major; `out` is a separate, exclusive buffer.
+        unsafe {
+            gemm_strided(m, k, n, (a.as_ptr(), a_strides.0, a_strides.1), (b.as_ptr(), n, 1), out.as_mut_ptr(), threads)
+        };
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: as in `bias_act`.
@@ -429,16 +565,17 @@ mod tests {
     }
 
     /// Forward and backward over the flat buffer give burn's outputs and burn's autodiff
-    /// gradients, for both activations, with nonzero biases and an odd row count.
+    /// gradients (the parameters' and the input's), for both activations and a wide layer, with nonzero biases and an odd row count.
     #[test]
     fn the_flat_mlp_equals_burns_forward_and_autodiff() {
         let device = Device::flex().autodiff();
-        for relu in [false, true] {
+        // The last: a wide layer, whose products run on the GEMM.
+        for (relu, hidden) in [(false, [16, 8]), (true, [16, 8]), (true, [128, 128])] {
             let mlp =
                 seeded(
                     3,
                     &device,
-                    |d| if relu { Mlp::relu(5, &[16, 8], 3, d) } else { Mlp::new(5, &[16, 8], 3, 1.0, d) },
+                    |d| if relu { Mlp::relu(5, &hidden, 3, d) } else { Mlp::new(5, &hidden, 3, 1.0, d) },
                 );
             // Nonzero biases (the tanh MLP's start at 0).
             let (mut flat, _) = read_params(&mlp).unwrap();
@@ -447,11 +584,13 @@ mod tests {
             let rows = 13;
             let x: Vec<f32> = (0..rows * 5).map(|i| ((i * 37) % 19) as f32 / 9.0 - 1.0).collect();
             let w: Vec<f32> = (0..rows * 3).map(|i| ((i * 11) % 7) as f32 - 3.0).collect();
-            let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, 5]), &device);
+            let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, 5]), &device).require_grad();
             let wt = Tensor::<2>::from_data(TensorData::new(w.clone(), [rows, 3]), &device);
-            let y = mlp.forward(xt);
+            let y = mlp.forward(xt.clone());
             let loss = (y.clone() * wt).sum() + y.clone().powf_scalar(2.0).sum().mul_scalar(0.5);
-            let grads = GradientsParams::from_grads(loss.backward(), &mlp);
+            let raw = loss.backward();
+            let want_dx = xt.grad(&raw).unwrap().into_data().try_to_vec::<f32>().unwrap();
+            let grads = GradientsParams::from_grads(raw, &mlp);
             let want_y = y.into_data().try_to_vec::<f32>().unwrap();
             let want_g = read_grads(&mlp, &grads);
 
@@ -467,16 +606,20 @@ mod tests {
                 let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs()));
                 assert!(scale > 1e-3, "{what}: all zero");
                 for (i, (a, b)) in a.iter().zip(b).enumerate() {
-                    assert!((a - b).abs() <= 2e-5 * scale, "relu {relu}, {what} {i}: {a} vs {b}");
+                    assert!((a - b).abs() <= 2e-5 * scale, "relu {relu}, {hidden:?}, {what} {i}: {a} vs {b}");
                 }
             };
             close(&got_y, &want_y, "output");
             close(&g, &want_g, "gradient");
+            let mut dx = Vec::new();
+            layout.input_gradient(&flat, rows, &dy, &mut s, &mut dx);
+            close(&dx, &want_dx, "input gradient");
         }
     }
 
-    /// The blocked product equals the plain sum for every leftover shape, with `a` row-major
-    /// and transposed (integers and quarters: every sum is exact).
+    /// The blocked product (and the GEMM for large shapes) equals the plain sum for every
+    /// leftover shape, with `a` row-major and transposed (integers and quarters: every sum is
+    /// exact).
     #[test]
     fn the_blocked_product_is_the_matrix_product() {
         for (rows, d_in, d_out) in [
@@ -489,14 +632,30 @@ mod tests {
             (12, 9, 120),
             (9, 7, 84),
             (8, 3, 27),
+            // Wide: the packing GEMM's.
+            (256, 128, 128),
+            (300, 130, 129),
         ] {
             let x: Vec<f32> = (0..rows * d_in).map(|i| ((i * 13) % 11) as f32 - 5.0).collect();
             let w: Vec<f32> = (0..d_in * d_out).map(|i| ((i * 7) % 9) as f32 * 0.25 - 1.0).collect();
             let mut xt = Vec::new();
             transpose_into(&x, rows, d_in, &mut xt);
+            // The GEMM for the wide shapes, on one thread and two.
+            let gemm = gemm_for(d_in, d_out, 1 + (d_out % 2));
+            // `x @ w` as `x @ (w^T)^T`, the backward's product through a weight.
+            let (mut w_t, mut scratch) = (Vec::new(), Vec::new());
+            transpose_into(&w, d_in, d_out, &mut w_t);
+            let mut out = vec![f32::NAN; rows * d_out];
+            product_bt(rows, d_in, d_out, &x, &w_t, &mut scratch, &mut out, gemm);
+            for r in 0..rows {
+                for j in 0..d_out {
+                    let want: f32 = (0..d_in).map(|k| x[r * d_in + k] * w[k * d_out + j]).sum();
+                    assert_eq!(out[r * d_out + j], want, "{rows}x{d_in}x{d_out} through w^T at ({r}, {j})");
+                }
+            }
             for (a, strides) in [(&x, (d_in, 1)), (&xt, (1, rows))] {
                 let mut out = vec![f32::NAN; rows * d_out];
-                product(rows, d_in, d_out, a, strides, &w, &mut out);
+                product(rows, d_in, d_out, a, strides, &w, &mut out, gemm);
                 for r in 0..rows {
                     for j in 0..d_out {
                         let want: f32 = (0..d_in).map(|k| x[r * d_in + k] * w[k * d_out + j]).sum();

@@ -197,7 +197,7 @@ impl Ppo {
                 *f = FusedActorCritic::new(&ppo.model, ppo.dist.clone(), ADAM_EPS)?;
             }
             let flat = ppo.fused.as_mut().map(|f| &mut f.adam);
-            ppo.optim = load_optimizer(&ck.learner, "ppo.fused", flat, ppo.optim.clone())?;
+            ppo.optim = load_optimizer(&ck.learner, "ppo.fused", "", flat, ppo.optim.clone())?;
             ppo.update = s.update;
             ppo.global_step = s.global_step;
             ppo.return_rms = s.return_rms;
@@ -573,7 +573,7 @@ impl Trainer for Ppo {
             state: serde_json::to_value(&state).map_err(|e| Error::Config(format!("the PPO state: {e}")))?,
             parts: vec![
                 ("model".into(), module_bytes(&self.model)?),
-                optimizer_part(self.fused.as_ref().map(|f| &f.adam), &self.optim)?,
+                optimizer_part("", self.fused.as_ref().map(|f| &f.adam), &self.optim)?,
             ],
         })
     }

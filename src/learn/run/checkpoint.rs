@@ -187,30 +187,36 @@ pub fn load_optim(
 
 const CHECKPOINT: &str = "checkpoint.bin";
 
-/// The checkpoint part of a fused update's flat Adam state (burn's optimiser writes `optim`).
+/// The checkpoint part of a fused update's flat Adam state (burn's optimiser writes `optim`),
+/// after a learner's prefix (SAC's `actor_`, `q_`, `alpha_`; none for PPO and DQN).
 pub const FLAT_ADAM: &str = "adam";
 
-/// The optimiser's checkpoint part: the fused update's flat Adam (`flat`), or burn's record.
+/// An optimiser's checkpoint part, `{prefix}adam` or `{prefix}optim`: the fused update's flat
+/// Adam (`flat`), or burn's record.
 pub fn optimizer_part(
+    prefix: &str,
     flat: Option<&crate::learn::core::optim::FlatAdam>,
     optim: &burn::optim::ModuleOptimizer,
 ) -> Result<(String, Vec<u8>)> {
     Ok(match flat {
-        Some(adam) => (FLAT_ADAM.into(), adam.to_bytes()),
-        None => ("optim".into(), optim_bytes(optim)?),
+        Some(adam) => (format!("{prefix}{FLAT_ADAM}"), adam.to_bytes()),
+        None => (format!("{prefix}optim"), optim_bytes(optim)?),
     })
 }
 
 /// The optimiser state a checkpoint holds: with `flat`, the fused update's Adam (part
-/// `adam`) into it; else burn's record (part `optim`) into `optim`. A checkpoint the other
-/// path wrote is an error saying which `--set {key}=...` resumes it (`key`: `ppo.fused`).
+/// `{prefix}adam`) into it; else burn's record (part `{prefix}optim`) into `optim`. A
+/// checkpoint the other path wrote is an error saying which `--set {key}=...` resumes it
+/// (`key`: `ppo.fused`).
 pub fn load_optimizer(
     state: &LearnerState,
     key: &str,
+    prefix: &str,
     flat: Option<&mut crate::learn::core::optim::FlatAdam>,
     optim: burn::optim::ModuleOptimizer,
 ) -> Result<burn::optim::ModuleOptimizer> {
     let has = |name: &str| state.parts.iter().any(|(n, _)| n == name);
+    let (flat_part, burn_part) = (format!("{prefix}{FLAT_ADAM}"), format!("{prefix}optim"));
     let other = |part: &str, fused: bool| {
         Error::Config(format!(
             "{CHECKPOINT}: the optimiser state is part `{part}`, written with {key} = {fused}; \
@@ -219,17 +225,18 @@ pub fn load_optimizer(
     };
     match flat {
         Some(adam) => {
-            if !has(FLAT_ADAM) && has("optim") {
-                return Err(other("optim", false));
+            if !has(&flat_part) && has(&burn_part) {
+                return Err(other(&burn_part, false));
             }
-            adam.load_bytes(state.part(FLAT_ADAM, Path::new(CHECKPOINT))?).map_err(|e| unreadable(FLAT_ADAM, e))?;
+            let bytes = state.part(&flat_part, Path::new(CHECKPOINT))?;
+            adam.load_bytes(bytes).map_err(|e| unreadable(&flat_part, e))?;
             Ok(optim)
         }
         None => {
-            if !has("optim") && has(FLAT_ADAM) {
-                return Err(other(FLAT_ADAM, true));
+            if !has(&burn_part) && has(&flat_part) {
+                return Err(other(&flat_part, true));
             }
-            load_optim(optim, state, "optim")
+            load_optim(optim, state, &burn_part)
         }
     }
 }

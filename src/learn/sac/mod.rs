@@ -20,6 +20,8 @@
 
 use crate::learn::config::sac as config;
 
+pub mod fused;
+
 pub use config::{Encoder, SacConfig};
 
 use crate::envs::{ActionSpace, ObsMode};
@@ -32,7 +34,7 @@ use crate::learn::core::policy::Policy;
 use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, Infer, Mlp, TorsoMlp, seeded};
 use crate::learn::offpolicy::{Collector, Counters, OffPolicy, Schedule, polyak, run_iteration, tensor1, tensor2};
 use crate::learn::run::Metrics;
-use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optim, module_bytes, optim_bytes};
+use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optimizer, module_bytes, optimizer_part};
 
 use burn::module::{Module, Param};
 use burn::nn::Initializer;
@@ -168,6 +170,10 @@ pub struct Sac {
     target_entropy: f32,
     infer: ActorInfer,
     last: Last,
+    /// The fused update's flat networks and Adam states (`sac.fused = true` where it
+    /// applies); the burn modules above are written from them where something reads a
+    /// model (checkpoints, evaluation).
+    pub fused: Option<fused::FusedSac>,
 }
 
 impl Sac {
@@ -256,6 +262,7 @@ impl Sac {
             od,
             target_entropy,
             last: Last::default(),
+            fused: None,
         };
         if let Some(ck) = ck {
             let s = &ck.learner;
@@ -263,10 +270,21 @@ impl Sac {
             sac.critics = load_module(sac.critics.clone(), s, "critics")?;
             sac.target = load_module(sac.target.clone(), s, "target")?;
             sac.log_alpha = load_module(sac.log_alpha.clone(), s, "log_alpha")?;
-            sac.actor_optim = load_optim(sac.actor_optim.clone(), s, "actor_optim")?;
-            sac.q_optim = load_optim(sac.q_optim.clone(), s, "q_optim")?;
-            sac.alpha_optim = load_optim(sac.alpha_optim.clone(), s, "alpha_optim")?;
             sac.infer = ActorInfer::new(&sac.critics.acting(&sac.actor))?;
+        }
+        if let (true, Kind::Continuous(tg)) = (c.fused && fused::applies(&sac.actor, &sac.critics), &sac.kind) {
+            let nets = (&sac.actor, &sac.critics, &sac.target, &sac.log_alpha);
+            sac.fused = Some(fused::FusedSac::new(tg, nets, c.adam_eps as f32)?);
+        }
+        if let Some(ck) = ck {
+            let (s, f) = (&ck.learner, sac.fused.as_mut());
+            let (a, q, al) = match f {
+                Some(f) => (Some(&mut f.actor_adam), Some(&mut f.q_adam), Some(&mut f.alpha_adam)),
+                None => (None, None, None),
+            };
+            sac.actor_optim = load_optimizer(s, "sac.fused", "actor_", a, sac.actor_optim.clone())?;
+            sac.q_optim = load_optimizer(s, "sac.fused", "q_", q, sac.q_optim.clone())?;
+            sac.alpha_optim = load_optimizer(s, "sac.fused", "alpha_", al, sac.alpha_optim.clone())?;
         }
         if let Some(path) = replay {
             sac.col.restore_later(path);
@@ -281,7 +299,42 @@ impl Sac {
 
     /// The entropy coefficient now.
     pub fn alpha(&self) -> f32 {
-        self.log_alpha.log_alpha.val().exp().into_scalar::<f32>()
+        match &self.fused {
+            Some(f) => f.alpha(),
+            None => self.log_alpha.log_alpha.val().exp().into_scalar::<f32>(),
+        }
+    }
+
+    /// The modules as the fused update's flat buffers have them (or as they are).
+    fn modules(&self) -> (Net, Critics, Critics, LogAlpha) {
+        let now = (self.actor.clone(), self.critics.clone(), self.target.clone(), self.log_alpha.clone());
+        match &self.fused {
+            Some(f) => f.write_to(now.0, now.1, now.2, now.3),
+            None => now,
+        }
+    }
+
+    /// [`Sac::update`] on the flat buffers, drawing from `rng` as the burn path does.
+    fn fused_update(&mut self, rng: &mut StdRng) {
+        let c = &self.cfg;
+        let (Some(f), Kind::Continuous(tg)) = (self.fused.as_mut(), &self.kind) else {
+            unreachable!("the fused update is built for continuous actions only")
+        };
+        let b = c.batch_size;
+        let batch = self.col.replay.sample(b, rng);
+        let alpha = f.alpha();
+        let eps = tg.host_normals(b, rng);
+        f.critic_step(&batch, &eps, alpha, c);
+        self.counters.updates += 1;
+        if self.counters.updates.is_multiple_of(c.policy_frequency) {
+            for _ in 0..c.policy_frequency {
+                let eps = tg.host_normals(b, rng);
+                f.actor_step(&batch.obs, &eps, alpha, self.target_entropy, c);
+            }
+        }
+        if self.counters.updates.is_multiple_of(c.target_network_frequency) {
+            f.update_target(c.tau);
+        }
     }
 
     /// Actor outputs into (means, bounded log stds) for a continuous actor.
@@ -293,6 +346,9 @@ impl Sac {
     /// One critic update from a replay minibatch, and the delayed actor and alpha updates
     /// when due (public for the benches).
     pub fn update(&mut self, rng: &mut StdRng) {
+        if self.fused.is_some() {
+            return self.fused_update(rng);
+        }
         let (c, dev) = (self.cfg.clone(), self.device.clone());
         let b = c.batch_size;
         let batch = self.col.replay.minibatch(b, rng, &dev);
@@ -304,17 +360,20 @@ impl Sac {
         // The soft value of the next states under the current policy and the target critics.
         let (q1, q2, y) = match &self.kind {
             Kind::Continuous(tg) => {
-                let d = tg.action_dim();
-                let (mean, log_std) = Self::gaussian(actor_now.forward(next.clone(), None), d);
-                let (next_a, next_logp) = tg.rsample(mean, log_std, tg.host_eps(b, rng, &dev).inner());
-                let t1 = self.target.qf1.forward(next.clone(), Some(next_a.clone()));
-                let t2 = self.target.qf2.forward(next, Some(next_a));
-                let v = t1.min_pair(t2).reshape([b]) - next_logp.mul_scalar(alpha);
-                let y = rewards + not_done * v.mul_scalar(c.gamma);
-                let a = tensor2(batch.actions, b, d, &dev);
-                let q1 = self.critics.qf1.forward(obs.clone(), Some(a.clone())).reshape([b]);
-                let q2 = self.critics.qf2.forward(obs.clone(), Some(a)).reshape([b]);
-                (q1, q2, y)
+                let eps = tg.host_eps(b, rng, &dev).inner();
+                let a = tensor2(batch.actions, b, tg.action_dim(), &dev);
+                let targets = (&actor_now, &self.target);
+                continuous_q(
+                    tg,
+                    targets,
+                    &self.critics,
+                    [obs.clone(), a],
+                    next,
+                    [rewards, not_done],
+                    alpha,
+                    c.gamma,
+                    eps,
+                )
             }
             Kind::Discrete(k) => {
                 // On a shared torso the actor reads the current critics' features of `next`.
@@ -370,13 +429,8 @@ impl Sac {
         // with the probabilities weighting it)
         let (actor_loss, logp, probs) = match &self.kind {
             Kind::Continuous(tg) => {
-                let (mean, log_std) = Self::gaussian(out, tg.action_dim());
-                let (pi, logp) = tg.rsample(mean, log_std, tg.host_eps(b, rng, &self.device));
-                let q = critics
-                    .qf1
-                    .forward(obs.clone(), Some(pi.clone()))
-                    .min_pair(critics.qf2.forward(obs.clone(), Some(pi)));
-                let loss = (logp.clone().mul_scalar(alpha) - q.reshape([b])).mean();
+                let eps = tg.host_eps(b, rng, &self.device);
+                let (loss, logp) = continuous_actor_loss(tg, out, &critics, obs, alpha, eps);
                 (loss, logp.detach().reshape([b, 1]), None)
             }
             Kind::Discrete(_) => {
@@ -405,19 +459,35 @@ impl Sac {
     pub fn iterate(&mut self) -> Result<Metrics> {
         let (steps, secs) = run_iteration(self)?;
         let scalar = |t: &Option<Tensor<1>>| t.as_ref().map_or(f64::NAN, |t| t.clone().into_scalar::<f32>() as f64);
-        let (l1, l2) = (scalar(&self.last.qf1_loss), scalar(&self.last.qf2_loss));
+        let l = &self.last;
+        let [v1, v2, l1, l2, actor, alpha_loss] = match &self.fused {
+            // Before the first update: NaN, as the burn path's.
+            Some(f) if self.counters.updates > 0 => {
+                let opt = |v: Option<f32>| v.map_or(f64::NAN, f64::from);
+                let f = &f.last;
+                [f.qf1_values, f.qf2_values, f.qf1_loss, f.qf2_loss]
+                    .map(f64::from)
+                    .into_iter()
+                    .chain([opt(f.actor_loss), opt(f.alpha_loss)])
+                    .collect::<Vec<_>>()
+                    .try_into()
+                    .expect("six values")
+            }
+            Some(_) => [f64::NAN; 6],
+            None => [&l.qf1_values, &l.qf2_values, &l.qf1_loss, &l.qf2_loss, &l.actor_loss, &l.alpha_loss].map(scalar),
+        };
         let mut values = self.col.take_episodes();
         values.extend([
             ("charts/SPS", steps as f64 / secs),
-            ("losses/qf1_values", scalar(&self.last.qf1_values)),
-            ("losses/qf2_values", scalar(&self.last.qf2_values)),
+            ("losses/qf1_values", v1),
+            ("losses/qf2_values", v2),
             ("losses/qf1_loss", l1),
             ("losses/qf2_loss", l2),
             // CleanRL logs the mean of the two.
             ("losses/qf_loss", (l1 + l2) / 2.0),
-            ("losses/actor_loss", scalar(&self.last.actor_loss)),
+            ("losses/actor_loss", actor),
             ("losses/alpha", self.alpha() as f64),
-            ("losses/alpha_loss", scalar(&self.last.alpha_loss)),
+            ("losses/alpha_loss", alpha_loss),
         ]);
         Ok(Metrics { global_step: self.counters.global_step, update: self.counters.iteration, values })
     }
@@ -455,6 +525,9 @@ impl OffPolicy for Sac {
 
     fn act(&mut self, rng: &mut StdRng) -> Result<Vec<f32>> {
         let n = self.cfg.num_envs;
+        if let Some(f) = self.fused.as_mut() {
+            return Ok(act(&self.kind, f.actor_out(&self.col.obs, n), n, Sampling::Sample(rng)));
+        }
         let out = self.infer.forward(&self.col.obs, n, self.od, &self.device)?;
         Ok(act(&self.kind, &out, n, Sampling::Sample(rng)))
     }
@@ -464,7 +537,10 @@ impl OffPolicy for Sac {
     }
 
     fn refresh(&mut self) -> Result<()> {
-        self.infer = ActorInfer::new(&self.critics.acting(&self.actor))?;
+        // The fused update acts from its flat actor.
+        if self.fused.is_none() {
+            self.infer = ActorInfer::new(&self.critics.acting(&self.actor))?;
+        }
         Ok(())
     }
 
@@ -473,20 +549,23 @@ impl OffPolicy for Sac {
     }
 
     fn parts(&self) -> Result<Vec<(String, Vec<u8>)>> {
+        let (actor, critics, target, log_alpha) = self.modules();
+        let f = self.fused.as_ref();
         Ok(vec![
-            ("actor".into(), module_bytes(&self.actor)?),
-            ("critics".into(), module_bytes(&self.critics)?),
-            ("target".into(), module_bytes(&self.target)?),
-            ("log_alpha".into(), module_bytes(&self.log_alpha)?),
-            ("actor_optim".into(), optim_bytes(&self.actor_optim)?),
-            ("q_optim".into(), optim_bytes(&self.q_optim)?),
-            ("alpha_optim".into(), optim_bytes(&self.alpha_optim)?),
+            ("actor".into(), module_bytes(&actor)?),
+            ("critics".into(), module_bytes(&critics)?),
+            ("target".into(), module_bytes(&target)?),
+            ("log_alpha".into(), module_bytes(&log_alpha)?),
+            optimizer_part("actor_", f.map(|f| &f.actor_adam), &self.actor_optim)?,
+            optimizer_part("q_", f.map(|f| &f.q_adam), &self.q_optim)?,
+            optimizer_part("alpha_", f.map(|f| &f.alpha_adam), &self.alpha_optim)?,
         ])
     }
 
     fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+        let (actor, critics, ..) = self.modules();
         Ok(Box::new(SacPolicy {
-            infer: ActorInfer::new(&self.critics.acting(&self.actor))?,
+            infer: ActorInfer::new(&critics.acting(&actor))?,
             kind: self.kind.clone(),
             od: self.od,
             device: self.device.clone(),
@@ -508,6 +587,52 @@ impl OffPolicy for Sac {
         };
         vec![format!("sac: {what}")]
     }
+}
+
+/// Continuous SAC's critic values at the batch's `(obs, actions)` and their soft TD targets
+/// `y` (each `[b]`, `y` without autodiff): the next actions sampled from `actor` (the valid
+/// model) with the normals `eps`, valued by the `target` critics; `[rewards, not_done]` `[b]`
+/// each.
+#[allow(clippy::too_many_arguments)]
+fn continuous_q(
+    tg: &TanhGaussian,
+    (actor, target): (&Net, &Critics),
+    critics: &Critics,
+    [obs, actions]: [Tensor<2>; 2],
+    next: Tensor<2>,
+    [rewards, not_done]: [Tensor<1>; 2],
+    alpha: f32,
+    gamma: f32,
+    eps: Tensor<2>,
+) -> (Tensor<1>, Tensor<1>, Tensor<1>) {
+    let b = obs.dims()[0];
+    let (mean, log_std) = Sac::gaussian(actor.forward(next.clone(), None), tg.action_dim());
+    let (next_a, next_logp) = tg.rsample(mean, log_std, eps);
+    let t1 = target.qf1.forward(next.clone(), Some(next_a.clone()));
+    let t2 = target.qf2.forward(next, Some(next_a));
+    let v = t1.min_pair(t2).reshape([b]) - next_logp.mul_scalar(alpha);
+    let y = rewards + not_done * v.mul_scalar(gamma);
+    let q1 = critics.qf1.forward(obs.clone(), Some(actions.clone())).reshape([b]);
+    let q2 = critics.qf2.forward(obs, Some(actions)).reshape([b]);
+    (q1, q2, y)
+}
+
+/// Continuous SAC's actor loss, `mean(alpha logp - min(Q1, Q2))` of reparameterised samples
+/// (normals `eps`) from the actor's outputs `out`, and their log-probabilities `[b]`.
+fn continuous_actor_loss(
+    tg: &TanhGaussian,
+    out: Tensor<2>,
+    critics: &Critics,
+    obs: &Tensor<2>,
+    alpha: f32,
+    eps: Tensor<2>,
+) -> (Tensor<1>, Tensor<1>) {
+    let b = obs.dims()[0];
+    let (mean, log_std) = Sac::gaussian(out, tg.action_dim());
+    let (pi, logp) = tg.rsample(mean, log_std, eps);
+    let q = critics.qf1.forward(obs.clone(), Some(pi.clone())).min_pair(critics.qf2.forward(obs.clone(), Some(pi)));
+    let loss = (logp.clone().mul_scalar(alpha) - q.reshape([b])).mean();
+    (loss, logp)
 }
 
 /// The actor and critics, built under one seeding (see [`seeded`]).
