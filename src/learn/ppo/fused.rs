@@ -269,7 +269,27 @@ mod tests {
     /// log-probabilities spread so that rows fall inside and outside the clip range.
     #[test]
     fn fused_gradients_equal_burns_autodiff_of_the_ppo_loss() {
-        let device = Device::flex().autodiff();
+        burn_and_fused_agree(&Device::flex().autodiff());
+    }
+
+    /// The wgpu learner (lavapipe in CI) runs PPO's update on burn's ops: its losses and
+    /// gradients, from the same weights, are the fused CPU step's (and so the CPU learner's).
+    #[test]
+    fn the_wgpu_learners_ppo_gradients_equal_the_fused_step() {
+        let ctx = match crate::sim::gpu::GpuContext::new() {
+            Ok(ctx) => ctx,
+            Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
+                panic!("GPUGYM_REQUIRE_GPU=1 but {e}")
+            }
+            Err(e) => return eprintln!("SKIPPED: no GPU adapter: {e}"),
+        };
+        burn_and_fused_agree(&crate::learn::core::device::wgpu_learner_device(&ctx).unwrap());
+    }
+
+    /// burn's autodiff of [`burn_loss`] on `device` against the fused host step from the same
+    /// weights.
+    fn burn_and_fused_agree(device: &Device) {
+        let device = device.clone();
         let (b, od) = (37, 5);
         for (continuous, clip_vloss) in [(false, true), (false, false), (true, true), (true, false)] {
             let k = if continuous { 2 } else { 3 };
