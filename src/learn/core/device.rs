@@ -303,3 +303,20 @@ pub fn wgpu_learner_device(ctx: &GpuContext) -> Result<Device> {
         .map_err(|e| Error::Gpu(format!("burn's wgpu runtime on {}: {e}", ctx.describe())))?;
     Ok(device.autodiff())
 }
+
+/// For the library's tests: the wgpu learner on a fresh GPU context, or `None` (said on
+/// stderr) where there is no adapter; with `GPUGYM_REQUIRE_GPU=1` (CI, on lavapipe) a missing
+/// adapter fails the test instead, as the integration tests' `gpu_context` does.
+#[cfg(test)]
+pub(crate) fn wgpu_learner_for_tests() -> Option<Device> {
+    match GpuContext::new() {
+        Ok(ctx) => Some(wgpu_learner_device(&ctx).expect("burn's wgpu runtime on the test adapter")),
+        Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
+            panic!("GPUGYM_REQUIRE_GPU=1 but {e}")
+        }
+        Err(e) => {
+            eprintln!("SKIPPED: no GPU adapter: {e}");
+            None
+        }
+    }
+}

@@ -276,14 +276,9 @@ mod tests {
     /// gradients, from the same weights, are the fused CPU step's (and so the CPU learner's).
     #[test]
     fn the_wgpu_learners_ppo_gradients_equal_the_fused_step() {
-        let ctx = match crate::sim::gpu::GpuContext::new() {
-            Ok(ctx) => ctx,
-            Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
-                panic!("GPUGYM_REQUIRE_GPU=1 but {e}")
-            }
-            Err(e) => return eprintln!("SKIPPED: no GPU adapter: {e}"),
-        };
-        burn_and_fused_agree(&crate::learn::core::device::wgpu_learner_device(&ctx).unwrap());
+        if let Some(device) = crate::learn::core::device::wgpu_learner_for_tests() {
+            burn_and_fused_agree(&device);
+        }
     }
 
     /// burn's autodiff of [`burn_loss`] on `device` against the fused host step from the same

@@ -72,6 +72,9 @@ pub struct FusedSac {
     d_q: [Vec<f32>; 2],
     dx: [Vec<f32>; 2],
     d_actor: Vec<f32>,
+    /// The TD targets `[rows]`; the actor loss's gradient in the actions `[rows, d]`.
+    y: Vec<f32>,
+    da: Vec<f32>,
     pub last: Losses,
 }
 
@@ -110,6 +113,8 @@ impl FusedSac {
             d_q: Default::default(),
             dx: Default::default(),
             d_actor: Vec::new(),
+            y: Vec::new(),
+            da: Vec::new(),
             last: Losses::default(),
         })
     }
@@ -176,20 +181,21 @@ impl FusedSac {
             },
         );
         let (t1, t2) = (self.s_t[0].output(), self.s_t[1].output());
-        let y: Vec<f32> = (0..rows)
-            .map(|r| {
-                let v = t1[r].min(t2[r]) - alpha * self.sq.logp[r];
-                b.rewards[r] + (1.0 - b.terminated[r]) * (v * gamma)
-            })
-            .collect();
+        let y = &mut self.y;
+        y.clear();
+        y.extend((0..rows).map(|r| {
+            let v = t1[r].min(t2[r]) - alpha * self.sq.logp[r];
+            b.rewards[r] + (1.0 - b.terminated[r]) * (v * gamma)
+        }));
+        let y = &*y;
         let inv_b = 1.0 / rows as f32;
         let mut stats = [(0.0f32, 0.0f32); 2];
         for (i, (d_q, s)) in self.d_q.iter_mut().zip(&self.s_q).enumerate() {
             d_q.clear();
-            d_q.extend(s.output().iter().zip(&y).map(|(q, y)| 2.0 * (q - y) * inv_b));
+            d_q.extend(s.output().iter().zip(y).map(|(q, y)| 2.0 * (q - y) * inv_b));
             let q = s.output();
             stats[i] =
-                (q.iter().sum::<f32>() * inv_b, q.iter().zip(&y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() * inv_b);
+                (q.iter().sum::<f32>() * inv_b, q.iter().zip(y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() * inv_b);
         }
         let Self { critics, q_l, s_q, q_in, g_q, d_q, .. } = self;
         let (q_l, q_in) = (&*q_l, &*q_in);
@@ -238,10 +244,10 @@ impl FusedSac {
         rayon::join(|| q_l.input_gradient(c1, rows, d1, sq1, dx1), || q_l.input_gradient(c2, rows, d2, sq2, dx2));
         // The critics' input is obs ++ action: the action's columns.
         let w = od + d;
-        let da: Vec<f32> = (0..rows * d)
-            .map(|i| self.dx[0][(i / d) * w + od + i % d] + self.dx[1][(i / d) * w + od + i % d])
-            .collect();
-        squash_backward(&self.tg, &self.sq, eps, &da, alpha * inv_b, rows, &mut self.d_actor);
+        let [dx1, dx2] = &self.dx;
+        self.da.clear();
+        self.da.extend((0..rows * d).map(|i| dx1[(i / d) * w + od + i % d] + dx2[(i / d) * w + od + i % d]));
+        squash_backward(&self.tg, &self.sq, eps, &self.da, alpha * inv_b, rows, &mut self.d_actor);
         self.actor_l.backward(&self.actor, obs, rows, &self.d_actor, &mut self.s_actor, &mut self.g_actor);
         loss * inv_b
     }
@@ -367,14 +373,9 @@ mod tests {
     /// the same weights, are the fused CPU update's (and so the CPU learner's).
     #[test]
     fn the_wgpu_learners_sac_gradients_equal_the_fused_update() {
-        let ctx = match crate::sim::gpu::GpuContext::new() {
-            Ok(ctx) => ctx,
-            Err(e) if std::env::var("GPUGYM_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
-                panic!("GPUGYM_REQUIRE_GPU=1 but {e}")
-            }
-            Err(e) => return eprintln!("SKIPPED: no GPU adapter: {e}"),
-        };
-        burn_and_fused_gradients_agree(&crate::learn::core::device::wgpu_learner_device(&ctx).unwrap());
+        if let Some(device) = crate::learn::core::device::wgpu_learner_for_tests() {
+            burn_and_fused_gradients_agree(&device);
+        }
     }
 
     /// burn's autodiff on `device` against the fused host update from the same weights.
