@@ -8,11 +8,12 @@
 #
 # Needs a Vulkan driver and loader on the GPU machine (NVIDIA's ships with its driver; or
 # `apt-get install libvulkan1` beside the vendor's ICD). OUT defaults to ./gpu-results.
-# It writes OUT/gpu.log (adapter, `gpugym bench` JSON lines, the GPU tests' results,
-# criterion's GPU groups) and three metrics.csv files of the pixel lander: simulator and
-# learner on the GPU with the rollout on the device, the same with --host-actions, and the
-# same with the CPU learner (compare their charts/SPS); and two of pixel DQN on the GPU
-# learner, its replay frames on the device and on the host. The run itself takes about 11 minutes
+# It writes OUT/gpu.log (adapter, `gpugym bench` JSON lines, the main job at GPU scale with
+# its evaluations, the GPU tests' results, criterion's GPU groups), the main job's
+# metrics.csv, three more of the pixel lander: simulator and learner on the GPU with the
+# rollout on the device, the same with --host-actions, and the same with the CPU learner
+# (compare their charts/SPS); and two of pixel DQN on the GPU learner, its replay frames on
+# the device and on the host. The run itself takes about 12 minutes
 # (each section has its own timeout); a cold build, 20 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -64,17 +65,29 @@ run() {
     timeout 30 "$bin/gpugym" bench --backend gpu --obs state --num-envs 1048576 --steps 200 --json || true
     echo "== gpugym bench, pixels, 65536 instances"
     timeout 30 "$bin/gpugym" bench --backend gpu --obs pixels --num-envs 65536 --steps 50 --json || true
-    # charts/SPS per update in each metrics.csv: the device loop against host sampling with
-    # per-step readback, and against the CPU learner, on the same GPU simulator.
-    echo "== pixel lander, simulator and learner on the GPU (run.gpu_set), device loop, 150 s"
-    rm -rf /tmp/gg-pl /tmp/gg-plh /tmp/gg-plc
-    timeout 150 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-pl --quiet || true
+    # The main job at GPU scale (its run.gpu_set: more instances, more decisions), with its
+    # evaluations; when the timeout stops it first, its last checkpoint is evaluated.
+    echo "== the main job (pixel lander PPO), simulator and learner on the GPU (run.gpu_set), 180 s"
+    rm -rf /tmp/gg-main /tmp/gg-pl /tmp/gg-plh /tmp/gg-plc
+    timeout 180 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-main || {
+      "$bin/gpugym" eval --run /tmp/gg-main --episodes 128 --backend gpu || true
+      "$bin/gpugym" eval --run /tmp/gg-main --episodes 128 --backend gpu --sample || true
+    }
+    cp /tmp/gg-main/metrics.csv "$out/pixel_lander_main_job_metrics.csv" 2>/dev/null || true
+    # charts/SPS per update in each metrics.csv: the device loop (without the privileged state
+    # head, whose targets each step reads back) against host sampling with per-step
+    # readback, and against the CPU learner, on the same GPU simulator.
+    echo "== pixel lander without the state head, simulator and learner on the GPU, device loop, 60 s"
+    timeout 60 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-pl --quiet \
+      --set ppo.aux_state_coef=0 || true
     cp /tmp/gg-pl/metrics.csv "$out/pixel_lander_metrics.csv" 2>/dev/null || true
     echo "== the same with --host-actions, 45 s"
-    timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plh --quiet --host-actions || true
+    timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plh --quiet --host-actions \
+      --set ppo.aux_state_coef=0 || true
     cp /tmp/gg-plh/metrics.csv "$out/pixel_lander_host_actions_metrics.csv" 2>/dev/null || true
     echo "== the same with --learner cpu (burn flex on every core), 45 s"
-    timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plc --quiet --learner cpu || true
+    timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plc --quiet --learner cpu \
+      --set ppo.aux_state_coef=0 || true
     cp /tmp/gg-plc/metrics.csv "$out/pixel_lander_cpu_learner_metrics.csv" 2>/dev/null || true
     # Pixel DQN with the learner on the GPU: the replay frames on the device (minibatches
     # gathered there) against host sampling and a minibatch upload per update (charts/SPS).

@@ -267,3 +267,28 @@ fn large_batches_write_the_same_frames() {
         }
     }
 }
+
+/// A pixel batch's state observations are those a state batch of the same seed observes
+/// after the same actions; a buffer of the wrong size is refused, naming the shape.
+#[test]
+fn a_pixel_batch_reports_the_state_observations_of_its_instances() {
+    let p = MoonParams::default();
+    let n = 24;
+    let mut px = CpuVecEnv::<Moon>::new("moon", p.clone(), batch(n, 5, ObsMode::Pixels)).unwrap();
+    let mut st = CpuVecEnv::<Moon>::new("moon", p.clone(), batch(n, 5, ObsMode::State)).unwrap();
+    let od = Moon::obs_dim(&p);
+    let mut got = vec![0.0f32; n * od];
+    let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+    let mut moved = false;
+    for t in 0..30 {
+        px.state_obs_into(&mut got).unwrap();
+        assert_eq!(got, st.obs(), "step {t}");
+        let a: Vec<f32> = (0..n * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+        px.step(&a).unwrap();
+        st.step(&a).unwrap();
+        moved |= got != st.obs();
+    }
+    assert!(moved, "the observations changed over the steps");
+    let e = px.state_obs_into(&mut vec![0.0; n * od - 1]).expect_err("short buffer").to_string();
+    assert!(e.contains("state observation") && e.contains(&format!("[{n}, {od}]")), "{e}");
+}

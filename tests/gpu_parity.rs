@@ -169,11 +169,21 @@ fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let (mut cp, mut gp) = (vec![0u8; n * 4 * 4096], vec![0u8; n * 4 * 4096]);
     let (mut cf, mut gf) = (vec![0u8; 4 * 4096], vec![0u8; 4 * 4096]);
     let mut lit = 0usize;
+    let od = cpu.obs_dim();
+    let (mut cs, mut gs) = (vec![0.0f32; n * od], vec![0.0f32; n * od]);
     for t in 0..40 {
         cpu.pixels_into(&mut cp).unwrap();
         gpu.pixels_into(&mut gp).unwrap();
         let bad = cp.iter().zip(&gp).filter(|(a, b)| a != b).count();
         assert_eq!(bad, 0, "{label}: {bad} pixels differ at step {t}");
+        // The state observations of a pixel batch agree too, over the first steps (later the
+        // states part by float rounding, as in the rollout above, while frames stay equal).
+        if t < 3 {
+            cpu.state_obs_into(&mut cs).unwrap();
+            gpu.state_obs_into(&mut gs).unwrap();
+            let far = cs.iter().zip(&gs).position(|(c, g)| !close(*g, *c));
+            assert!(far.is_none(), "{label}: state observation {far:?} differs at step {t}");
+        }
         lit += cp.iter().filter(|&&v| v != 0).count();
         for i in 0..n {
             if cpu.terminated()[i] != 0 || cpu.truncated()[i] != 0 {

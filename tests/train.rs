@@ -190,6 +190,13 @@ fn train_config_errors_name_the_key() {
     assert!(msg(&["run.eval_episodes=0"]).contains("eval_episodes"));
     assert!(msg(&["ppo.cnn=\"resnet\""]).contains("resnet"));
     assert!(msg(&["ppo.aux_reward_coef=-1"]).contains("aux_reward_coef"));
+    assert!(msg(&["ppo.aux_state_coef=-1"]).contains("aux_state_coef"));
+    // The privileged state head reads a CNN's features: refused on a state env.
+    let cfg = config("ppo_cartpole.toml", &["ppo.aux_state_coef=1"]);
+    let run = RunDir::create(Some(tmp("aux-state-head")), &cfg).unwrap();
+    let e = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).err().expect("refused").to_string();
+    assert!(e.contains("aux_state_coef") && e.contains("pixel"), "{e}");
+    std::fs::remove_dir_all(&run.path).ok();
     // The auxiliary head needs a CNN torso: refused on a state env when the learner is built.
     let cfg = config("ppo_cartpole.toml", &["ppo.aux_reward_coef=0.5"]);
     let run = RunDir::create(Some(tmp("aux-state")), &cfg).unwrap();
@@ -250,6 +257,8 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
                 "ppo.total_timesteps=16",
                 "ppo.norm_reward=true",
                 "ppo.aux_reward_coef=0.5",
+                "ppo.aux_state_coef=0.5",
+                "ppo.anneal_ent=true",
                 "env.params.max_episode_steps=5",
                 &cnn_set,
                 &share_set,
@@ -269,6 +278,12 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
         assert!(row.iter().skip(2).filter(|v| v.is_finite()).count() >= 9, "{cnn}: losses are finite: {row:?}");
         let aux = header.iter().position(|h| *h == "losses/aux_reward_loss").expect("an aux loss column");
         assert!(row[aux].is_finite() && row[aux] > 0.0, "{cnn}: aux loss {}", row[aux]);
+        let col = |k: &str| header.iter().position(|h| *h == k).unwrap_or_else(|| panic!("a {k} column"));
+        let state_loss = row[col("losses/aux_state_loss")];
+        assert!(state_loss.is_finite() && state_loss > 0.0, "{cnn}: state loss {state_loss}");
+        let ent = row[col("charts/ent_coef")];
+        assert!((ent - 0.01).abs() < 1e-6, "{cnn}: the first update's entropy coefficient {ent}");
+        assert!(ppo.model.aux_state.is_some());
         assert!(ppo.return_rms.count > 16.0, "{cnn}: the return moments saw every step");
         let report = eval(&ppo, &cfg, &sim, 2);
         assert_eq!((report.episodes, report.mean_length), (2, 5.0));
@@ -277,6 +292,29 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
         assert_eq!(resumed.return_rms, ppo.return_rms, "{cnn}: the checkpoint keeps the reward moments");
         std::fs::remove_dir_all(&run.path).ok();
     }
+}
+
+/// The main job's network and losses train: its first 40 updates (41k decisions; the result
+/// it is known for takes a million; the schedules' annealing off, so that these updates are
+/// the full run's) and the privileged state head's loss, which only the CNN torso and that
+/// head can lower, falls by a fifth or more (to 0.49-0.70 of its start on four full runs).
+#[test]
+fn the_main_jobs_cnn_learns_the_state_from_pixels() {
+    let cfg =
+        config("ppo_pixel_lander.toml", &["ppo.total_timesteps=40960", "ppo.anneal_lr=false", "ppo.anneal_ent=false"]);
+    let mut run = RunDir::create(Some(tmp("main-job-short")), &cfg).unwrap();
+    let mut ppo = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
+    assert!(ppo.model.aux_state.is_some() && ppo.model.aux.is_some(), "the shipped config's heads");
+    train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
+    let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == "losses/aux_state_loss").expect("a state loss column");
+    let loss: Vec<f64> = csv.lines().skip(1).map(|l| l.split(',').nth(k).unwrap().parse().unwrap()).collect();
+    assert_eq!(loss.len(), 40);
+    let (first, last) = (loss[..5].iter().sum::<f64>() / 5.0, loss[35..].iter().sum::<f64>() / 5.0);
+    eprintln!("state loss: first five updates {first:.3}, last five {last:.3}");
+    assert!(first.is_finite() && last < 0.8 * first, "the state loss went from {first} to {last}: {loss:?}");
+    std::fs::remove_dir_all(&run.path).ok();
 }
 
 #[test]
@@ -401,9 +439,11 @@ fn the_device_samplers_noise_is_the_host_rngs() {
 }
 
 /// The pixel-lander config cut to one update of `envs` x `steps` (lavapipe-sized), with
-/// episodes truncated after 3 decisions (12 physics steps at repeat 4).
-fn tiny_pixel_config(envs: usize, steps: usize, minibatches: usize) -> TrainConfig {
+/// episodes truncated after 3 decisions (12 physics steps at repeat 4), the privileged state
+/// head's weight `aux_state`.
+fn tiny_pixel_config(envs: usize, steps: usize, minibatches: usize, aux_state: f32) -> TrainConfig {
     let sets = [
+        format!("ppo.aux_state_coef={aux_state}"),
         format!("ppo.num_envs={envs}"),
         format!("ppo.num_steps={steps}"),
         format!("ppo.num_minibatches={minibatches}"),
@@ -419,20 +459,43 @@ fn a_pixel_update_with_frames_kept_on_the_device_equals_one_through_the_host() {
     // lavapipe in CI: two instances, four steps, the CNN on burn's wgpu backend.
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
-    let cfg = tiny_pixel_config(2, 4, 2);
-    let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
+    // With the privileged state head too, whose targets each step reads back: its rollouts
+    // cannot be deferred, so it gathers frames on the device and samples on the host.
+    for aux_state in [0.0, 1.0] {
+        a_pixel_update_on_the_device_equals_the_hosts(&ctx, &gpu, aux_state);
+    }
+}
+
+fn a_pixel_update_on_the_device_equals_the_hosts(
+    ctx: &std::sync::Arc<gpugym::sim::gpu::GpuContext>,
+    gpu: &Device,
+    aux_state: f32,
+) {
+    let cfg = tiny_pixel_config(2, 4, 2, aux_state);
+    let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx.clone()) };
     let run_one = |device_obs: bool| {
-        let run = RunDir::create(Some(tmp(&format!("device-obs-{device_obs}"))), &cfg).unwrap();
-        let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();
-        assert_eq!(ppo.mode(), RolloutMode::Device, "the default on a shared GPU device");
+        let run = RunDir::create(Some(tmp(&format!("device-obs-{device_obs}-{aux_state}"))), &cfg).unwrap();
+        let mut ppo = learner(&cfg, &run, gpu, &sim, false).unwrap();
+        if aux_state > 0.0 {
+            assert_eq!(ppo.mode(), RolloutMode::DeviceObservations, "the default with the state head");
+            let e = ppo.set_mode(RolloutMode::Device).expect_err("no deferred rollout").to_string();
+            assert!(e.contains("aux_state_coef"), "{e}");
+        } else {
+            assert_eq!(ppo.mode(), RolloutMode::Device, "the default on a shared GPU device");
+        }
         // Host sampling on both sides: the same draws, so the updates must agree.
         let mode = if device_obs { RolloutMode::DeviceObservations } else { RolloutMode::Host };
         ppo.set_mode(mode).unwrap();
         assert_eq!(ppo.mode(), mode);
         let m = ppo.iterate().unwrap();
         std::fs::remove_dir_all(&run.path).ok();
-        ["losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/approx_kl"]
+        let mut v: Vec<f64> = ["losses/value_loss", "losses/policy_loss", "losses/entropy", "losses/approx_kl"]
             .map(|k| m.get(k).unwrap_or(f64::NAN))
+            .into();
+        if aux_state > 0.0 {
+            v.push(m.get("losses/aux_state_loss").unwrap_or(f64::NAN));
+        }
+        v
     };
     let (dev, host) = (run_one(true), run_one(false));
     assert!(dev.iter().all(|v| v.is_finite()) && dev[0] > 0.0, "{dev:?}");
@@ -448,7 +511,7 @@ fn a_rollout_with_actions_sampled_and_stepped_on_the_device_replays_on_the_cpu()
     // reference from the same seed, give the rewards and episode ends it recorded.
     let Some(ctx) = common::gpu_context() else { return };
     let gpu = gpugym::learn::wgpu_learner_device(&ctx).unwrap();
-    let cfg = tiny_pixel_config(3, 6, 1);
+    let cfg = tiny_pixel_config(3, 6, 1, 0.0);
     let sim = SimBackend { backend: gpugym::Backend::Gpu, ctx: Some(ctx) };
     let run = RunDir::create(Some(tmp("device-actions")), &cfg).unwrap();
     let mut ppo = learner(&cfg, &run, &gpu, &sim, false).unwrap();

@@ -437,6 +437,20 @@ pub(crate) fn draw_frames<E: Env>(states: &[E::State], params: &E::Params, out: 
     Ok(())
 }
 
+/// Write `states`' state observations (`E::observe`) into `out` `[N, obs_dim]`.
+pub(crate) fn observe_states<E: Env>(states: &[E::State], params: &E::Params, out: &mut [f32]) -> Result<()> {
+    let od = E::obs_dim(params);
+    if out.len() != states.len() * od {
+        return Err(Error::Shape {
+            what: "state observation buffer".into(),
+            expected: format!("[{}, {od}] = {} floats", states.len(), states.len() * od),
+            got: format!("{} floats", out.len()),
+        });
+    }
+    out.chunks_exact_mut(od).zip(states).for_each(|(o, s)| E::observe(s, params, o));
+    Ok(())
+}
+
 impl<E: Env> VecEnv for CpuVecEnv<E> {
     fn spec(&self) -> &BatchSpec {
         &self.spec
@@ -468,6 +482,10 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
 
     fn frames_into(&self, out: &mut [u8]) -> Result<()> {
         draw_frames::<E>(&self.states, &self.params, out)
+    }
+
+    fn state_obs_into(&self, out: &mut [f32]) -> Result<()> {
+        observe_states::<E>(&self.states, &self.params, out)
     }
 
     fn outputs(&self) -> &StepOutputs {

@@ -147,6 +147,10 @@ pub trait VecEnv: Send {
     /// pixel mode: the newest frame of each stack). For viewers, not for the hot loop: the
     /// GPU backend reads the states back and draws them with the CPU reference.
     fn frames_into(&self, out: &mut [u8]) -> Result<()>;
+    /// Write every instance's state observation (what state mode observes) into `out`
+    /// `[N, obs_dim]`, in either obs mode: the privileged targets of a pixel learner's
+    /// auxiliary loss. The GPU backend reads the states back.
+    fn state_obs_into(&self, out: &mut [f32]) -> Result<()>;
     /// The final `[4, 64, 64]` stack of instance `i` (valid where it was done in the last
     /// step; pixel mode only).
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()>;

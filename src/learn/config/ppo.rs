@@ -49,6 +49,17 @@ pub struct PpoConfig {
     /// step that produced each observation (standardised over the rollout), which the frames
     /// show: the torso gets a dense, low-noise target besides the returns. 0 = off (CleanRL).
     pub aux_reward_coef: f32,
+    /// Weight of a privileged auxiliary loss on pixel policies: a linear head on the shared
+    /// CNN features regresses the env's state observation (positions, velocities, headings:
+    /// what state mode observes) of each observation's step, read from the simulator during
+    /// training only. The policy still acts from pixels alone; the torso learns features the
+    /// policy needs from a dense supervised target (asymmetric / privileged training, as in
+    /// Pinto et al. 2017). 0 = off.
+    pub aux_state_coef: f32,
+    /// Anneal `ent_coef` linearly to 0 over the run, as `anneal_lr` does the learning rate:
+    /// the policy ends near-deterministic, so its greedy actions are the ones it learned
+    /// rather than ones it relied on noise around.
+    pub anneal_ent: bool,
     /// Pixel policies: one CNN torso for actor and critic (CleanRL's `ppo_atari.py`, SB3's
     /// default) or, with `false`, one each (twice the CNN cost). State policies always have
     /// separate actor and critic MLPs.
@@ -84,6 +95,8 @@ impl Default for PpoConfig {
             cnn: CnnArch::Nature,
             norm_reward: false,
             aux_reward_coef: 0.0,
+            aux_state_coef: 0.0,
+            anneal_ent: false,
             share_features_extractor: true,
             fused: true,
         }
@@ -96,6 +109,15 @@ impl PpoConfig {
     }
     pub fn minibatch_size(&self) -> usize {
         self.batch_size() / self.num_minibatches.max(1)
+    }
+    /// The entropy coefficient of update `update` (1-based): `ent_coef`, annealed with
+    /// `anneal_ent` by the same fraction as the learning rate.
+    pub fn ent_coef_at(&self, update: usize) -> f32 {
+        if self.anneal_ent {
+            self.ent_coef * (1.0 - (update - 1) as f32 / self.num_updates() as f32)
+        } else {
+            self.ent_coef
+        }
     }
     pub fn num_updates(&self) -> usize {
         (self.total_timesteps / self.batch_size().max(1) as u64) as usize
@@ -134,6 +156,7 @@ impl PpoConfig {
             ("vf_coef", self.vf_coef),
             ("target_kl", self.target_kl),
             ("aux_reward_coef", self.aux_reward_coef),
+            ("aux_state_coef", self.aux_state_coef),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(f, format!("{v}; expected a finite value >= 0"));
@@ -143,5 +166,22 @@ impl PpoConfig {
             return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PpoConfig;
+
+    /// `anneal_ent` takes the entropy coefficient from its value at the first update down by
+    /// the learning rate's fraction; without it the coefficient stays.
+    #[test]
+    fn the_entropy_coefficient_anneals_like_the_learning_rate() {
+        let c = PpoConfig { total_timesteps: 4 * 512, ent_coef: 0.02, anneal_ent: true, ..PpoConfig::default() };
+        assert_eq!(c.num_updates(), 4);
+        let at: Vec<f32> = (1..=4).map(|u| c.ent_coef_at(u)).collect();
+        assert_eq!(at, [0.02, 0.015, 0.01, 0.005]);
+        let fixed = PpoConfig { anneal_ent: false, ..c };
+        assert!((1..=4).all(|u| fixed.ent_coef_at(u) == 0.02));
     }
 }

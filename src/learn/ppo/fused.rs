@@ -15,7 +15,11 @@ use crate::learn::ppo::nets::ActorCritic;
 /// Whether the fused update can train `model`: state observations (no pixel torso, no
 /// auxiliary head) on the CPU learner.
 pub fn applies(model: &ActorCritic) -> bool {
-    model.cnn.is_none() && model.critic_cnn.is_none() && model.aux.is_none() && on_host(&model.actor.device())
+    model.cnn.is_none()
+        && model.critic_cnn.is_none()
+        && model.aux.is_none()
+        && model.aux_state.is_none()
+        && on_host(&model.actor.device())
 }
 
 /// The loss settings of a minibatch step.

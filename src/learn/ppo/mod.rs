@@ -12,7 +12,8 @@
 //! - gradient clipping is by the *global* norm over all parameters (PyTorch's
 //!   `clip_grad_norm_`), not burn's per-tensor clipping;
 //! - two options, off by default: reward normalisation (SB3's `VecNormalize`) and UNREAL's
-//!   auxiliary reward prediction on the pixel torso.
+//!   auxiliary reward prediction on the pixel torso; besides, a privileged state head on the
+//!   pixel torso and the entropy coefficient annealed to 0.
 
 use crate::learn::config::ppo as config;
 pub mod fused;
@@ -100,6 +101,7 @@ struct UpdateStats {
     approx_kl: f32,
     clipfrac: f32,
     aux_loss: f32,
+    aux_state_loss: f32,
 }
 
 impl Ppo {
@@ -115,20 +117,30 @@ impl Ppo {
         let space = env.action_space().clone();
         let dist = ActionDist::new(&space);
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(cfg.cnn);
-        if cfg.aux_reward_coef > 0.0 && pixels.is_none() {
-            return Err(Error::invalid(
+        // The auxiliary heads read a CNN torso's features.
+        for (key, coef, head) in [
+            (
                 "ppo.aux_reward_coef",
-                format!(
-                    "{}; the auxiliary head needs pixel observations (a shared CNN torso), expected 0",
-                    cfg.aux_reward_coef
-                ),
-            ));
+                cfg.aux_reward_coef,
+                "the auxiliary head needs pixel observations (a shared CNN torso)",
+            ),
+            (
+                "ppo.aux_state_coef",
+                cfg.aux_state_coef,
+                "the privileged state head needs pixel observations (state policies observe the state)",
+            ),
+        ] {
+            if coef > 0.0 && pixels.is_none() {
+                return Err(Error::invalid(key, format!("{coef}; {head}, expected 0")));
+            }
         }
         // The rollout storage, `[num_steps, num_envs, ...]` on the host: observations (unless
-        // they stay on a GPU), actions and six floats per step (log-prob, reward, done, value,
-        // auxiliary target, advantage), sized before anything is allocated.
+        // they stay on a GPU), actions, the privileged state targets, and six floats per step
+        // (log-prob, reward, done, value, auxiliary target, advantage), sized before anything
+        // is allocated.
         let obs_floats = if env.device().is_some() { 0 } else { obs_len(env.as_ref()) };
-        let per_step = 4 * (obs_floats + dist.action_dim() + 6) as u128;
+        let state_floats = if cfg.aux_state_coef > 0.0 { env.obs_dim() } else { 0 };
+        let per_step = 4 * (obs_floats + state_floats + dist.action_dim() + 6) as u128;
         crate::memory::check_host_bytes(
             "ppo.num_steps",
             &format!("a rollout of {} steps x {} envs", cfg.num_steps, cfg.num_envs),
@@ -137,6 +149,7 @@ impl Ppo {
         let model = ActorCritic::seeded(seed, &device, |d| {
             let m = ActorCritic::new(env.obs_dim(), &cfg.hidden, dist.outputs(), !space.is_discrete(), pixels, d);
             let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(d) } else { m };
+            let m = if cfg.aux_state_coef > 0.0 { m.with_state_head(env.obs_dim(), d) } else { m };
             if cfg.share_features_extractor { m } else { m.with_critic_torso(d) }
         });
         let optim = AdamConfig::new().with_epsilon(ADAM_EPS).init();
@@ -168,10 +181,13 @@ impl Ppo {
         };
         // The rollout stays on the device wherever the batch's frames and the learner's
         // tensors share one.
-        let device_mode = ppo.build_loop(RolloutMode::Device);
-        ppo.rollout_loop = match device_mode {
+        // (The privileged state targets are read every step: a deferred rollout cannot.)
+        ppo.rollout_loop = match ppo.build_loop(RolloutMode::Device) {
             Ok(l) => l,
-            Err(_) => ppo.build_loop(RolloutMode::Host)?,
+            Err(_) => match ppo.build_loop(RolloutMode::DeviceObservations) {
+                Ok(l) => l,
+                Err(_) => ppo.build_loop(RolloutMode::Host)?,
+            },
         };
         Ok(ppo)
     }
@@ -240,6 +256,7 @@ impl Ppo {
         self.update += 1;
         let frac = if c.anneal_lr { 1.0 - (self.update - 1) as f64 / c.num_updates() as f64 } else { 1.0 };
         let lr = frac * c.learning_rate;
+        let ent_coef = c.ent_coef_at(self.update);
         // One RNG per update from (seed, update): a resumed run continues the same stream.
         let mut rng = iteration_rng(self.seed, self.update as u64);
         let start = Instant::now();
@@ -262,9 +279,9 @@ impl Ppo {
         }
 
         let s = if self.fused.is_some() {
-            self.update_epochs_fused(&ro, &adv_b, &ret_b, lr, &mut rng)
+            self.update_epochs_fused(&ro, &adv_b, &ret_b, lr, ent_coef, &mut rng)
         } else {
-            self.update_epochs(&mut ro, &adv_b, &ret_b, lr, &mut rng)?
+            self.update_epochs(&mut ro, &adv_b, &ret_b, lr, ent_coef, &mut rng)?
         };
 
         let var = |v: &[f32]| {
@@ -275,6 +292,11 @@ impl Ppo {
         let var_y = var(&ret_b);
         let explained_var = if var_y == 0.0 { f32::NAN } else { 1.0 - var(&resid) / var_y };
         let secs = start.elapsed().as_secs_f64().max(1e-9);
+        // Columns of the options that add them, only where they are on.
+        let optional = [
+            (c.anneal_ent, "charts/ent_coef", ent_coef as f64),
+            (c.aux_state_coef > 0.0, "losses/aux_state_loss", s.aux_state_loss as f64),
+        ];
         Ok(Metrics {
             global_step: self.global_step,
             update: self.update,
@@ -292,21 +314,25 @@ impl Ppo {
                     // NaN without `aux_reward_coef`.
                     ("losses/aux_reward_loss", s.aux_loss as f64),
                 ])
+                .chain(optional.into_iter().filter(|o| o.0).map(|(_, k, v)| (k, v)))
                 .collect(),
         })
     }
 
     /// `update_epochs` shuffled passes over the rollout in minibatches: the clipped surrogate,
-    /// the (clipped) value loss, the entropy bonus and the auxiliary loss, one Adam step each.
+    /// the (clipped) value loss, the entropy bonus (weight `ent_coef`) and the auxiliary
+    /// losses, one Adam step each.
     fn update_epochs(
         &mut self,
         ro: &mut Rollout,
         adv_b: &[f32],
         ret_b: &[f32],
         lr: f64,
+        ent_coef: f32,
         rng: &mut StdRng,
     ) -> Result<UpdateStats> {
-        let c = self.cfg.clone();
+        let c = PpoConfig { ent_coef, ..self.cfg.clone() };
+        let sd = self.env.obs_dim();
         let batch = c.batch_size();
         let (od, ad) = (obs_len(self.env.as_ref()), self.dist.action_dim());
         let mb = c.minibatch_size();
@@ -314,7 +340,7 @@ impl Ppo {
         // Device observations `[steps * envs, od]`, row `t * n + i` as on the host.
         let obs_all = (!ro.obs_steps.is_empty()).then(|| Tensor::cat(std::mem::take(&mut ro.obs_steps), 0));
         // The last minibatch's losses and approx_kl, every minibatch's clipfrac (`[1]` each).
-        let (mut pg_l, mut v_l, mut ent_l, mut kl, mut aux_l) = (None, None, None, None, None);
+        let (mut pg_l, mut v_l, mut ent_l, mut kl, mut aux_l, mut aux_s) = (None, None, None, None, None, None);
         let mut clipfracs: Vec<Tensor<1>> = Vec::new();
         let d = &self.device.clone();
         let tensor1 = |data: Vec<f32>| {
@@ -345,6 +371,17 @@ impl Ppo {
                 v_l = Some(l.v_loss);
                 ent_l = Some(l.entropy);
                 let (mut loss, aux) = (l.loss, l.aux);
+                if let Some(pred) = l.aux_state {
+                    // Every observation shows its state, episode starts included.
+                    let target = Tensor::<2>::from_data(
+                        TensorData::new(take_rows(&ro.state_b, sd, chunk), [chunk.len(), sd]),
+                        d,
+                    );
+                    let se = (pred - target).powf_scalar(2.0);
+                    let state_loss = se.sum().mul_scalar(0.5 / chunk.len() as f32);
+                    aux_s = Some(state_loss.clone().detach());
+                    loss = loss + state_loss.mul_scalar(c.aux_state_coef);
+                }
                 if let Some(pred) = aux {
                     // Observations that start an episode follow no step of theirs: masked.
                     let mask: Vec<f32> = chunk.iter().map(|&j| 1.0 - ro.done_b[j]).collect();
@@ -372,6 +409,7 @@ impl Ppo {
             entropy: scalar(ent_l),
             approx_kl: scalar(kl),
             aux_loss: scalar(aux_l),
+            aux_state_loss: scalar(aux_s),
         })
     }
 }
@@ -386,6 +424,8 @@ pub(crate) struct BurnLoss {
     pub clipfrac: Tensor<1>,
     /// The auxiliary head's predictions `[b]`, for the caller's auxiliary loss.
     pub aux: Option<Tensor<1>>,
+    /// The privileged head's state predictions `[b, state_dim]`, likewise.
+    pub aux_state: Option<Tensor<2>>,
 }
 
 /// PPO's loss on burn's ops: the clipped surrogate, the (clipped) value loss and the entropy
@@ -399,7 +439,8 @@ pub(crate) fn burn_loss(
     d: &Device,
 ) -> Result<BurnLoss> {
     let tensor1 = |data: &[f32]| Tensor::<1>::from_data(TensorData::new(data.to_vec(), [data.len()]), d);
-    let (out, newvalue, aux) = model.policy_value_aux(x); // [mb, k], [mb], [mb]
+    let heads = model.policy_value_aux(x);
+    let (out, newvalue) = (heads.out, heads.value); // [mb, k], [mb]
     let log_std = model.log_std.as_ref().map(|p| p.val()); // [ad]
     let (newlogprob, entropy) = dist.log_prob_entropy(out, log_std, mb.act.to_vec(), d)?;
     let logratio = newlogprob - tensor1(mb.logp);
@@ -431,7 +472,8 @@ pub(crate) fn burn_loss(
         entropy: entropy_loss.detach(),
         approx_kl,
         clipfrac,
-        aux,
+        aux: heads.reward,
+        aux_state: heads.state,
     })
 }
 
@@ -445,6 +487,7 @@ impl Ppo {
         adv_b: &[f32],
         ret_b: &[f32],
         lr: f64,
+        ent_coef: f32,
         rng: &mut StdRng,
     ) -> UpdateStats {
         let c = &self.cfg;
@@ -453,7 +496,7 @@ impl Ppo {
         let loss = LossCfg {
             clip_coef: c.clip_coef,
             clip_vloss: c.clip_vloss,
-            ent_coef: c.ent_coef,
+            ent_coef,
             vf_coef: c.vf_coef,
             max_grad_norm: c.max_grad_norm,
         };
@@ -489,6 +532,7 @@ impl Ppo {
             approx_kl: last.approx_kl,
             clipfrac: if steps == 0 { 0.0 } else { clipfrac / steps as f32 },
             aux_loss: f32::NAN,
+            aux_state_loss: f32::NAN,
         }
     }
 }

@@ -24,6 +24,9 @@ pub struct ActorCritic {
     /// Auxiliary head on the torso features, `[b, 512] -> [b, 1]`: predicts the reward of the
     /// step that produced the observation (`ppo.aux_reward_coef`); `None` without it.
     pub aux: Option<Linear>,
+    /// Privileged head on the torso features, `[b, 512] -> [b, state_dim]`: predicts the env's
+    /// state observation (`ppo.aux_state_coef`); `None` without it.
+    pub aux_state: Option<Linear>,
 }
 
 impl ActorCritic {
@@ -47,6 +50,7 @@ impl ActorCritic {
             critic: Mlp::new(d_in, hidden, 1, 1.0, device),
             log_std: continuous.then(|| Initializer::Zeros.init([outputs], device)),
             aux: None,
+            aux_state: None,
             critic_cnn: None,
         }
     }
@@ -61,6 +65,13 @@ impl ActorCritic {
     pub fn with_aux_head(mut self, device: &Device) -> Self {
         let d = self.critic.input_width();
         self.aux = Some(layer_init(d, 1, 1.0, device));
+        self
+    }
+
+    /// Add the privileged state head (orthogonal, gain 1) on the torso's features.
+    pub fn with_state_head(mut self, state_dim: usize, device: &Device) -> Self {
+        let d = self.critic.input_width();
+        self.aux_state = Some(layer_init(d, state_dim, 1.0, device));
         self
     }
 
@@ -107,13 +118,14 @@ impl ActorCritic {
         self.policy_value(obs).1
     }
 
-    /// Policy outputs, values and (with the auxiliary head, on the policy's torso) reward
-    /// predictions, a shared torso run once: (`[b, outputs]`, `[b]`, `[b]`).
-    pub fn policy_value_aux(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>, Option<Tensor<1>>) {
+    /// Policy outputs, values and the auxiliary heads' predictions on the policy's torso, a
+    /// shared torso run once.
+    pub fn policy_value_aux(&self, obs: Tensor<2>) -> Heads {
         let f = self.features(obs.clone());
-        let aux = self.aux.as_ref().map(|h| h.forward(f.clone()).flatten(0, 1));
+        let reward = self.aux.as_ref().map(|h| h.forward(f.clone()).flatten(0, 1));
+        let state = self.aux_state.as_ref().map(|h| h.forward(f.clone()));
         let fc = self.critic_features(obs, f.clone());
-        (self.actor.forward(f), self.critic.forward(fc).flatten(0, 1), aux)
+        Heads { out: self.actor.forward(f), value: self.critic.forward(fc).flatten(0, 1), reward, state }
     }
 
     /// Both, a shared torso run once: (`[b, outputs]`, `[b]`).
@@ -122,6 +134,18 @@ impl ActorCritic {
         let fc = self.critic_features(obs, f.clone());
         (self.actor.forward(f), self.critic.forward(fc).flatten(0, 1))
     }
+}
+
+/// What [`ActorCritic::policy_value_aux`] computes.
+pub struct Heads {
+    /// Logits or means `[b, outputs]`.
+    pub out: Tensor<2>,
+    /// `[b]`.
+    pub value: Tensor<1>,
+    /// Reward predictions `[b]` (the auxiliary reward head).
+    pub reward: Option<Tensor<1>>,
+    /// State predictions `[b, state_dim]` (the privileged head).
+    pub state: Option<Tensor<2>>,
 }
 
 /// An [`ActorCritic`] on the host for inference: its MLPs, and its pixel torsos as

@@ -84,6 +84,9 @@ pub(super) struct Rollout {
     pub val_b: Vec<f32>,
     /// The reward that led to each observation (auxiliary target; masked at episode starts).
     pub prev_rew_b: Vec<f32>,
+    /// The env's state observation at each observation (`[steps, envs, state_dim]`, the
+    /// privileged targets; empty without `aux_state_coef`).
+    pub state_b: Vec<f32>,
     pub ep_returns: Vec<f64>,
     pub ep_lengths: Vec<f64>,
     pub ep_metrics: Vec<f64>,
@@ -101,6 +104,12 @@ impl Ppo {
                 format!("needs {what} (a GPU pixel batch and the learner on burn's wgpu backend on the same device)"),
             )
         };
+        if mode == RolloutMode::Device && self.cfg.aux_state_coef > 0.0 {
+            return Err(Error::invalid(
+                "rollout mode Device",
+                "needs ppo.aux_state_coef = 0 (its targets are read from the batch every step)",
+            ));
+        }
         if mode == RolloutMode::Host {
             let mut obs = Vec::new();
             read_obs(self.env.as_ref(), &mut obs)?;
@@ -157,6 +166,7 @@ impl Ppo {
             done_b: vec![0.0; t_max * n],
             val_b: vec![0.0; t_max * n],
             prev_rew_b: vec![0.0; t_max * n],
+            state_b: vec![0.0; if self.cfg.aux_state_coef > 0.0 { t_max * n * self.env.obs_dim() } else { 0 }],
             ep_returns: Vec::new(),
             ep_lengths: Vec::new(),
             ep_metrics: Vec::new(),
@@ -252,7 +262,11 @@ impl Ppo {
         let mut ro = self.empty_rollout();
         self.reset_log();
         let log_std = log_std(&self.model)?;
+        let sd = if ro.state_b.is_empty() { 0 } else { self.env.obs_dim() };
         for t in 0..t_max {
+            if sd > 0 {
+                self.env.state_obs_into(&mut ro.state_b[t * n * sd..(t + 1) * n * sd])?;
+            }
             match &self.rollout_loop {
                 Loop::Host { obs } => ro.obs_b[t * n * od..(t + 1) * n * od].copy_from_slice(obs),
                 Loop::DeviceObservations { obs, .. } | Loop::Device { obs, .. } => ro.obs_steps.push(obs.clone()),

@@ -120,6 +120,22 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Where a panel's legend covers the fewest points: the right side of the lower, middle or
+/// upper third of its y range (lower where they tie).
+fn legend_position(panel: &Panel, y0: f64, y1: f64) -> SeriesLabelPosition {
+    let mut count = [0usize; 3];
+    for c in &panel.curves {
+        for p in c.line.iter().chain(&c.raw).filter(|p| p.1.is_finite()) {
+            count[(((p.1 - y0) / (y1 - y0).max(1e-12) * 3.0).floor().clamp(0.0, 2.0)) as usize] += 1;
+        }
+    }
+    match (0..3).min_by_key(|&k| count[k]) {
+        Some(2) => SeriesLabelPosition::UpperRight,
+        Some(1) => SeriesLabelPosition::MiddleRight,
+        _ => SeriesLabelPosition::LowerRight,
+    }
+}
+
 /// Draw `panels` stacked under `title`, sharing the x axis `x_label` (and `top`, along the
 /// first panel's top), into a PNG at `path`.
 pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel], top: Option<&TopAxis>) -> Result<()> {
@@ -204,7 +220,7 @@ pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel], top: Opti
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK.mix(0.3))
                     .label_font(("sans-serif", 14))
-                    .position(SeriesLabelPosition::LowerRight)
+                    .position(legend_position(panel, y0, y1))
                     .draw()
                     .map_err(|e| err(e.to_string()))?;
             }

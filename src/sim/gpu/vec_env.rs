@@ -459,6 +459,11 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
         crate::sim::cpu::draw_frames::<E>(&states, &self.params, out)
     }
 
+    fn state_obs_into(&self, out: &mut [f32]) -> Result<()> {
+        let (states, _) = self.download_states()?;
+        crate::sim::cpu::observe_states::<E>(&states, &self.params, out)
+    }
+
     fn step_holding(&mut self, actions: &[f32], hold: &[u8]) -> Result<()> {
         let a = crate::sim::vec_env::hold_actions(&self.spec.space, self.spec.batch.num_envs, actions, hold)?;
         self.ctx.queue.write_buffer(&self.buf.actions, 0, bytemuck::cast_slice(&a));
