@@ -5,7 +5,8 @@
 //! one discrete-SAC update on pixels (batch 64; Nature-CNN torsos for the actor and both
 //! critics, and one torso the critics share and the actor reads); DQN's update at CleanRL's
 //! `dqn.py` sizes (batch 128, 120x84 ReLU MLP, CartPole), fused (`dqn.fused = true`) and on burn's
-//! ops (the default). Run: `cargo bench --bench offpolicy`.
+//! ops (the default); TD3's update at CleanRL's sizes (batch 256, 256x256, twin critics, the
+//! actor and the targets every update) on burn's ops. Run: `cargo bench --bench offpolicy`.
 
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -77,5 +78,27 @@ fn dqn(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, sac, dqn);
+fn td3(c: &mut Criterion) {
+    use gpugym::learn::td3::Td3;
+    let mut g = c.benchmark_group("td3_flex");
+    g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(5));
+    g.throughput(Throughput::Elements(1));
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    // CleanRL's sizes; policy_frequency 1 puts an actor step and the target updates in every
+    // measured update (at 2, every other one).
+    let cfg = TrainConfig::from_toml(
+        "[env]\nenv = \"quadcopter\"\n[env.params]\nmode = \"planar\"\n[td3]\nnum_envs = 8\nlearning_starts = 1000000000\n\
+         total_timesteps = 2000000000\nbatch_size = 256\nhidden = [256, 256]\npolicy_frequency = 1\n",
+        &[],
+    )
+    .unwrap();
+    let mut td3 = Td3::open(&cfg, &SimBackend::cpu(), &Device::flex().autodiff(), None, None).unwrap();
+    while td3.replay_len() < 2000 {
+        td3.iterate().unwrap();
+    }
+    g.bench_function("update/batch256_256x256_burn_ops", |b| b.iter(|| td3.update(&mut rng)));
+    g.finish();
+}
+
+criterion_group!(benches, sac, dqn, td3);
 criterion_main!(benches);

@@ -1,6 +1,6 @@
-//! The off-policy learners (DQN, SAC continuous and discrete) reach known-good results with
-//! the shipped configs (release-mode tests, burn's CPU backend), their replay buffer holds
-//! what the batch showed, and their runs checkpoint, resume and refuse bad input.
+//! The off-policy learners (DQN, SAC continuous and discrete, TD3, DDPG) reach known-good
+//! results with the shipped configs (release-mode tests, burn's CPU backend), their replay
+//! buffer holds what the batch showed, and their runs checkpoint, resume and refuse bad input.
 #![cfg(feature = "learn")]
 
 mod common;
@@ -42,15 +42,14 @@ fn discrete_sac_solves_cartpole_with_the_shipped_config() {
     assert!(report.mean_return >= 475.0, "{}", report.summary());
 }
 
-/// SAC's continuous control: from starts spread 100 units around the target on each axis,
-/// the deterministic policy flies there and holds it: over the second half of every one of
-/// 100 episodes (steps 250-500) its mean distance from the target point is under 10 units,
-/// and no episode crashes.
-#[test]
-fn sac_hovers_the_planar_quadcopter_at_its_target_point() {
-    let cfg = config("sac_quadcopter_planar.toml", &[]);
-    let (t, report) = train_config(&cfg, "sac-quadcopter");
-    assert_eq!(report.full_length_rate, 1.0, "{}", report.summary());
+/// A continuous-control learner's deterministic policy from starts spread 100 units around
+/// the planar quadcopter's target on each axis flies there and holds it: over the second half
+/// of every one of 100 episodes (steps 250-500) its mean distance from the target point is
+/// under 10 units, and no episode crashes.
+fn assert_hovers_the_planar_quadcopter(file: &str) {
+    let cfg = config(file, &[]);
+    let (t, report) = train_config(&cfg, file);
+    assert_eq!(report.full_length_rate, 1.0, "{file}: {}", report.summary());
     let mut eval_cfg = cfg.clone();
     for s in &cfg.run.eval_set {
         eval_cfg.env.set(s).unwrap();
@@ -62,7 +61,7 @@ fn sac_hovers_the_planar_quadcopter_at_its_target_point() {
     for step in 0..500 {
         let a = policy.act(env.obs(), n, Sampling::Mode).unwrap();
         env.step(&a).unwrap();
-        assert!(env.terminated().iter().all(|&x| x == 0), "crashed at step {step}");
+        assert!(env.terminated().iter().all(|&x| x == 0), "{file}: crashed at step {step}");
         if step >= 250 {
             for (i, o) in env.obs().chunks(6).enumerate() {
                 late[i] += 300.0 * ((o[0] * o[0] + o[1] * o[1]) as f64).sqrt() / 250.0;
@@ -71,17 +70,35 @@ fn sac_hovers_the_planar_quadcopter_at_its_target_point() {
     }
     let worst = late.iter().cloned().fold(0.0, f64::max);
     let mean = late.iter().sum::<f64>() / n as f64;
-    eprintln!("planar quadcopter: distance over steps 250-500: mean {mean:.2}, worst episode {worst:.2}");
-    assert!(worst < 10.0, "worst episode's mean distance {worst:.2} (mean {mean:.2})");
+    eprintln!("{file}: distance over steps 250-500: mean {mean:.2}, worst episode {worst:.2}");
+    assert!(worst < 10.0, "{file}: worst episode's mean distance {worst:.2} (mean {mean:.2})");
 }
 
-/// SAC with the moon's continuous controls: at least 8 moon hits per 2000-step episode of
-/// the deterministic policy (PPO's discrete config gets 12.6).
+#[test]
+fn sac_hovers_the_planar_quadcopter_at_its_target_point() {
+    assert_hovers_the_planar_quadcopter("sac_quadcopter_planar.toml");
+}
+
+/// With the moon's continuous controls: at least 8 moon hits per 2000-step episode of the
+/// deterministic policy (PPO's discrete config gets 12.6).
+fn assert_chases_the_moon(file: &str) {
+    let (_, report) = train_config(&config(file, &[]), file);
+    assert!(report.mean_metric.is_some_and(|h| h >= 8.0), "{file}: {}", report.summary());
+}
+
 #[test]
 fn sac_chases_the_moon_with_continuous_actions() {
-    let cfg = config("sac_moon.toml", &[]);
-    let (_, report) = train_config(&cfg, "sac-moon");
-    assert!(report.mean_metric.is_some_and(|h| h >= 8.0), "{}", report.summary());
+    assert_chases_the_moon("sac_moon.toml");
+}
+
+#[test]
+fn td3_chases_the_moon() {
+    assert_chases_the_moon("td3_moon.toml");
+}
+
+#[test]
+fn ddpg_chases_the_moon() {
+    assert_chases_the_moon("ddpg_moon.toml");
 }
 
 /// The replay buffer on a real pixel batch: every sampled (stack, next stack) pair is one the
@@ -168,18 +185,25 @@ fn a_wgpu_learner_gathers_pixel_minibatches_on_its_device_as_the_host_does() {
 /// `run.save_replay = false` there is none and the resumed run fills the buffer again.
 #[test]
 fn an_off_policy_run_resumes_with_its_replay_buffer() {
-    // DQN and continuous SAC on both update paths: burn's optimisers and the fused ones' flat
-    // Adam.
+    // DQN and continuous SAC on both update paths (burn's optimisers and the fused ones' flat
+    // Adam), TD3 and DDPG.
     for (algo, path) in [
         ("dqn_cartpole.toml", "dqn.fused=false"),
         ("dqn_cartpole.toml", "dqn.fused=true"),
         ("sac_cartpole_discrete.toml", "run.seed=1"),
         ("sac_quadcopter_planar.toml", "sac.fused=true"),
         ("sac_quadcopter_planar.toml", "sac.fused=false"),
+        ("td3_quadcopter_planar.toml", "run.seed=1"),
+        ("ddpg_moon.toml", "run.seed=1"),
     ] {
-        let budget = if algo.starts_with("dqn") { "dqn.total_timesteps=6000" } else { "sac.total_timesteps=6000" };
-        let starts = if algo.starts_with("dqn") { "dqn.learning_starts=2000" } else { "sac.learning_starts=2000" };
-        let small = if algo.starts_with("sac_quad") { "sac.hidden=[32,32]" } else { "run.seed=1" };
+        let table = algo.split('_').next().unwrap();
+        let (budget, starts) = (format!("{table}.total_timesteps=6000"), format!("{table}.learning_starts=2000"));
+        let small = if algo.contains("_quad") || algo.contains("_moon") {
+            format!("{table}.hidden=[32,32]")
+        } else {
+            "run.seed=1".into()
+        };
+        let (budget, starts, small) = (budget.as_str(), starts.as_str(), small.as_str());
         let (file, cfg) = (algo, config(algo, &[budget, starts, "run.checkpoint_every=3", small, path]));
         let algo = &format!("{algo} {path}");
         let dir = tmp(&format!("resume-{}", algo.replace([' ', '='], "-")));
@@ -192,7 +216,13 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         }
         save_checkpoint(t.as_ref(), &cfg, &run).unwrap();
         assert!(run.replay_path().exists(), "{algo}: replay.bin written");
-        let obs_len = if algo.starts_with("sac_quad") { 6 } else { 4 };
+        let obs_len = if algo.contains("_quad") {
+            6
+        } else if algo.contains("_moon") {
+            8
+        } else {
+            4
+        };
         let obs: Vec<f32> = (0..2 * obs_len).map(|i| ((i * 7) % 5) as f32 * 0.05 - 0.1).collect();
         let acts = |t: &dyn Trainer| t.policy().unwrap().act(&obs, 2, Sampling::Mode).unwrap();
         let mut resumed = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
@@ -235,20 +265,20 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
 }
 
 /// Two runs of one config and seed log the same metrics (the timing columns aside); another
-/// seed logs others.
+/// seed logs others (SAC and TD3).
 #[test]
 fn the_same_seed_gives_the_same_off_policy_run() {
-    let run = |seed: u64| -> Vec<Vec<(String, u64)>> {
+    let run = |table: &str, seed: u64| -> Vec<Vec<(String, u64)>> {
         let cfg = config(
-            "sac_quadcopter_planar.toml",
+            &format!("{table}_quadcopter_planar.toml"),
             &[
-                "sac.total_timesteps=3000",
-                "sac.learning_starts=1000",
-                "sac.hidden=[32,32]",
+                &format!("{table}.total_timesteps=3000"),
+                &format!("{table}.learning_starts=1000"),
+                &format!("{table}.hidden=[32,32]"),
                 &format!("run.seed={seed}"),
             ],
         );
-        let dir = tmp(&format!("det-{seed}-{}", rand::random::<u32>()));
+        let dir = tmp(&format!("det-{table}-{seed}-{}", rand::random::<u32>()));
         let run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
         let mut t = open_trainer(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
         let mut rows = Vec::new();
@@ -265,17 +295,20 @@ fn the_same_seed_gives_the_same_off_policy_run() {
         std::fs::remove_dir_all(&dir).ok();
         rows
     };
-    let a = run(4);
-    assert_eq!(a.len(), 3);
-    assert!(a[2].iter().any(|(k, v)| k == "losses/qf1_loss" && f64::from_bits(*v).is_finite()), "{:?}", a[2]);
-    assert_eq!(a, run(4), "same seed, same metrics");
-    assert_ne!(a, run(5), "another seed, other metrics");
+    for table in ["sac", "td3"] {
+        let a = run(table, 4);
+        assert_eq!(a.len(), 3);
+        let finite = |k: &str| a[2].iter().any(|(key, v)| key == k && f64::from_bits(*v).is_finite());
+        assert!(finite("losses/qf1_loss") && finite("losses/actor_loss"), "{table}: {:?}", a[2]);
+        assert_eq!(a, run(table, 4), "{table}: same seed, same metrics");
+        assert_ne!(a, run(table, 5), "{table}: another seed, other metrics");
+    }
 }
 
-/// Discrete SAC (a torso per network, and one shared) and DQN on pixels (Nature-CNN torsos):
-/// a few updates, finite losses; the shared-torso SAC resumes acting as it did.
+/// Discrete SAC (a torso per network, and one shared), DQN and TD3 on pixels (Nature-CNN
+/// torsos): a few updates, finite losses; the shared-torso SAC resumes acting as it did.
 #[test]
-fn pixel_sac_and_dqn_update_their_cnns() {
+fn pixel_sac_dqn_and_td3_update_their_cnns() {
     let sac = |encoder: &'static str| {
         vec![
             "sac.num_envs=4",
@@ -288,11 +321,12 @@ fn pixel_sac_and_dqn_update_their_cnns() {
             encoder,
         ]
     };
-    for (name, sets) in [
-        ("sac", sac("sac.encoder=\"separate\"")),
-        ("sac", sac("sac.encoder=\"shared\"")),
+    for (name, file, sets) in [
+        ("sac", "sac_pixel_lander.toml", sac("sac.encoder=\"separate\"")),
+        ("sac", "sac_pixel_lander.toml", sac("sac.encoder=\"shared\"")),
         (
             "dqn",
+            "dqn_pixel_lander.toml",
             vec![
                 "dqn.num_envs=4",
                 "dqn.total_timesteps=1000",
@@ -303,8 +337,24 @@ fn pixel_sac_and_dqn_update_their_cnns() {
                 "dqn.train_frequency=25",
             ],
         ),
+        (
+            // The moon's continuous controls, from pixels.
+            "td3",
+            "td3_moon.toml",
+            vec![
+                "env.env=\"pixel_lander\"",
+                "env.obs=\"pixels\"",
+                "td3.num_envs=4",
+                "td3.total_timesteps=1000",
+                "td3.learning_starts=200",
+                "td3.batch_size=16",
+                "td3.buffer_size=400",
+                "td3.gradient_steps=1",
+                "td3.train_freq=25",
+            ],
+        ),
     ] {
-        let mut cfg = config(&format!("{name}_pixel_lander.toml"), &sets);
+        let mut cfg = config(file, &sets);
         cfg.env.set("params.max_episode_steps=30").unwrap();
         let dir = tmp(&format!("pixels-{name}"));
         let mut run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
@@ -312,7 +362,7 @@ fn pixel_sac_and_dqn_update_their_cnns() {
         assert!(t.notes().iter().any(|l| l.contains("frames stored once")), "{:?}", t.notes());
         let m = t.iterate().unwrap();
         run.log(&m).unwrap();
-        let key = if name == "sac" { "losses/qf1_loss" } else { "losses/td_loss" };
+        let key = if name == "dqn" { "losses/td_loss" } else { "losses/qf1_loss" };
         let loss = m.get(key).unwrap();
         assert!(loss.is_finite() && loss > 0.0, "{name}: {key} = {loss}");
         let report = evaluate(t.policy().unwrap().as_ref(), &cfg, &SimBackend::cpu(), 2, true).unwrap();
@@ -353,6 +403,8 @@ fn off_policy_config_errors_name_the_key() {
         ("dqn_cartpole.toml", "dqn.batch_size"),
         ("sac_quadcopter_planar.toml", "sac.policy_frequency"),
         ("sac_quadcopter_planar.toml", "sac.num_envs"),
+        ("td3_moon.toml", "td3.policy_frequency"),
+        ("ddpg_moon.toml", "ddpg.num_envs"),
     ] {
         let e = load(config, &[&format!("{key}=0")]);
         assert!(e.contains(key) && e.contains("expected >= 1"), "{key}: {e}");
@@ -366,6 +418,17 @@ fn off_policy_config_errors_name_the_key() {
     assert!(e.contains("discrete") && e.contains("Box"), "{e}");
     let e = load("sac_pixel_lander.toml", &["env.params.action_mode=\"continuous\""]);
     assert!(e.contains("discrete"), "{e}");
+    let e = load("ddpg_moon.toml", &["ddpg.buffer_size=100000000000"]);
+    assert!(e.contains("ddpg.buffer_size") && e.contains("available"), "{e}");
+    // TD3 and DDPG need a Box; DDPG has no target smoothing.
+    for table in ["td3", "ddpg"] {
+        let e = load(&format!("{table}_moon.toml"), &["env.params.action_mode=\"discrete\""]);
+        assert!(e.contains(&format!("[{table}]")) && e.contains("Box") && e.contains("Discrete(12)"), "{e}");
+    }
+    let e = load("ddpg_moon.toml", &["ddpg.noise_clip=0.5"]);
+    assert!(e.contains("ddpg.noise_clip") && e.contains("[td3]"), "{e}");
+    let e = load("td3_moon.toml", &["td3.noise_clip=-1"]);
+    assert!(e.contains("td3.noise_clip"), "{e}");
     // A shared torso needs pixels.
     let e = load("sac_cartpole_discrete.toml", &["sac.encoder=\"shared\""]);
     assert!(e.contains("sac.encoder") && e.contains("separate"), "{e}");

@@ -19,10 +19,10 @@
 //! - [`population`]: a population of networks evaluated on the batch, one genome or member
 //!   per group of instances (the neuroevolution trainers').
 //!
-//! The algorithms are siblings on top: [`ppo`], [`sac`], [`dqn`], [`es`], [`neat`]. Adding one is a folder
-//! beside them, a variant of [`config::AlgoConfig`] and an arm in [`open_trainer`] (see
-//! `ARCHITECTURE.md`). The
-//! device is chosen by the caller (the binary): library code never picks one.
+//! The algorithms are siblings on top: [`ppo`], [`sac`], [`dqn`], [`td3`] (and DDPG), [`es`],
+//! [`neat`]. Adding one is a folder beside them, a variant of [`config::AlgoConfig`] and an
+//! arm in [`open_trainer`] (see `ARCHITECTURE.md`). The device is chosen by the caller (the
+//! binary): library code never picks one.
 
 pub mod config;
 pub mod core;
@@ -35,6 +35,7 @@ pub mod population;
 pub mod ppo;
 pub mod run;
 pub mod sac;
+pub mod td3;
 pub mod trainer;
 
 pub use self::core::device::{SimBackend, wgpu_learner_device};
@@ -68,6 +69,7 @@ pub fn open_trainer(
         AlgoConfig::Ppo(_) => Box::new(ppo::Ppo::open(cfg, sim, device, ck.as_ref())?),
         AlgoConfig::Sac(_) => Box::new(sac::Sac::open(cfg, sim, device, ck.as_ref(), replay)?),
         AlgoConfig::Dqn(_) => Box::new(dqn::Dqn::open(cfg, sim, device, ck.as_ref(), replay)?),
+        AlgoConfig::Td3(_) => Box::new(td3::Td3::open(cfg, sim, device, ck.as_ref(), replay)?),
         AlgoConfig::Es(_) => Box::new(es::Es::open(cfg, sim, ck.as_ref())?),
         AlgoConfig::Neat(_) => Box::new(neat::Neat::open(cfg, sim, ck.as_ref())?),
     })

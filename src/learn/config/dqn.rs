@@ -97,7 +97,7 @@ impl Default for DqnConfig {
     }
 }
 
-crate::learn::config::off_policy_sizes!(DqnConfig);
+crate::learn::config::off_policy_sizes!(DqnConfig, train_frequency);
 
 impl DqnConfig {
     /// Epsilon after `global_step` transitions.
@@ -133,9 +133,7 @@ impl DqnConfig {
             let most = MAX_SHIFT;
             return bad("random_shift", format!("{}; expected pixels in 0..={most}", self.random_shift));
         }
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
-        }
+        crate::learn::config::require_widths("dqn", &self.hidden)?;
         Ok(())
     }
 }

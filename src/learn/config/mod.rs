@@ -1,11 +1,13 @@
 //! What `gpugym train --config` reads: an `[env]` table, one algorithm table (`[ppo]`,
-//! `[sac]`, `[dqn]`, `[es]`, `[neat]`) that picks the trainer, and a `[run]` table.
+//! `[sac]`, `[dqn]`, `[td3]`, `[ddpg]`, `[es]`, `[neat]`) that picks the trainer, and a
+//! `[run]` table.
 
 pub mod dqn;
 pub mod es;
 pub mod neat;
 pub mod ppo;
 pub mod sac;
+pub mod td3;
 
 use crate::config::EnvConfig;
 use crate::error::{Error, Result};
@@ -14,6 +16,7 @@ use crate::learn::config::es::EsConfig;
 use crate::learn::config::neat::NeatConfig;
 use crate::learn::config::ppo::PpoConfig;
 use crate::learn::config::sac::SacConfig;
+use crate::learn::config::td3::{Td3Config, Variant};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -66,13 +69,15 @@ pub enum AlgoConfig {
     Ppo(PpoConfig),
     Sac(SacConfig),
     Dqn(DqnConfig),
+    /// TD3 or DDPG (`variant`: the table's name).
+    Td3(Td3Config),
     Es(EsConfig),
     /// Boxed: neat-python's knobs make it five times the size of the others.
     Neat(Box<NeatConfig>),
 }
 
 /// Every algorithm table a config may hold (exactly one of them).
-pub const ALGORITHMS: &[&str] = &["ppo", "sac", "dqn", "es", "neat"];
+pub const ALGORITHMS: &[&str] = &["ppo", "sac", "dqn", "td3", "ddpg", "es", "neat"];
 
 impl AlgoConfig {
     /// The table's name.
@@ -81,6 +86,7 @@ impl AlgoConfig {
             AlgoConfig::Ppo(_) => "ppo",
             AlgoConfig::Sac(_) => "sac",
             AlgoConfig::Dqn(_) => "dqn",
+            AlgoConfig::Td3(c) => c.variant.table(),
             AlgoConfig::Es(_) => "es",
             AlgoConfig::Neat(_) => "neat",
         }
@@ -92,6 +98,8 @@ impl AlgoConfig {
             "ppo" => AlgoConfig::Ppo(value.try_into().map_err(err)?),
             "sac" => AlgoConfig::Sac(value.try_into().map_err(err)?),
             "dqn" => AlgoConfig::Dqn(value.try_into().map_err(err)?),
+            "td3" => AlgoConfig::Td3(Td3Config::from_table(Variant::Td3, value)?),
+            "ddpg" => AlgoConfig::Td3(Td3Config::from_table(Variant::Ddpg, value)?),
             "es" => AlgoConfig::Es(value.try_into().map_err(err)?),
             "neat" => AlgoConfig::Neat(Box::new(value.try_into().map_err(err)?)),
             other => return Err(Error::Config(format!("[{other}]: this build has no trainer for it"))),
@@ -105,6 +113,7 @@ impl AlgoConfig {
             AlgoConfig::Ppo(c) => c.validate(),
             AlgoConfig::Sac(c) => c.validate(),
             AlgoConfig::Dqn(c) => c.validate(),
+            AlgoConfig::Td3(c) => c.validate(),
             AlgoConfig::Es(c) => c.validate(),
             AlgoConfig::Neat(c) => c.validate(),
         }
@@ -116,6 +125,7 @@ impl AlgoConfig {
             AlgoConfig::Ppo(c) => c.num_envs,
             AlgoConfig::Sac(c) => c.num_envs,
             AlgoConfig::Dqn(c) => c.num_envs,
+            AlgoConfig::Td3(c) => c.num_envs,
             AlgoConfig::Es(c) => c.num_envs(),
             AlgoConfig::Neat(c) => c.num_envs(),
         }
@@ -128,6 +138,7 @@ impl AlgoConfig {
             AlgoConfig::Ppo(c) => c.num_updates() as u64 * c.batch_size() as u64,
             AlgoConfig::Sac(c) => c.total_steps(),
             AlgoConfig::Dqn(c) => c.total_steps(),
+            AlgoConfig::Td3(c) => c.total_steps(),
             // One decision per instance per generation at the least; the trainer knows the
             // episode length (`Trainer::total_steps`).
             AlgoConfig::Es(c) => c.generations as u64 * c.num_envs() as u64,
@@ -254,6 +265,9 @@ impl Serialize for TrainConfig {
             AlgoConfig::Ppo(c) => t.serialize_field("ppo", c)?,
             AlgoConfig::Sac(c) => t.serialize_field("sac", c)?,
             AlgoConfig::Dqn(c) => t.serialize_field("dqn", c)?,
+            AlgoConfig::Td3(c) => {
+                t.serialize_field(c.variant.table(), &c.to_table().map_err(serde::ser::Error::custom)?)?
+            }
             AlgoConfig::Es(c) => t.serialize_field("es", c)?,
             AlgoConfig::Neat(c) => t.serialize_field("neat", c)?,
         }
@@ -270,11 +284,16 @@ pub struct CommonSizes {
     pub buffer_size: usize,
     pub gamma: f32,
     pub tau: f32,
+    pub learning_starts: u64,
+    /// Batch steps between training phases (DQN's `train_frequency`).
+    pub train_freq: usize,
+    pub gradient_steps: usize,
 }
 
-/// `sizes()` and `total_steps()` for an off-policy table with [`CommonSizes`]'s fields.
+/// `sizes()` and `total_steps()` for an off-policy table with [`CommonSizes`]'s fields (the
+/// second argument: the field of `train_freq`).
 macro_rules! off_policy_sizes {
-    ($table:ty) => {
+    ($table:ty, $train_freq:ident) => {
         impl $table {
             pub fn sizes(&self) -> crate::learn::config::CommonSizes {
                 crate::learn::config::CommonSizes {
@@ -284,6 +303,9 @@ macro_rules! off_policy_sizes {
                     buffer_size: self.buffer_size,
                     gamma: self.gamma,
                     tau: self.tau,
+                    learning_starts: self.learning_starts,
+                    train_freq: self.$train_freq,
+                    gradient_steps: self.gradient_steps,
                 }
             }
 
@@ -302,6 +324,14 @@ pub fn require_nonzero(table: &str, fields: &[(&str, u64)]) -> Result<()> {
         Some((f, _)) => Err(Error::invalid(format!("{table}.{f}"), "0; expected >= 1")),
         None => Ok(()),
     }
+}
+
+/// An error naming `<table>.hidden` unless it holds one or more widths >= 1.
+pub fn require_widths(table: &str, hidden: &[usize]) -> Result<()> {
+    if hidden.is_empty() || hidden.contains(&0) {
+        return Err(Error::invalid(format!("{table}.hidden"), format!("{hidden:?}; expected one or more widths >= 1")));
+    }
+    Ok(())
 }
 
 impl CommonSizes {

@@ -162,9 +162,7 @@ impl PpoConfig {
                 return bad(f, format!("{v}; expected a finite value >= 0"));
             }
         }
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
-        }
+        crate::learn::config::require_widths("ppo", &self.hidden)?;
         Ok(())
     }
 }

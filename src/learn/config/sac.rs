@@ -100,7 +100,7 @@ impl Default for SacConfig {
     }
 }
 
-crate::learn::config::off_policy_sizes!(SacConfig);
+crate::learn::config::off_policy_sizes!(SacConfig, train_freq);
 
 impl SacConfig {
     pub fn validate(&self) -> Result<()> {
@@ -124,9 +124,7 @@ impl SacConfig {
         if !(self.target_entropy_scale > 0.0 && self.target_entropy_scale <= 1.0) {
             return bad("target_entropy_scale", format!("{}; expected a value in (0, 1]", self.target_entropy_scale));
         }
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad("hidden", format!("{:?}; expected one or more widths >= 1", self.hidden));
-        }
+        crate::learn::config::require_widths("sac", &self.hidden)?;
         Ok(())
     }
 }

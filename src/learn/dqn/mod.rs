@@ -295,33 +295,14 @@ pub(crate) fn td_loss(
 }
 
 impl OffPolicy for Dqn {
-    const ALGORITHM: &'static str = "dqn";
-
-    fn collector(&mut self) -> &mut Collector {
-        &mut self.col
+    fn table(&self) -> &'static str {
+        "dqn"
     }
 
-    fn collector_ref(&self) -> &Collector {
-        &self.col
-    }
-
-    fn counters(&mut self) -> &mut Counters {
-        &mut self.counters
-    }
-
-    fn counters_ref(&self) -> &Counters {
-        &self.counters
-    }
+    crate::learn::offpolicy::collector_and_counters!();
 
     fn schedule(&self) -> Schedule {
-        let c = &self.cfg;
-        Schedule {
-            total: c.total_steps(),
-            learning_starts: c.learning_starts,
-            train_freq: c.train_frequency,
-            gradient_steps: c.gradient_steps,
-            batch_size: c.batch_size,
-        }
+        Schedule::of(&self.cfg.sizes())
     }
 
     fn act(&mut self, rng: &mut StdRng) -> Result<Vec<f32>> {

@@ -99,7 +99,9 @@ impl Mlp {
 mod conv_op;
 pub mod fused;
 mod host;
+mod torso;
 pub use host::HostCnn;
+pub use torso::TorsoNet;
 
 /// Whether tensors on `device` live in host memory (burn's CPU backend, flex), where host
 /// copies of the networks run inference faster than burn's per-op path.

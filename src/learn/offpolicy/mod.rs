@@ -211,11 +211,47 @@ pub struct Schedule {
     pub batch_size: usize,
 }
 
+/// [`OffPolicy`]'s four accessors for a learner that keeps its [`Collector`] in `col` and its
+/// [`Counters`] in `counters`.
+macro_rules! collector_and_counters {
+    () => {
+        fn collector(&mut self) -> &mut $crate::learn::offpolicy::Collector {
+            &mut self.col
+        }
+
+        fn collector_ref(&self) -> &$crate::learn::offpolicy::Collector {
+            &self.col
+        }
+
+        fn counters(&mut self) -> &mut $crate::learn::offpolicy::Counters {
+            &mut self.counters
+        }
+
+        fn counters_ref(&self) -> &$crate::learn::offpolicy::Counters {
+            &self.counters
+        }
+    };
+}
+pub(crate) use collector_and_counters;
+
+impl Schedule {
+    /// The schedule an off-policy table's sizes give.
+    pub fn of(s: &crate::learn::config::CommonSizes) -> Self {
+        Self {
+            total: s.total_steps(),
+            learning_starts: s.learning_starts,
+            train_freq: s.train_freq,
+            gradient_steps: s.gradient_steps,
+            batch_size: s.batch_size,
+        }
+    }
+}
+
 /// An off-policy learner: what [`run_iteration`] needs of it, and what its [`Trainer`]
 /// (written once, below, for every off-policy learner) needs besides.
 pub trait OffPolicy {
     /// Its config table's name, recorded in checkpoints.
-    const ALGORITHM: &'static str;
+    fn table(&self) -> &'static str;
     fn collector(&mut self) -> &mut Collector;
     fn collector_ref(&self) -> &Collector;
     fn counters(&mut self) -> &mut Counters;
@@ -241,7 +277,7 @@ pub trait OffPolicy {
 
 impl<L: OffPolicy> Trainer for L {
     fn algorithm(&self) -> &'static str {
-        L::ALGORITHM
+        self.table()
     }
 
     fn prepare_training(&mut self) -> Result<Vec<String>> {
@@ -266,7 +302,7 @@ impl<L: OffPolicy> Trainer for L {
 
     fn save(&self) -> Result<LearnerState> {
         let state = serde_json::to_value(self.counters_ref())
-            .map_err(|e| Error::Learner(format!("the {} state: {e}", L::ALGORITHM.to_uppercase())))?;
+            .map_err(|e| Error::Learner(format!("the {} state: {e}", self.table().to_uppercase())))?;
         Ok(LearnerState { state, parts: self.parts()? })
     }
 

@@ -31,7 +31,7 @@ use crate::learn::core::device::SimBackend;
 use crate::learn::core::dist::{ActionDist, Sampling, TanhGaussian};
 use crate::learn::core::obs::obs_len;
 use crate::learn::core::policy::Policy;
-use crate::learn::nets::{CNN_FEATURES, Cnn, CnnArch, Infer, Mlp, TorsoMlp, seeded};
+use crate::learn::nets::{Cnn, Infer, TorsoNet, seeded};
 use crate::learn::offpolicy::{Collector, Counters, OffPolicy, Schedule, polyak, run_iteration, tensor1, tensor2};
 use crate::learn::run::Metrics;
 use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optimizer, module_bytes, optimizer_part};
@@ -44,40 +44,9 @@ use burn::tensor::activation::{log_softmax, softmax};
 use rand::rngs::StdRng;
 use std::path::PathBuf;
 
-/// A network of SAC: an optional CNN torso, then an MLP. The actor outputs `2 dim(A)`
-/// (means, raw log stds) or `|A|` logits; a critic takes `obs ++ action` to one Q
-/// (continuous) or `obs` to every action's Q (discrete).
-#[derive(Module, Debug)]
-pub struct Net {
-    pub cnn: Option<Cnn>,
-    pub mlp: Mlp,
-}
-
-impl Net {
-    fn new(d_in: usize, hidden: &[usize], d_out: usize, pixels: Option<CnnArch>, device: &Device) -> Self {
-        match pixels {
-            Some(arch) => Self { cnn: Some(Cnn::new(arch, device)), mlp: Mlp::relu(CNN_FEATURES, &[], d_out, device) },
-            None => Self { cnn: None, mlp: Mlp::relu(d_in, hidden, d_out, device) },
-        }
-    }
-
-    /// A head on a shared torso's features, as a pixel network's own head.
-    fn head(d_out: usize, device: &Device) -> Self {
-        Self { cnn: None, mlp: Mlp::relu(CNN_FEATURES, &[], d_out, device) }
-    }
-
-    fn forward(&self, obs: Tensor<2>, action: Option<Tensor<2>>) -> Tensor<2> {
-        let x = match &self.cnn {
-            Some(c) => c.forward(obs),
-            None => obs,
-        };
-        let x = match action {
-            Some(a) => Tensor::cat(vec![x, a], 1),
-            None => x,
-        };
-        self.mlp.forward(x)
-    }
-}
+/// A network of SAC: the actor outputs `2 dim(A)` (means, raw log stds) or `|A|` logits; a
+/// critic takes `obs ++ action` to one Q (continuous) or `obs` to every action's Q (discrete).
+pub type Net = TorsoNet;
 
 /// The twin critics, and with `encoder = "shared"` the pixel torso under both heads.
 #[derive(Module, Debug)]
@@ -116,18 +85,6 @@ pub struct LogAlpha {
 enum Kind {
     Continuous(TanhGaussian),
     Discrete(usize),
-}
-
-impl TorsoMlp for Net {
-    fn torso(&self) -> Option<&Cnn> {
-        self.cnn.as_ref()
-    }
-    fn mlp(&self) -> &Mlp {
-        &self.mlp
-    }
-    fn forward_obs(&self, obs: Tensor<2>) -> Tensor<2> {
-        self.forward(obs, None)
-    }
 }
 
 /// The actor for acting.
@@ -494,33 +451,14 @@ impl Sac {
 }
 
 impl OffPolicy for Sac {
-    const ALGORITHM: &'static str = "sac";
-
-    fn collector(&mut self) -> &mut Collector {
-        &mut self.col
+    fn table(&self) -> &'static str {
+        "sac"
     }
 
-    fn collector_ref(&self) -> &Collector {
-        &self.col
-    }
-
-    fn counters(&mut self) -> &mut Counters {
-        &mut self.counters
-    }
-
-    fn counters_ref(&self) -> &Counters {
-        &self.counters
-    }
+    crate::learn::offpolicy::collector_and_counters!();
 
     fn schedule(&self) -> Schedule {
-        let c = &self.cfg;
-        Schedule {
-            total: c.total_steps(),
-            learning_starts: c.learning_starts,
-            train_freq: c.train_freq,
-            gradient_steps: c.gradient_steps,
-            batch_size: c.batch_size,
-        }
+        Schedule::of(&self.cfg.sizes())
     }
 
     fn act(&mut self, rng: &mut StdRng) -> Result<Vec<f32>> {
