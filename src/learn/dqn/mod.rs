@@ -130,13 +130,7 @@ impl Dqn {
         let crate::learn::config::AlgoConfig::Dqn(c) = &cfg.algo else {
             return Err(Error::Config(format!("[{}] is not DQN's table", cfg.algo.name())));
         };
-        let counters: Counters = match ck {
-            Some(ck) => serde_json::from_value(ck.learner.state.clone())
-                .map_err(|e| Error::Config(format!("the checkpoint's DQN state: {e}")))?,
-            None => Counters { seed: cfg.run.seed, ..Counters::default() },
-        };
-        let env_seed = (cfg.run.seed as u32).wrapping_add(counters.iteration as u32);
-        let env = sim.make(&cfg.env, c.num_envs, env_seed)?;
+        let (counters, env) = Counters::open_run(cfg, ck, sim, c.num_envs, "dqn")?;
         let actions = match env.action_space() {
             ActionSpace::Discrete(k) => *k as usize,
             other => {

@@ -41,6 +41,25 @@ pub struct Counters {
 }
 
 impl Counters {
+    /// A run's counters (fresh, or from the checkpoint `ck`, written by `table`) and its env
+    /// batch of `num_envs`, seeded `run.seed + iteration`: a resumed run starts new episodes.
+    pub fn open_run(
+        cfg: &crate::learn::config::TrainConfig,
+        ck: Option<&Checkpoint>,
+        sim: &crate::learn::core::device::SimBackend,
+        num_envs: usize,
+        table: &str,
+    ) -> Result<(Self, Box<dyn VecEnv>)> {
+        let counters: Counters = match ck {
+            Some(ck) => serde_json::from_value(ck.learner.state.clone())
+                .map_err(|e| Error::Config(format!("the checkpoint's {} state: {e}", table.to_uppercase())))?,
+            None => Counters { seed: cfg.run.seed, ..Counters::default() },
+        };
+        let env_seed = (cfg.run.seed as u32).wrapping_add(counters.iteration as u32);
+        let env = sim.make(&cfg.env, num_envs, env_seed)?;
+        Ok((counters, env))
+    }
+
     /// The RNG of an iteration, from (seed, iteration): a resumed run continues the stream.
     pub fn rng(&self) -> StdRng {
         iteration_rng(self.seed, self.iteration as u64 + 1)

@@ -146,13 +146,7 @@ impl Sac {
         let AlgoConfig::Sac(c) = &cfg.algo else {
             return Err(Error::Config(format!("[{}] is not SAC's table", cfg.algo.name())));
         };
-        let counters: Counters = match ck {
-            Some(ck) => serde_json::from_value(ck.learner.state.clone())
-                .map_err(|e| Error::Config(format!("the checkpoint's SAC state: {e}")))?,
-            None => Counters { seed: cfg.run.seed, ..Counters::default() },
-        };
-        let env_seed = (cfg.run.seed as u32).wrapping_add(counters.iteration as u32);
-        let env = sim.make(&cfg.env, c.num_envs, env_seed)?;
+        let (counters, env) = Counters::open_run(cfg, ck, sim, c.num_envs, "sac")?;
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
         if pixels.is_none() && c.encoder == Encoder::Shared {
             return Err(Error::invalid(

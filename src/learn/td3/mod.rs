@@ -133,13 +133,7 @@ impl Td3 {
             return Err(Error::Config(format!("[{}] is not TD3's or DDPG's table", cfg.algo.name())));
         };
         let table = c.variant.table();
-        let counters: Counters = match ck {
-            Some(ck) => serde_json::from_value(ck.learner.state.clone())
-                .map_err(|e| Error::Config(format!("the checkpoint's {} state: {e}", table.to_uppercase())))?,
-            None => Counters { seed: cfg.run.seed, ..Counters::default() },
-        };
-        let env_seed = (cfg.run.seed as u32).wrapping_add(counters.iteration as u32);
-        let env = sim.make(&cfg.env, c.num_envs, env_seed)?;
+        let (counters, env) = Counters::open_run(cfg, ck, sim, c.num_envs, table)?;
         let ActionSpace::Box { low, high } = env.action_space().clone() else {
             return Err(Error::Config(format!(
                 "[{table}] takes a continuous (Box) action space; {}'s is {} (env.params.action_mode = \"continuous\", where the env has one)",
