@@ -86,17 +86,24 @@ fn td3(c: &mut Criterion) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(1);
     // CleanRL's sizes; policy_frequency 1 puts an actor step and the target updates in every
     // measured update (at 2, every other one).
-    let cfg = TrainConfig::from_toml(
-        "[env]\nenv = \"quadcopter\"\n[env.params]\nmode = \"planar\"\n[td3]\nnum_envs = 8\nlearning_starts = 1000000000\n\
-         total_timesteps = 2000000000\nbatch_size = 256\nhidden = [256, 256]\npolicy_frequency = 1\n",
-        &[],
-    )
-    .unwrap();
-    let mut td3 = Td3::open(&cfg, &SimBackend::cpu(), &Device::flex().autodiff(), None, None).unwrap();
-    while td3.replay_len() < 2000 {
-        td3.iterate().unwrap();
+    for fused in [true, false] {
+        let cfg = TrainConfig::from_toml(
+            &format!(
+                "[env]\nenv = \"quadcopter\"\n[env.params]\nmode = \"planar\"\n[td3]\nnum_envs = 8\n\
+                 learning_starts = 1000000000\ntotal_timesteps = 2000000000\nbatch_size = 256\nhidden = [256, 256]\n\
+                 policy_frequency = 1\nfused = {fused}\n"
+            ),
+            &[],
+        )
+        .unwrap();
+        let mut td3 = Td3::open(&cfg, &SimBackend::cpu(), &Device::flex().autodiff(), None, None).unwrap();
+        assert_eq!(td3.fused.is_some(), fused);
+        while td3.replay_len() < 2000 {
+            td3.iterate().unwrap();
+        }
+        let name = if fused { "update/batch256_256x256_fused" } else { "update/batch256_256x256_burn_ops" };
+        g.bench_function(name, |b| b.iter(|| td3.update(&mut rng)));
     }
-    g.bench_function("update/batch256_256x256_burn_ops", |b| b.iter(|| td3.update(&mut rng)));
     g.finish();
 }
 

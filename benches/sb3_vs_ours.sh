@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # TD3's update and A2C's training against Stable-Baselines3 on the same cores, one after the
 # other in each of ROUNDS rounds (default 2): `cargo bench --bench offpolicy -- td3_flex`
-# (CleanRL's sizes: 256x256, batch 256, burn's ops) then SB3's TD3 `train` at the same sizes;
+# (CleanRL's sizes: 256x256, batch 256; the fused update and burn's ops) then SB3's TD3 `train` at the same sizes;
 # `configs/a2c_cartpole.toml` trained by gpugym (500k decisions, its `time/time_elapsed`)
 # then SB3's A2C on CartPole-v1 with 8 envs (benches/sb3_peers.py). SB3 runs where
 # `python3 -c "import stable_baselines3"` works (or PYTHON=... names an interpreter that has
@@ -19,7 +19,8 @@ out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 for r in $(seq "$rounds"); do
   cargo bench --quiet --bench offpolicy -- td3_flex 2>/dev/null | awk -v r="$r" '
-    /thrpt:/ && /elem\/s/ { printf "round %s: gpugym td3 update batch256 256x256 (burn ops): %.0f updates/s\n", r, $4 }'
+    /^td3_flex\// { path = ($1 ~ /burn_ops/) ? "burn ops" : "fused" }
+    /thrpt:/ && /elem\/s/ { printf "round %s: gpugym td3 update batch256 256x256 (%s): %.0f updates/s\n", r, path, $4 }'
   rm -rf "$out/a2c"
   target/release/gpugym train --config configs/a2c_cartpole.toml --backend cpu --learner cpu --out "$out/a2c" \
     --quiet >"$out/a2c.log" 2>&1 || { cat "$out/a2c.log" >&2; exit 1; }

@@ -185,16 +185,18 @@ fn a_wgpu_learner_gathers_pixel_minibatches_on_its_device_as_the_host_does() {
 /// `run.save_replay = false` there is none and the resumed run fills the buffer again.
 #[test]
 fn an_off_policy_run_resumes_with_its_replay_buffer() {
-    // DQN and continuous SAC on both update paths (burn's optimisers and the fused ones' flat
-    // Adam), TD3 and DDPG.
+    // DQN, continuous SAC, TD3 and DDPG on both update paths (burn's optimisers and the fused
+    // ones' flat Adam), discrete SAC.
     for (algo, path) in [
         ("dqn_cartpole.toml", "dqn.fused=false"),
         ("dqn_cartpole.toml", "dqn.fused=true"),
         ("sac_cartpole_discrete.toml", "run.seed=1"),
         ("sac_quadcopter_planar.toml", "sac.fused=true"),
         ("sac_quadcopter_planar.toml", "sac.fused=false"),
-        ("td3_quadcopter_planar.toml", "run.seed=1"),
-        ("ddpg_moon.toml", "run.seed=1"),
+        ("td3_quadcopter_planar.toml", "td3.fused=true"),
+        ("td3_quadcopter_planar.toml", "td3.fused=false"),
+        ("ddpg_moon.toml", "ddpg.fused=true"),
+        ("ddpg_moon.toml", "ddpg.fused=false"),
     ] {
         let table = algo.split('_').next().unwrap();
         let (budget, starts) = (format!("{table}.total_timesteps=6000"), format!("{table}.learning_starts=2000"));
@@ -233,9 +235,9 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         resumed.iterate().unwrap();
         assert_eq!(resumed.global_step(), 4000);
         // The other update path cannot take this optimiser state: an error saying which resumes.
-        if let Some(fused) = path.strip_prefix("sac.fused=") {
-            let other = if fused == "true" { "sac.fused=false" } else { "sac.fused=true" };
-            let cfg = config(file, &[budget, starts, "run.checkpoint_every=3", small, other]);
+        if let Some((key, fused)) = path.split_once(".fused=").filter(|(k, _)| *k != "dqn") {
+            let other = format!("{key}.fused={}", fused != "true");
+            let cfg = config(file, &[budget, starts, "run.checkpoint_every=3", small, &other]);
             let e =
                 open_trainer(&cfg, &run, &device(), &sim, true).err().expect("the other path is refused").to_string();
             assert!(e.contains(&format!("--set {path}")), "{algo}: {e}");

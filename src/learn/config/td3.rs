@@ -69,6 +69,10 @@ pub struct Td3Config {
     pub cnn: CnnArch,
     /// Adam's epsilon (PyTorch's 1e-8).
     pub adam_eps: f64,
+    /// State observations on the CPU learner: the update as host steps over flat parameters
+    /// (`learn::td3::fused`), the critics on the two cores; `false`: burn's ops. The same
+    /// losses in another float order.
+    pub fused: bool,
     /// TD3 or DDPG: set by the table's name, not a key.
     #[serde(skip)]
     pub variant: Variant,
@@ -94,6 +98,7 @@ impl Default for Td3Config {
             hidden: vec![256, 256],
             cnn: CnnArch::Nature,
             adam_eps: 1e-8,
+            fused: true,
             variant: Variant::Td3,
         }
     }

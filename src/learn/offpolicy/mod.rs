@@ -5,6 +5,7 @@
 //! checkpoint keeps.
 
 pub mod augment;
+pub mod critics;
 pub mod mirror;
 pub mod replay;
 

@@ -14,6 +14,7 @@ use crate::learn::core::dist::{LN_2PI, TanhGaussian};
 use crate::learn::core::optim::FlatAdam;
 use crate::learn::nets::fused::{MlpLayout, MlpScratch, read_params, write_params};
 use crate::learn::nets::on_host;
+use crate::learn::offpolicy::critics::{concat_rows, polyak_flat, td_gradients};
 use crate::learn::offpolicy::replay::HostSample;
 
 /// Whether the fused update can train these networks: continuous actions, state
@@ -170,12 +171,12 @@ impl FusedSac {
                 // The next actions and the target critics' values of them.
                 actor_l.forward(actor, &b.next_obs, rows, s_actor);
                 squash(tg, s_actor.output(), eps, rows, sq);
-                concat(&b.next_obs, od, &sq.actions, d, rows, t_in);
+                concat_rows(&b.next_obs, od, &sq.actions, d, rows, t_in);
                 let t_in = &*t_in;
                 rayon::join(|| q_l.forward(t1, t_in, rows, st1), || q_l.forward(t2, t_in, rows, st2));
             },
             || {
-                concat(&b.obs, od, &b.actions, d, rows, q_in);
+                concat_rows(&b.obs, od, &b.actions, d, rows, q_in);
                 let q_in = &*q_in;
                 rayon::join(|| q_l.forward(c1, q_in, rows, sq1), || q_l.forward(c2, q_in, rows, sq2));
             },
@@ -187,29 +188,12 @@ impl FusedSac {
             let v = t1[r].min(t2[r]) - alpha * self.sq.logp[r];
             b.rewards[r] + (1.0 - b.terminated[r]) * (v * gamma)
         }));
-        let y = &*y;
-        let inv_b = 1.0 / rows as f32;
-        let mut stats = [(0.0f32, 0.0f32); 2];
-        for (i, (d_q, s)) in self.d_q.iter_mut().zip(&self.s_q).enumerate() {
-            d_q.clear();
-            d_q.extend(s.output().iter().zip(y).map(|(q, y)| 2.0 * (q - y) * inv_b));
-            let q = s.output();
-            stats[i] =
-                (q.iter().sum::<f32>() * inv_b, q.iter().zip(y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() * inv_b);
-        }
-        let Self { critics, q_l, s_q, q_in, g_q, d_q, .. } = self;
-        let (q_l, q_in) = (&*q_l, &*q_in);
-        let [sq1, sq2] = s_q;
-        let (c1, c2) = critics.split_at(half);
-        let (g1, g2) = g_q.split_at_mut(half);
-        rayon::join(
-            || q_l.backward(c1, q_in, rows, &d_q[0], sq1, g1),
-            || q_l.backward(c2, q_in, rows, &d_q[1], sq2, g2),
-        );
-        self.last.qf1_values = stats[0].0;
-        self.last.qf2_values = stats[1].0;
-        self.last.qf1_loss = stats[0].1;
-        self.last.qf2_loss = stats[1].1;
+        let Self { critics, q_l, s_q, q_in, g_q, d_q, y, .. } = self;
+        let [q1, q2] = td_gradients(q_l, critics, q_in, rows, y, s_q, d_q, g_q);
+        self.last.qf1_values = q1.values;
+        self.last.qf2_values = q2.values;
+        self.last.qf1_loss = q1.loss;
+        self.last.qf2_loss = q2.loss;
     }
 
     /// The actor's gradient of `mean(alpha logp - min(Q1, Q2))` at `obs` (`eps`: the
@@ -222,7 +206,7 @@ impl FusedSac {
         let half = self.q_l.len();
         self.actor_l.forward(&self.actor, obs, rows, &mut self.s_actor);
         squash(&self.tg, self.s_actor.output(), eps, rows, &mut self.sq);
-        concat(obs, od, &self.sq.actions, d, rows, &mut self.q_in);
+        concat_rows(obs, od, &self.sq.actions, d, rows, &mut self.q_in);
         let Self { critics, q_l, s_q, q_in, d_q, dx, .. } = self;
         let (q_l, q_in) = (&*q_l, &*q_in);
         let [sq1, sq2] = s_q;
@@ -276,18 +260,7 @@ impl FusedSac {
 
     /// `target = tau * critics + (1 - tau) * target`.
     pub fn update_target(&mut self, tau: f32) {
-        for (t, q) in self.target.iter_mut().zip(&self.critics) {
-            *t = q * tau + *t * (1.0 - tau);
-        }
-    }
-}
-
-/// `out [rows, a_w + b_w]` = the rows of `a` `[rows, a_w]` then of `b` `[rows, b_w]`.
-fn concat(a: &[f32], a_w: usize, b: &[f32], b_w: usize, rows: usize, out: &mut Vec<f32>) {
-    out.clear();
-    for r in 0..rows {
-        out.extend_from_slice(&a[r * a_w..(r + 1) * a_w]);
-        out.extend_from_slice(&b[r * b_w..(r + 1) * b_w]);
+        polyak_flat(&mut self.target, &self.critics, tau);
     }
 }
 
@@ -356,6 +329,7 @@ mod tests {
     use crate::envs::ActionSpace;
     use crate::learn::nets::fused::read_grads;
     use crate::learn::nets::seeded;
+    use crate::learn::offpolicy::critics::testing::{assert_close, sample, wave};
     use burn::module::Module;
     use burn::nn::Initializer;
     use burn::optim::GradientsParams;
@@ -396,18 +370,7 @@ mod tests {
         let moved: Vec<f32> = tp.iter().enumerate().map(|(i, v)| v + 0.05 * (((i * 7) % 5) as f32 - 2.0)).collect();
         let target = write_params(critics.clone(), &moved).valid();
         let log_alpha = LogAlpha { log_alpha: Initializer::Constant { value: 0.3f64.ln() }.init([1], &device) };
-        let wave =
-            |n: usize, m: usize, s: f32| -> Vec<f32> { (0..n).map(|i| ((i * m) % 17) as f32 / 8.0 * s - s).collect() };
-        let sample = HostSample {
-            obs: wave(b * od, 7, 1.0),
-            next_obs: wave(b * od, 11, 1.0),
-            actions: (0..b * d)
-                .map(|i| if i % 2 == 0 { ((i % 9) as f32 - 4.0) / 2.5 } else { (i % 5) as f32 / 5.0 })
-                .collect(),
-            rewards: wave(b, 5, 3.0),
-            terminated: (0..b).map(|i| (i % 4 == 0) as u32 as f32).collect(),
-            discounts: vec![0.99; b],
-        };
+        let sample = sample(b, od, d);
         let eps_next = wave(b * d, 3, 1.5);
         let eps = wave(b * d, 13, 1.5);
         let (alpha, gamma) = (0.3f32, 0.99f32);
@@ -415,14 +378,6 @@ mod tests {
         let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [b]), &device).inner();
         let not_done: Vec<f32> = sample.terminated.iter().map(|t| 1.0 - t).collect();
         let mut f = FusedSac::new(&tg, (&actor, &critics, &target, &log_alpha), 1e-8).unwrap();
-        let close = |got: &[f32], want: &[f32], what: &str| {
-            assert_eq!(got.len(), want.len(), "{what}");
-            let scale = want.iter().fold(0.0f32, |m, g| m.max(g.abs()));
-            assert!(scale > 1e-4, "{what}: all zero");
-            for (i, (a, w)) in got.iter().zip(want).enumerate() {
-                assert!((a - w).abs() <= 1e-4 * scale, "{what} {i}: {a} vs {w}");
-            }
-        };
 
         let (q1, q2, y) = super::super::continuous_q(
             &tg,
@@ -441,7 +396,7 @@ mod tests {
         let want = read_grads(&critics, &GradientsParams::from_grads((l1 + l2).backward(), &critics));
         f.critic_gradients(&sample, &eps_next, alpha, gamma);
         assert!((f.last.qf1_loss - want_l1).abs() <= 1e-4 * (1.0 + want_l1), "{} vs {want_l1}", f.last.qf1_loss);
-        close(&f.g_q, &want, "critic gradient");
+        assert_close(&f.g_q, &want, "critic gradient");
 
         let out = actor.forward(t2(&sample.obs, od), None);
         let (loss, logp) = super::super::continuous_actor_loss(
@@ -457,7 +412,7 @@ mod tests {
         let want = read_grads(&actor, &GradientsParams::from_grads(loss.backward(), &actor));
         let got_loss = f.actor_gradients(&sample.obs, &eps, alpha);
         assert!((got_loss - want_loss).abs() <= 1e-4 * (1.0 + want_loss.abs()), "{got_loss} vs {want_loss}");
-        close(&f.sq.logp, &want_logp, "log-probability");
-        close(&f.g_actor, &want, "actor gradient");
+        assert_close(&f.sq.logp, &want_logp, "log-probability");
+        assert_close(&f.g_actor, &want, "actor gradient");
     }
 }

@@ -18,6 +18,8 @@
 
 use crate::learn::config::td3 as config;
 
+pub mod fused;
+
 pub use config::{Td3Config, Variant};
 
 use crate::envs::{ActionSpace, ObsMode};
@@ -30,7 +32,7 @@ use crate::learn::core::policy::Policy;
 use crate::learn::nets::{Infer, TorsoNet, seeded};
 use crate::learn::offpolicy::{Collector, Counters, OffPolicy, Schedule, polyak, run_iteration, tensor1, tensor2};
 use crate::learn::run::Metrics;
-use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optim, module_bytes, optim_bytes};
+use crate::learn::run::checkpoint::{Checkpoint, load_module, load_optimizer, module_bytes, optimizer_part};
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -110,6 +112,10 @@ pub struct Td3 {
     od: usize,
     infer: Infer<TorsoNet>,
     last: Last,
+    /// The fused update's flat networks and Adam states (`td3.fused = true` where it
+    /// applies); the modules above are then as they were at the start and are written from
+    /// it where they are read (checkpoints, the evaluation policy).
+    pub fused: Option<fused::FusedTd3>,
 }
 
 /// The actor and critics, built under one seeding (see [`seeded`]).
@@ -176,6 +182,7 @@ impl Td3 {
             acting,
             od,
             last: Last::default(),
+            fused: None,
         };
         if let Some(ck) = ck {
             let s = &ck.learner;
@@ -183,9 +190,20 @@ impl Td3 {
             td3.critics = load_module(td3.critics.clone(), s, "critics")?;
             td3.target_actor = load_module(td3.target_actor.clone(), s, "target_actor")?;
             td3.target = load_module(td3.target.clone(), s, "target")?;
-            td3.actor_optim = load_optim(td3.actor_optim.clone(), s, "actor_optim")?;
-            td3.q_optim = load_optim(td3.q_optim.clone(), s, "q_optim")?;
             td3.infer = Infer::new(&td3.actor)?;
+        }
+        if c.fused && fused::applies(&td3.actor, &td3.critics) {
+            let nets = (&td3.actor, &td3.critics, &td3.target_actor, &td3.target);
+            td3.fused = Some(fused::FusedTd3::new(nets, c.adam_eps as f32)?);
+        }
+        if let Some(ck) = ck {
+            let (s, key) = (&ck.learner, format!("{table}.fused"));
+            let (a, q) = match td3.fused.as_mut() {
+                Some(f) => (Some(&mut f.actor_adam), Some(&mut f.q_adam)),
+                None => (None, None),
+            };
+            td3.actor_optim = load_optimizer(s, &key, "actor_", a, td3.actor_optim.clone())?;
+            td3.q_optim = load_optimizer(s, &key, "q_", q, td3.q_optim.clone())?;
         }
         if let Some(path) = replay {
             td3.col.restore_later(path);
@@ -198,9 +216,35 @@ impl Td3 {
         self.col.replay.len()
     }
 
+    /// The modules as the fused update's flat buffers have them (or as they are).
+    fn modules(&self) -> (TorsoNet, Critics, TorsoNet, Critics) {
+        let now = (self.actor.clone(), self.critics.clone(), self.target_actor.clone(), self.target.clone());
+        match &self.fused {
+            Some(f) => f.write_to(now.0, now.1, now.2, now.3),
+            None => now,
+        }
+    }
+
+    /// [`Td3::update`] on the flat buffers, drawing from `rng` as the burn path does.
+    fn fused_update(&mut self, rng: &mut StdRng) {
+        let c = &self.cfg;
+        let Some(f) = self.fused.as_mut() else { unreachable!("called with the fused update built") };
+        let batch = self.col.replay.sample(c.batch_size, rng);
+        let eps = c.twin().then(|| self.acting.box_map.host_normals(c.batch_size, rng));
+        f.critic_step(&batch, eps.as_deref(), &self.acting, c);
+        self.counters.updates += 1;
+        if self.counters.updates.is_multiple_of(c.policy_frequency) {
+            f.actor_step(&batch.obs, &self.acting, c);
+            f.update_targets(c.tau);
+        }
+    }
+
     /// One critic update from a replay minibatch, and the delayed actor and target updates
     /// when due (public for the benches).
     pub fn update(&mut self, rng: &mut StdRng) {
+        if self.fused.is_some() {
+            return self.fused_update(rng);
+        }
         let (c, dev) = (self.cfg.clone(), self.device.clone());
         let (b, d) = (c.batch_size, self.acting.low.len());
         let batch = self.col.replay.minibatch(b, rng, &dev);
@@ -262,11 +306,18 @@ impl Td3 {
         let (steps, secs) = run_iteration(self)?;
         let scalar = |t: &Option<Tensor<1>>| t.as_ref().map_or(f64::NAN, |t| t.clone().into_scalar::<f32>() as f64);
         let l = &self.last;
-        let [v1, l1, actor] = [&l.qf1_values, &l.qf1_loss, &l.actor_loss].map(scalar);
+        // [qf1 values, qf1 loss, actor loss, qf2 values, qf2 loss]; NaN before the first update.
+        let [v1, l1, actor, v2, l2] = match &self.fused {
+            Some(f) if self.counters.updates > 0 => {
+                let f = &f.last;
+                [f.qf1.values, f.qf1.loss, f.actor_loss.unwrap_or(f32::NAN), f.qf2.values, f.qf2.loss].map(f64::from)
+            }
+            Some(_) => [f64::NAN; 5],
+            None => [&l.qf1_values, &l.qf1_loss, &l.actor_loss, &l.qf2_values, &l.qf2_loss].map(scalar),
+        };
         let mut values = self.col.take_episodes();
         values.extend([("charts/SPS", steps as f64 / secs), ("losses/qf1_values", v1), ("losses/qf1_loss", l1)]);
         if self.cfg.twin() {
-            let [v2, l2] = [&l.qf2_values, &l.qf2_loss].map(scalar);
             // CleanRL logs the mean of the two.
             values.extend([("losses/qf2_values", v2), ("losses/qf2_loss", l2), ("losses/qf_loss", (l1 + l2) / 2.0)]);
         }
@@ -288,6 +339,9 @@ impl OffPolicy for Td3 {
 
     fn act(&mut self, rng: &mut StdRng) -> Result<Vec<f32>> {
         let n = self.cfg.num_envs;
+        if let Some(f) = self.fused.as_mut() {
+            return Ok(self.acting.act(f.actor_out(&self.col.obs, n), n, Sampling::Sample(rng)));
+        }
         let out = self.infer.forward(&self.col.obs, n, self.od, &self.device)?;
         Ok(self.acting.act(&out, n, Sampling::Sample(rng)))
     }
@@ -297,7 +351,10 @@ impl OffPolicy for Td3 {
     }
 
     fn refresh(&mut self) -> Result<()> {
-        self.infer = Infer::new(&self.actor)?;
+        // The fused update acts from its flat actor.
+        if self.fused.is_none() {
+            self.infer = Infer::new(&self.actor)?;
+        }
         Ok(())
     }
 
@@ -306,19 +363,22 @@ impl OffPolicy for Td3 {
     }
 
     fn parts(&self) -> Result<Vec<(String, Vec<u8>)>> {
+        let (actor, critics, target_actor, target) = self.modules();
+        let f = self.fused.as_ref();
         Ok(vec![
-            ("actor".into(), module_bytes(&self.actor)?),
-            ("critics".into(), module_bytes(&self.critics)?),
-            ("target_actor".into(), module_bytes(&self.target_actor)?),
-            ("target".into(), module_bytes(&self.target)?),
-            ("actor_optim".into(), optim_bytes(&self.actor_optim)?),
-            ("q_optim".into(), optim_bytes(&self.q_optim)?),
+            ("actor".into(), module_bytes(&actor)?),
+            ("critics".into(), module_bytes(&critics)?),
+            ("target_actor".into(), module_bytes(&target_actor)?),
+            ("target".into(), module_bytes(&target)?),
+            optimizer_part("actor_", f.map(|f| &f.actor_adam), &self.actor_optim)?,
+            optimizer_part("q_", f.map(|f| &f.q_adam), &self.q_optim)?,
         ])
     }
 
     fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+        let (actor, ..) = self.modules();
         Ok(Box::new(Td3Policy {
-            infer: Infer::new(&self.actor)?,
+            infer: Infer::new(&actor)?,
             acting: self.acting.clone(),
             od: self.od,
             device: self.device.clone(),
