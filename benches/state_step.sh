@@ -14,7 +14,7 @@ repeats=${REPEATS:-3}
 steps=${STEPS:-1000}
 now=${GPUGYM:-target/release/gpugym}
 before=${BEFORE:-}
-envs=${ENVS:-moon lander quadcopter dino cartpole pong}
+envs=${ENVS:-moon lander quadcopter dino cartpole pong racecar}
 rate() { # binary env n -> steps/s
   "$1" bench --backend cpu --obs state --env "$2" --num-envs "$3" --steps "$steps" --json 2>/dev/null |
     python3 -c 'import json, sys; print(json.loads(sys.stdin.readline())["steps_per_sec"])'

@@ -25,6 +25,7 @@ pub const LANDER: &str = include_str!("../shaders/envs/lander.wgsl");
 pub const QUADCOPTER: &str = include_str!("../shaders/envs/quadcopter.wgsl");
 pub const DINO: &str = include_str!("../shaders/envs/dino.wgsl");
 pub const PONG: &str = include_str!("../shaders/envs/pong.wgsl");
+pub const RACECAR: &str = include_str!("../shaders/envs/racecar.wgsl");
 
 /// The whole module of an env whose own sources are `env` (in order).
 pub fn compose(env: &[&str]) -> String {

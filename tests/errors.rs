@@ -114,3 +114,70 @@ fn oracle_errors_name_the_field() {
     let m = msg(parse::<CartPole>(r#"{"state": {}, "action": 1, "sede": 3}"#, &p).map(|_| ()));
     assert!(m.contains("sede"), "{m}");
 }
+
+#[test]
+fn track_files_that_cannot_be_driven_are_errors_naming_the_file_and_the_problem() {
+    use gpugym::envs::racecar::RaceCar;
+    let dir = std::env::temp_dir().join(format!("gpugym-tracks-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let params = |track: &str| {
+        let mut c = EnvConfig::new("racecar").unwrap();
+        c.set(&format!("track={track}")).unwrap();
+        c.params::<RaceCar>()
+    };
+    let file = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let ring = |n: usize, r: f32| {
+        let pts: Vec<String> = (0..n)
+            .map(|k| {
+                let a = k as f32 * std::f32::consts::TAU / n as f32;
+                format!("[{}, {}]", r * a.cos(), r * a.sin())
+            })
+            .collect();
+        format!("points = [{}]", pts.join(", "))
+    };
+    // A good file drives.
+    let good = file("good.toml", &format!("width = 20.0\n{}\n", ring(24, 150.0)));
+    assert_eq!(params(&good).unwrap().track.len(), 24);
+    let cases: [(&str, Option<String>, &str); 5] = [
+        ("missing.toml", None, "cannot be read"),
+        ("garbage.toml", Some("width = = 3\n".into()), "garbage.toml"),
+        ("two.toml", Some("width = 20.0\npoints = [[0, 0], [10, 0]]\n".into()), "2 points"),
+        ("flat.toml", Some(format!("width = 0.0\n{}\n", ring(24, 150.0))), "width = 0"),
+        ("typo.toml", Some("widht = 20.0\npoints = [[0, 0], [10, 0], [0, 10]]\n".into()), "widht"),
+    ];
+    for (name, text, want) in cases {
+        let path = match text {
+            Some(t) => file(name, &t),
+            None => dir.join(name).to_str().unwrap().to_string(),
+        };
+        let m = msg(params(&path));
+        assert!(m.contains(name) && m.contains(want), "{name}: {m}");
+    }
+    // A centre line that crosses itself (Gerono's lemniscate, a figure eight).
+    let eight: Vec<String> = (0..32)
+        .map(|k| {
+            let t = (k as f32 + 0.5) * std::f32::consts::TAU / 32.0;
+            format!("[{}, {}]", 200.0 * t.cos(), 200.0 * t.sin() * t.cos())
+        })
+        .collect();
+    let path = file("eight.toml", &format!("width = 4.0\npoints = [{}]\n", eight.join(", ")));
+    let m = msg(params(&path));
+    assert!(m.contains("eight.toml") && m.contains("crosses itself"), "{m}");
+    // A name that is neither built in nor a file.
+    let m = msg(params("oval"));
+    assert!(m.contains("oval") && m.contains("train"), "{m}");
+    // Ray counts and angles out of range name the key.
+    let mut c = EnvConfig::new("racecar").unwrap();
+    c.set("ray_angles=[0, 10, 20, 30, 40, 50, 60]").unwrap();
+    let m = msg(c.params::<RaceCar>());
+    assert!(m.contains("params.ray_angles") && m.contains("1 to 6"), "{m}");
+    let mut c = EnvConfig::new("racecar").unwrap();
+    c.set("ray_angles=[0, 270]").unwrap();
+    let m = msg(c.params::<RaceCar>());
+    assert!(m.contains("params.ray_angles") && m.contains("270"), "{m}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

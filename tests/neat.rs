@@ -56,6 +56,15 @@ fn neat_runs_the_dino_to_the_step_limit_with_the_shipped_config() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+#[test]
+fn neat_drives_a_lap_of_the_racecar_track_with_the_write_ups_two_outputs() {
+    // Rays in, (left, right) sigmoid outputs, steering right - left; every evaluation
+    // episode (from the start gate) passes all 48 gates of the `train` track.
+    let (report, dir) = train_config(&config("neat_racecar.toml", &[]), "neat-racecar", 16);
+    assert_eq!(report.mean_metric, Some(48.0), "{}", report.summary());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 fn knobs() -> (NeatConfig, gpugym::learn::config::neat::Resolved) {
     let c = NeatConfig::default();
     let r = c.resolve().unwrap();

@@ -33,18 +33,34 @@ fn flat(module: &naga::Module, ty_name: &str) -> (Vec<(String, WordKind, u32)>, 
         other => panic!("{ty_name}: a shared struct may hold only f32/u32 scalars and arrays of them, found {other:?}"),
     };
     let mut out = Vec::new();
+    flatten(module, members, "", 0, &kind, &mut out);
+    (out, layouter[handle].size)
+}
+
+/// The scalars of `members` at `base`, names prefixed by `prefix`; nested structs (a
+/// track's arrays) flatten as `outer.inner`.
+fn flatten(
+    module: &naga::Module,
+    members: &[naga::StructMember],
+    prefix: &str,
+    base: u32,
+    kind: &dyn Fn(&TypeInner) -> WordKind,
+    out: &mut Vec<(String, WordKind, u32)>,
+) {
     for m in members {
-        let name = m.name.clone().unwrap();
+        let name = format!("{prefix}{}", m.name.clone().unwrap());
         match &module.types[m.ty].inner {
-            TypeInner::Array { base, size: naga::ArraySize::Constant(n), stride } => {
+            TypeInner::Array { base: elem, size: naga::ArraySize::Constant(n), stride } => {
                 for i in 0..n.get() {
-                    out.push((format!("{name}.{i}"), kind(&module.types[*base].inner), m.offset + i * stride));
+                    out.push((format!("{name}.{i}"), kind(&module.types[*elem].inner), base + m.offset + i * stride));
                 }
             }
-            inner => out.push((name, kind(inner), m.offset)),
+            TypeInner::Struct { members: inner, .. } => {
+                flatten(module, inner, &format!("{name}."), base + m.offset, kind, out)
+            }
+            inner => out.push((name, kind(inner), base + m.offset)),
         }
     }
-    (out, layouter[handle].size)
 }
 
 /// The Rust value's words must be the WGSL struct's scalars, in order, packed 4 bytes apart.
@@ -108,4 +124,23 @@ fn a_layout_drift_is_caught() {
         check("cartpole", &m, "State", &Swapped { x_dot: 0.0, x: 0.0, theta: 0.0, theta_dot: 0.0 }, 16)
     });
     assert!(r.is_err());
+}
+
+#[test]
+fn a_tracks_gpu_words_are_its_point_count_and_padded_arrays() {
+    // A user's track: the shader reads the count and the first `n` entries of each array.
+    use gpugym::envs::track::{MAX_TRACK_POINTS, Track};
+    let hexagon: Vec<[f32; 2]> = (0..6)
+        .map(|k| {
+            let a = k as f32 * std::f32::consts::TAU / 6.0;
+            [10.0 * a.cos(), 10.0 * a.sin()]
+        })
+        .collect();
+    let t = Track::new(None, 2.0, &hexagon).unwrap();
+    let words = to_words(&t).unwrap();
+    assert_eq!(words.len(), 2 + 6 * MAX_TRACK_POINTS);
+    assert_eq!((words[0].name.as_str(), words[0].bits), ("n", 6));
+    assert_eq!((words[2].name.as_str(), f32::from_bits(words[2].bits)), ("cx.0", 10.0));
+    let cy6 = &words[2 + MAX_TRACK_POINTS + 6];
+    assert_eq!((cy6.name.as_str(), cy6.bits), ("cy.6", 0), "padding");
 }

@@ -82,6 +82,17 @@ fn ppo_beats_the_pong_opponent_from_state_with_the_shipped_config() {
 }
 
 #[test]
+fn ppo_drives_a_lap_of_the_racecar_track_with_the_shipped_config() {
+    // From the rays: the greedy policy passes all 48 gates of the `train` track (the lap ends
+    // the episode); how it does on the unseen `test` track is printed, not held.
+    let (ppo, mut cfg, report) = train_shipped("ppo_racecar.toml");
+    eprintln!("racecar (train): {}", report.summary());
+    assert_eq!(report.mean_metric, Some(48.0), "{}", report.summary());
+    cfg.run.eval_set.push("track=test".into());
+    eprintln!("racecar (test track): {}", eval(&ppo, &cfg, &SimBackend::cpu(), 16).summary());
+}
+
+#[test]
 fn ppo_runs_dino_to_the_step_limit_with_the_shipped_config() {
     // The target: >= 90 % of evaluation episodes reach the 10,000-step limit.
     let (_, _, report) = train_shipped("ppo_dino.toml");

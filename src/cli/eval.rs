@@ -28,14 +28,19 @@ pub struct EvalArgs {
     /// Sample actions from the policy (as in training) instead of taking its mode.
     #[arg(long)]
     sample: bool,
+    /// Evaluate on a changed env (`track=test`, `spawn=anywhere`), after the run's own
+    /// `run.eval_set`; the observation and action spaces must stay the policy's.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let (run, cfg) = RunDir::open(&a.run)?;
+    let (run, mut cfg) = RunDir::open(&a.run)?;
     let sim = sim_backend(a.backend)?;
     let (device, _) = learner_device(Backend::Cpu, &sim)?;
     let trainer = gpugym::learn::open_trainer(&cfg, &run, &device, &sim, true)?;
     let policy = trainer.policy()?;
+    cfg.run.eval_set.extend(a.sets);
     if let Some(path) = &a.gif {
         if a.gif_episodes == 0 {
             bail!("--gif-episodes 0: expected >= 1");

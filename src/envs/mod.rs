@@ -13,7 +13,9 @@ pub mod lander;
 pub mod moon;
 pub mod pong;
 pub mod quadcopter;
+pub mod racecar;
 pub mod rocket;
+pub mod track;
 
 use crate::error::{Error, Result};
 use crate::render::Scene;
@@ -178,6 +180,7 @@ pub enum EnvKind {
     Dino,
     CartPole,
     Pong,
+    RaceCar,
 }
 
 /// One registry entry: everything a consumer of the env list needs (the CLI, the Python
@@ -270,6 +273,20 @@ pub const REGISTRY: &[EnvInfo] = &[
         test_variants: &[&[], &["serve_speed=2", "max_speed=3.5", "opponent_speed=0.5", "points_to_win=3"]],
         gray_levels: &[0, 255],
     },
+    EnvInfo {
+        name: "racecar",
+        kind: EnvKind::RaceCar,
+        summary: "a car on a closed track, steering by 5 ray casts (5 discrete, continuous or NEAT's pair)",
+        default_obs: ObsMode::State,
+        gym_id: "gpugym/RaceCar-v0",
+        // Every action form, spawn mode and built-in track; random steering meets the walls.
+        test_variants: &[
+            &[],
+            &["action_mode=continuous", "spawn=anywhere"],
+            &["action_mode=pair", "spawn=fixed17", "track=test"],
+        ],
+        gray_levels: &[0, 128, 255],
+    },
 ];
 
 pub fn info(name: &str) -> Result<&'static EnvInfo> {
@@ -307,6 +324,10 @@ macro_rules! with_env {
             }
             Ok($crate::envs::EnvKind::Pong) => {
                 type $E = $crate::envs::pong::Pong;
+                Ok($body)
+            }
+            Ok($crate::envs::EnvKind::RaceCar) => {
+                type $E = $crate::envs::racecar::RaceCar;
                 Ok($body)
             }
             Err(e) => Err::<_, $crate::Error>(e),

@@ -7,6 +7,7 @@ use crate::learn::core::device::SimBackend;
 use crate::learn::core::dist::Sampling;
 use crate::learn::core::obs::read_obs;
 use crate::learn::core::policy::Policy;
+use crate::sim::VecEnv;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::Serialize;
@@ -69,6 +70,29 @@ fn eval_config(cfg: &TrainConfig) -> Result<TrainConfig> {
     Ok(eval_cfg)
 }
 
+/// The evaluation env must offer the policy what it was trained on.
+fn same_spaces(cfg: &TrainConfig, eval: &dyn VecEnv, sim: &SimBackend) -> Result<()> {
+    let train = sim.make(&cfg.env, 1, 0)?;
+    let (t, e) = (train.spec(), eval.spec());
+    if (t.obs_dim, &t.space, t.batch.obs) != (e.obs_dim, &e.space, e.batch.obs) {
+        return Err(Error::invalid(
+            "run.eval_set",
+            format!(
+                "{:?} changes the env's spaces (observation {:?} {} floats, actions {} in training; {:?} {}, {} here); \
+                 the policy takes only what it was trained on",
+                cfg.run.eval_set,
+                t.batch.obs,
+                t.obs_dim,
+                t.space.describe(),
+                e.batch.obs,
+                e.obs_dim,
+                e.space.describe()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Run `policy` for `episodes` episodes (one per instance, on `run.eval_set`'s env): its mode,
 /// or with `sampled` samples from it as in training (CleanRL's evaluation scripts sample),
 /// seeded from the run's seed, so repeatable.
@@ -84,6 +108,7 @@ pub fn evaluate(
     }
     let eval_cfg = eval_config(cfg)?;
     let mut env = sim.make(&eval_cfg.env, episodes, (cfg.run.seed as u32) ^ 0x5EED_E7A1)?;
+    same_spaces(cfg, env.as_ref(), sim)?;
     let limit = env.max_episode_steps();
     let metric = env.metric_name();
     let mut rng = sampled.then(|| StdRng::seed_from_u64(cfg.run.seed ^ 0xE7A1_5A3D));

@@ -74,6 +74,10 @@ impl ser::Serializer for &mut Words {
     type SerializeStruct = Self;
     type SerializeStructVariant = Impossible<(), WordsError>;
 
+    /// Params with a human form (a track's name) serialise their GPU form here.
+    fn is_human_readable(&self) -> bool {
+        false
+    }
     fn serialize_bool(self, v: bool) -> Result<(), WordsError> {
         self.push(WordKind::U32, v as u32)
     }
