@@ -247,12 +247,24 @@ mod tests {
     #[test]
     fn fused_td3_and_ddpg_gradients_equal_burns_autodiff() {
         for twin in [true, false] {
-            gradients_agree(twin);
+            gradients_agree(&Device::flex().autodiff(), twin);
         }
     }
 
-    fn gradients_agree(twin: bool) {
-        let device = Device::flex().autodiff();
+    /// The wgpu learner (lavapipe in CI) runs TD3's and DDPG's update on burn's ops: their
+    /// gradients, from the same weights, are the fused CPU update's.
+    #[test]
+    fn the_wgpu_learners_td3_and_ddpg_gradients_equal_the_fused_update() {
+        if let Some(device) = crate::learn::core::device::wgpu_learner_for_tests() {
+            for twin in [true, false] {
+                gradients_agree(&device, twin);
+            }
+        }
+    }
+
+    /// burn's autodiff on `device` against the fused host update from the same weights.
+    fn gradients_agree(device: &Device, twin: bool) {
+        let device = device.clone();
         let (b, od, d) = (37, 5, 2);
         let space = ActionSpace::Box { low: vec![-2.0, 0.0], high: vec![2.0, 1.0] };
         let box_map = TanhGaussian::new(&space).unwrap();
