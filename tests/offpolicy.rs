@@ -235,7 +235,7 @@ fn an_off_policy_run_resumes_with_its_replay_buffer() {
         resumed.iterate().unwrap();
         assert_eq!(resumed.global_step(), 4000);
         // The other update path cannot take this optimiser state: an error saying which resumes.
-        if let Some((key, fused)) = path.split_once(".fused=").filter(|(k, _)| *k != "dqn") {
+        if let Some((key, fused)) = path.split_once(".fused=") {
             let other = format!("{key}.fused={}", fused != "true");
             let cfg = config(file, &[budget, starts, "run.checkpoint_every=3", small, &other]);
             let e =

@@ -62,9 +62,8 @@ pub struct DqnConfig {
     /// Adam's epsilon (PyTorch's default 1e-8, as CleanRL).
     pub adam_eps: f64,
     /// State observations on the CPU learner: each update as one host step over flat
-    /// parameters (`learn::dqn::fused`, 1.6x the updates/s of burn's ops). Off by default:
-    /// `dqn_cartpole.toml` on seed 1 ends at 409 with it (seeds 2 and 3: 500), below its
-    /// 475, where burn's ops reach 500. Pixels and the GPU learner always use burn's ops.
+    /// parameters, the batch's two halves on two cores (`learn::dqn::fused`). Pixels and the
+    /// GPU learner always use burn's ops.
     pub fused: bool,
 }
 
@@ -92,7 +91,7 @@ impl Default for DqnConfig {
             hidden: vec![120, 84],
             cnn: CnnArch::Nature,
             adam_eps: 1e-8,
-            fused: false,
+            fused: true,
         }
     }
 }

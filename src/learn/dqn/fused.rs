@@ -1,13 +1,15 @@
 //! DQN's update for a state Q-network on the CPU learner as one host step (`dqn.fused =
-//! true`; off by default, see `DqnConfig::fused`): the target network's (and with Double DQN the online
-//! network's) forward on the next observations, the TD targets, the online forward, the TD
-//! loss's gradient at the taken actions by hand, the backward and Adam over flat buffers
-//! (`learn::nets::fused`); target updates mix the flat buffers. The same loss as
+//! true`, the default): per half of the batch's rows, on two cores ([`Pair`]), the target
+//! network's (and with Double DQN the online network's) forward on the next observations,
+//! the TD targets, the online forward, the TD loss's gradient at the taken actions by hand
+//! and the backward (`learn::nets::fused`); then the halves' gradients summed and Adam over
+//! the flat buffers; target updates mix the flat buffers. The same loss as
 //! [`super::Dqn::update`]'s burn ops (a test compares the gradients), in another float order.
 
 use crate::error::Result;
 use crate::learn::config::dqn::{DqnConfig, TdLoss};
 use crate::learn::core::optim::FlatAdam;
+use crate::learn::core::pair::Pair;
 use crate::learn::dqn::QNetwork;
 use crate::learn::nets::fused::{MlpLayout, MlpScratch, read_params, write_params};
 use crate::learn::nets::on_host;
@@ -19,16 +21,29 @@ pub fn applies(q: &QNetwork) -> bool {
 }
 
 /// The online and target Q-networks as flat buffers, with the gradient buffer, Adam state
-/// and scratch.
+/// and each half batch's scratch.
 pub struct FusedQ {
     pub q: Vec<f32>,
     pub target: Vec<f32>,
     grads: Vec<f32>,
     pub adam: FlatAdam,
     layout: MlpLayout,
+    /// Acting's forward.
+    s_act: MlpScratch,
+    halves: [Half; 2],
+    pair: Pair,
+}
+
+/// One half of a batch's rows: its forward and backward scratch and its share of the
+/// gradient.
+#[derive(Default)]
+struct Half {
     s_q: MlpScratch,
     s_next: MlpScratch,
     d_out: Vec<f32>,
+    grads: Vec<f32>,
+    /// The TD loss and the taken actions' Q-values, summed over the half's rows.
+    sums: (f32, f32),
 }
 
 impl FusedQ {
@@ -41,9 +56,9 @@ impl FusedQ {
             layout: MlpLayout::of(&q.head),
             q: qp,
             target: tp,
-            s_q: MlpScratch::default(),
-            s_next: MlpScratch::default(),
-            d_out: Vec::new(),
+            s_act: MlpScratch::default(),
+            halves: Default::default(),
+            pair: Pair::new(),
         })
     }
 
@@ -54,51 +69,26 @@ impl FusedQ {
 
     /// Q-values `[n, actions]` of the online network for `n` observations.
     pub fn q_values(&mut self, obs: &[f32], n: usize) -> Vec<f32> {
-        self.layout.forward(&self.q, obs, n, &mut self.s_q);
-        self.s_q.output().to_vec()
+        self.layout.forward(&self.q, obs, n, &mut self.s_act);
+        self.s_act.output().to_vec()
     }
 
     /// The TD loss of `b` and its gradient into the gradient buffer; returns the loss and the
-    /// mean Q-value of the taken actions.
+    /// mean Q-value of the taken actions. The rows split in two halves, one per core (the
+    /// same halves and sums on a machine with one); their gradients add.
     fn loss_and_gradients(&mut self, b: &HostSample, c: &DqnConfig) -> (f32, f32) {
         let rows = b.rewards.len();
-        let k = self.layout.d_out();
-        // max_a' Q_target(s', a'), or with Double DQN Q_target(s', argmax_a' Q(s', a')).
-        self.layout.forward(&self.target, &b.next_obs, rows, &mut self.s_next);
-        let target_q = self.s_next.output().to_vec();
-        let picks: Option<Vec<usize>> = c.double_q.then(|| {
-            self.layout.forward(&self.q, &b.next_obs, rows, &mut self.s_q);
-            self.s_q.output().chunks_exact(k).map(super::argmax).collect()
-        });
-        self.layout.forward(&self.q, &b.obs, rows, &mut self.s_q);
-        let q = self.s_q.output();
-        self.d_out.clear();
-        self.d_out.resize(rows * k, 0.0);
-        let (mut loss, mut mean_q) = (0.0f32, 0.0f32);
+        let split = rows.div_ceil(2);
         let inv_b = 1.0 / rows as f32;
-        for r in 0..rows {
-            let row = &target_q[r * k..(r + 1) * k];
-            let next = match &picks {
-                Some(p) => row[p[r]],
-                None => row.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v)),
-            };
-            let y = b.rewards[r] + next * ((1.0 - b.terminated[r]) * b.discounts[r]);
-            let a = (b.actions[r] as usize).min(k - 1);
-            let old = q[r * k + a];
-            let err = old - y;
-            mean_q += old;
-            let (l, g) = match c.loss {
-                TdLoss::Mse => (err * err, 2.0 * err),
-                TdLoss::Huber => {
-                    let e = err.abs();
-                    if e < 1.0 { (0.5 * e * e, err) } else { (e - 0.5, err.signum()) }
-                }
-            };
-            loss += l;
-            self.d_out[r * k + a] = g * inv_b;
-        }
-        self.layout.backward(&self.q, &b.obs, rows, &self.d_out, &mut self.s_q, &mut self.grads);
-        (loss * inv_b, mean_q * inv_b)
+        let (layout, q, target) = (&self.layout, &self.q, &self.target);
+        let [h0, h1] = &mut self.halves;
+        self.pair.join(
+            || h0.loss_and_gradients(layout, q, target, b, 0..split, inv_b, c),
+            || h1.loss_and_gradients(layout, q, target, b, split..rows, inv_b, c),
+        );
+        self.grads.clear();
+        self.grads.extend(h0.grads.iter().zip(&h1.grads).map(|(a, b)| a + b));
+        ((h0.sums.0 + h1.sums.0) * inv_b, (h0.sums.1 + h1.sums.1) * inv_b)
     }
 
     /// One gradient step on `b`; returns the TD loss and the mean Q of the taken actions.
@@ -119,6 +109,66 @@ impl FusedQ {
     fn gradients(&mut self, b: &HostSample, c: &DqnConfig) -> ((f32, f32), Vec<f32>) {
         let out = self.loss_and_gradients(b, c);
         (out, self.grads.clone())
+    }
+}
+
+impl Half {
+    /// The TD loss's gradient over `rows` of `b` (each row weighted `inv_b`, the whole
+    /// batch's mean) into this half's gradient buffer.
+    #[allow(clippy::too_many_arguments)]
+    fn loss_and_gradients(
+        &mut self,
+        layout: &MlpLayout,
+        q_params: &[f32],
+        target: &[f32],
+        b: &HostSample,
+        rows: std::ops::Range<usize>,
+        inv_b: f32,
+        c: &DqnConfig,
+    ) {
+        let (k, od, n) = (layout.d_out(), layout.d_in(), rows.len());
+        self.grads.resize(q_params.len(), 0.0);
+        self.sums = (0.0, 0.0);
+        if n == 0 {
+            self.grads.fill(0.0);
+            return;
+        }
+        let obs = &b.obs[rows.start * od..rows.end * od];
+        let next_obs = &b.next_obs[rows.start * od..rows.end * od];
+        // max_a' Q_target(s', a'), or with Double DQN Q_target(s', argmax_a' Q(s', a')).
+        layout.forward(target, next_obs, n, &mut self.s_next);
+        let picks: Option<Vec<usize>> = c.double_q.then(|| {
+            layout.forward(q_params, next_obs, n, &mut self.s_q);
+            self.s_q.output().chunks_exact(k).map(super::argmax).collect()
+        });
+        layout.forward(q_params, obs, n, &mut self.s_q);
+        let (q, target_q) = (self.s_q.output(), self.s_next.output());
+        self.d_out.clear();
+        self.d_out.resize(n * k, 0.0);
+        let (mut loss, mut mean_q) = (0.0f32, 0.0f32);
+        for (i, r) in rows.enumerate() {
+            let row = &target_q[i * k..(i + 1) * k];
+            let next = match &picks {
+                Some(p) => row[p[i]],
+                None => row.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v)),
+            };
+            let y = b.rewards[r] + next * ((1.0 - b.terminated[r]) * b.discounts[r]);
+            let a = (b.actions[r] as usize).min(k - 1);
+            let old = q[i * k + a];
+            let err = old - y;
+            mean_q += old;
+            let (l, g) = match c.loss {
+                TdLoss::Mse => (err * err, 2.0 * err),
+                TdLoss::Huber => {
+                    let e = err.abs();
+                    if e < 1.0 { (0.5 * e * e, err) } else { (e - 0.5, err.signum()) }
+                }
+            };
+            loss += l;
+            self.d_out[i * k + a] = g * inv_b;
+        }
+        layout.backward(q_params, obs, n, &self.d_out, &mut self.s_q, &mut self.grads);
+        self.sums = (loss, mean_q);
     }
 }
 

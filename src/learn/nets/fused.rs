@@ -216,8 +216,8 @@ impl MlpLayout {
             into.resize(rows * d_in, 0.0);
             product_bt(rows, d_o, d_in, dz, &p[off..off + d_in * d_o], wt, into, gemm);
             if i > 0 {
-                act_backward(dh, &outs[i - 1], self.activation);
-                std::mem::swap(dz, dh);
+                dz.resize(rows * d_in, 0.0);
+                act_backward(dh, &outs[i - 1], self.activation, dz);
             }
         }
     }
@@ -339,7 +339,10 @@ fn product_avx2(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usiz
 }
 
 /// Four rows by sixteen columns of `out` at a time in registers, each row of `b` read once
-/// per four rows; then eight columns; the leftover rows and columns one by one.
+/// per four rows; then eight columns; the last one to seven columns (an output layer's one
+/// or two, DQN's 84 = 5 x 16 + 4) as an eight-wide block whose extra lanes are dropped; the
+/// last rows (m not a multiple of 4) one at a time the same way. Each output is one chain of
+/// multiply-adds in the order of `k`, whichever block computes it.
 #[inline(always)]
 fn product_any<const FMA: bool>(
     m: usize,
@@ -350,63 +353,53 @@ fn product_any<const FMA: bool>(
     b: &[f32],
     out: &mut [f32],
 ) {
-    const R: usize = 4;
-    let full_r = m / R * R;
-    let c16 = n / 16 * 16;
-    let c8 = c16 + (n - c16) / 8 * 8;
-    for r0 in (0..full_r).step_by(R) {
-        for j0 in (0..c16).step_by(16) {
-            block::<FMA, 16>(r0, j0, k, n, a, strides, b, out);
-        }
-        for j0 in (c16..c8).step_by(8) {
-            block::<FMA, 8>(r0, j0, k, n, a, strides, b, out);
-        }
+    let mut r0 = 0;
+    while r0 + 6 <= m {
+        rows::<FMA, 6>(r0, k, n, a, strides, b, out);
+        r0 += 6;
     }
-    let (a_rs, a_cs) = strides;
-    // What the blocks left: the last columns (an output layer's one or two) of the blocked
-    // rows, eight rows at a time (eight independent sums, not one chain of dependent adds),
-    // then every column of the last rows.
-    let one = |r: usize, j: usize| {
-        let mut acc = 0.0f32;
-        for kk in 0..k {
-            acc = madd::<FMA>(a[r * a_rs + kk * a_cs], b[kk * n + j], acc);
-        }
-        acc
-    };
-    for j in c8..n {
-        let mut r0 = 0;
-        while r0 + 8 <= full_r {
-            let mut acc = [0.0f32; 8];
-            for kk in 0..k {
-                // SAFETY: `product` checked that `a` reaches row m - 1, column k - 1 and that
-                // `b` holds k rows of n; r0 + 8 <= m, kk < k, j < n.
-                let bv = unsafe { *b.get_unchecked(kk * n + j) };
-                for (q, acc) in acc.iter_mut().enumerate() {
-                    *acc = madd::<FMA>(unsafe { *a.get_unchecked((r0 + q) * a_rs + kk * a_cs) }, bv, *acc);
-                }
-            }
-            for (q, acc) in acc.iter().enumerate() {
-                out[(r0 + q) * n + j] = *acc;
-            }
-            r0 += 8;
-        }
-        for r in r0..full_r {
-            out[r * n + j] = one(r, j);
-        }
+    if r0 + 4 <= m {
+        rows::<FMA, 4>(r0, k, n, a, strides, b, out);
+        r0 += 4;
     }
-    for r in full_r..m {
-        for j in 0..n {
-            out[r * n + j] = one(r, j);
-        }
+    for r0 in r0..m {
+        rows::<FMA, 1>(r0, k, n, a, strides, b, out);
     }
 }
 
-/// `out[r0..r0 + 4, j0..j0 + C]` in registers.
+/// Every column of `out[r0..r0 + R]`.
+#[inline(always)]
+fn rows<const FMA: bool, const R: usize>(
+    r0: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    strides: (usize, usize),
+    b: &[f32],
+    out: &mut [f32],
+) {
+    let c16 = n / 16 * 16;
+    let c8 = c16 + (n - c16) / 8 * 8;
+    for j0 in (0..c16).step_by(16) {
+        block::<FMA, R, 16>(r0, j0, 16, k, n, a, strides, b, out);
+    }
+    for j0 in (c16..c8).step_by(8) {
+        block::<FMA, R, 8>(r0, j0, 8, k, n, a, strides, b, out);
+    }
+    if c8 < n {
+        block::<FMA, R, 8>(r0, c8, n - c8, k, n, a, strides, b, out);
+    }
+}
+
+/// `out[r0..r0 + R, j0..j0 + cols]` in registers, `cols <= C`. With `cols < C` the loads of
+/// `b`'s row read on into the next row (values that only reach the dropped lanes); the last
+/// rows of `b`, where that would pass its end, go through a zero-padded copy.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn block<const FMA: bool, const C: usize>(
+fn block<const FMA: bool, const R: usize, const C: usize>(
     r0: usize,
     j0: usize,
+    cols: usize,
     k: usize,
     n: usize,
     a: &[f32],
@@ -414,30 +407,100 @@ fn block<const FMA: bool, const C: usize>(
     b: &[f32],
     out: &mut [f32],
 ) {
-    const R: usize = 4;
     let mut acc = [[0.0f32; C]; R];
-    for kk in 0..k {
-        // SAFETY: `product` checked that `a` reaches row m - 1, column k - 1 and that `b`
-        // holds k rows of n; the callers keep r0 + 4 <= m, kk < k, j0 + C <= n.
-        let br: &[f32; C] = unsafe { &*(b.as_ptr().add(kk * n + j0) as *const [f32; C]) };
+    let step = |acc: &mut [[f32; C]; R], kk: usize, br: &[f32; C]| {
         for (r, acc) in acc.iter_mut().enumerate() {
+            // SAFETY: `product` checked that `a` reaches row m - 1, column k - 1; the
+            // callers keep r0 + R <= m and kk < k.
             let av = unsafe { *a.get_unchecked((r0 + r) * a_rs + kk * a_cs) };
             for c in 0..C {
                 acc[c] = madd::<FMA>(av, br[c], acc[c]);
             }
         }
+    };
+    // Rows of `b` whose C floats from column j0 lie inside `b`.
+    let direct = if b.len() >= j0 + C { ((b.len() - j0 - C) / n + 1).min(k) } else { 0 };
+    for kk in 0..direct {
+        // SAFETY: kk * n + j0 + C <= b.len() for kk < direct (above).
+        let br: &[f32; C] = unsafe { &*(b.as_ptr().add(kk * n + j0) as *const [f32; C]) };
+        step(&mut acc, kk, br);
+    }
+    for kk in direct..k {
+        let mut br = [0.0f32; C];
+        br[..cols].copy_from_slice(&b[kk * n + j0..kk * n + j0 + cols]);
+        step(&mut acc, kk, &br);
     }
     for (r, acc) in acc.iter().enumerate() {
-        out[(r0 + r) * n + j0..(r0 + r) * n + j0 + C].copy_from_slice(acc);
+        out[(r0 + r) * n + j0..(r0 + r) * n + j0 + cols].copy_from_slice(&acc[..cols]);
     }
 }
 
-/// `t [cols, rows] = m [rows, cols]` transposed.
+/// `t [cols, rows] = m [rows, cols]` transposed: 8 x 8 tiles in AVX registers, the edges
+/// one by one.
 fn transpose_into(m: &[f32], rows: usize, cols: usize, t: &mut Vec<f32>) {
+    assert!(m.len() >= rows * cols, "transpose_into: matrix too short");
     t.resize(rows * cols, 0.0);
+    let (mut r8, mut c8) = (0, 0);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        (r8, c8) = (rows / 8 * 8, cols / 8 * 8);
+        for r0 in (0..r8).step_by(8) {
+            for c0 in (0..c8).step_by(8) {
+                // SAFETY: the CPU has AVX (checked above); r0 + 8 <= rows and c0 + 8 <= cols, so
+                // the tile's eight rows of eight lie inside `m` (asserted) and `t` (resized).
+                unsafe {
+                    transpose8_avx(m.as_ptr().add(r0 * cols + c0), cols, t.as_mut_ptr().add(c0 * rows + r0), rows)
+                };
+            }
+        }
+    }
     for r in 0..rows {
-        for c in 0..cols {
+        let from = if r < r8 { c8 } else { 0 };
+        for c in from..cols {
             t[c * rows + r] = m[r * cols + c];
+        }
+    }
+}
+
+/// The 8 x 8 tile at `src` (row stride `ss`) transposed into `dst` (row stride `ds`).
+///
+/// # Safety
+/// AVX is available; `src` and `dst` reach 8 rows of 8 floats at their strides.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn transpose8_avx(src: *const f32, ss: usize, dst: *mut f32, ds: usize) {
+    use std::arch::x86_64::*;
+    // SAFETY: the caller's contract.
+    unsafe {
+        let r: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(src.add(i * ss)));
+        let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+        let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+        let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+        let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+        let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+        let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+        let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+        let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+        let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+        let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+        let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+        let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+        let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+        let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+        let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+        let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+        let out = [
+            _mm256_permute2f128_ps::<0x20>(u0, u4),
+            _mm256_permute2f128_ps::<0x20>(u1, u5),
+            _mm256_permute2f128_ps::<0x20>(u2, u6),
+            _mm256_permute2f128_ps::<0x20>(u3, u7),
+            _mm256_permute2f128_ps::<0x31>(u0, u4),
+            _mm256_permute2f128_ps::<0x31>(u1, u5),
+            _mm256_permute2f128_ps::<0x31>(u2, u6),
+            _mm256_permute2f128_ps::<0x31>(u3, u7),
+        ];
+        for (i, v) in out.iter().enumerate() {
+            _mm256_storeu_ps(dst.add(i * ds), *v);
         }
     }
 }
@@ -469,27 +532,30 @@ fn bias_act_any<const FMA: bool>(out: &mut [f32], b: &[f32], act: Option<Activat
     }
 }
 
-/// `dh *= act'(.)` given the activation's outputs `h`: `1 - h^2` for tanh, `h > 0` for ReLU.
-fn act_backward(dh: &mut [f32], h: &[f32], act: Activation) {
+/// `dz = dh * act'(.)` given the activation's outputs `h`: `1 - h^2` for tanh, `h > 0` for
+/// ReLU. Out of place: in place, LLVM turns ReLU's select into masked stores of the zeros,
+/// which are slow on AMD's cores.
+fn act_backward(dh: &[f32], h: &[f32], act: Activation, dz: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: as in `bias_act`.
-        return unsafe { act_backward_avx2(dh, h, act) };
+        return unsafe { act_backward_avx2(dh, h, act, dz) };
     }
-    act_backward_any(dh, h, act)
+    act_backward_any(dh, h, act, dz)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn act_backward_avx2(dh: &mut [f32], h: &[f32], act: Activation) {
-    act_backward_any(dh, h, act)
+fn act_backward_avx2(dh: &[f32], h: &[f32], act: Activation, dz: &mut [f32]) {
+    act_backward_any(dh, h, act, dz)
 }
 
 #[inline(always)]
-fn act_backward_any(dh: &mut [f32], h: &[f32], act: Activation) {
+fn act_backward_any(dh: &[f32], h: &[f32], act: Activation, dz: &mut [f32]) {
+    let it = dz.iter_mut().zip(dh).zip(h);
     match act {
-        Activation::Tanh => dh.iter_mut().zip(h).for_each(|(d, h)| *d *= 1.0 - h * h),
-        Activation::Relu => dh.iter_mut().zip(h).for_each(|(d, h)| *d = if *h > 0.0 { *d } else { 0.0 }),
+        Activation::Tanh => it.for_each(|((z, d), h)| *z = d * (1.0 - h * h)),
+        Activation::Relu => it.for_each(|((z, d), h)| *z = if *h > 0.0 { *d } else { 0.0 }),
     }
 }
 
@@ -661,6 +727,21 @@ mod tests {
                         let want: f32 = (0..d_in).map(|k| x[r * d_in + k] * w[k * d_out + j]).sum();
                         assert_eq!(out[r * d_out + j], want, "{rows}x{d_in}x{d_out} {strides:?} at ({r}, {j})");
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_tiled_transpose_is_the_transpose() {
+        for (rows, cols) in [(8, 8), (120, 84), (84, 2), (2, 84), (17, 23), (64, 64), (1, 9), (9, 1), (0, 3)] {
+            let m: Vec<f32> = (0..rows * cols).map(|i| i as f32).collect();
+            let mut t = vec![f32::NAN; 3];
+            transpose_into(&m, rows, cols, &mut t);
+            assert_eq!(t.len(), rows * cols);
+            for r in 0..rows {
+                for c in 0..cols {
+                    assert_eq!(t[c * rows + r], m[r * cols + c], "{rows}x{cols} at ({r}, {c})");
                 }
             }
         }

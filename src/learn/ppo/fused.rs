@@ -8,6 +8,7 @@
 use crate::error::{Error, Result};
 use crate::learn::core::dist::ActionDist;
 use crate::learn::core::optim::{FlatOptim, Optimizer, clip_global_norm_flat};
+use crate::learn::core::pair::Pair;
 use crate::learn::nets::fused::{MlpLayout, MlpScratch, read_params, write_params};
 use crate::learn::nets::on_host;
 use crate::learn::ppo::nets::ActorCritic;
@@ -69,6 +70,8 @@ pub struct FusedActorCritic {
     s_critic: MlpScratch,
     d_out: Vec<f32>,
     d_val: Vec<f32>,
+    /// The critic's core.
+    pair: Pair,
 }
 
 impl FusedActorCritic {
@@ -96,6 +99,7 @@ impl FusedActorCritic {
             s_critic: MlpScratch::default(),
             d_out: Vec::new(),
             d_val: Vec::new(),
+            pair: Pair::new(),
         })
     }
 
@@ -116,13 +120,13 @@ impl FusedActorCritic {
     /// on the other core.
     fn loss_and_gradients(&mut self, mb: &Minibatch<'_>, c: &LossCfg) -> StepStats {
         let b = mb.adv.len();
-        let Self { params, grads, actor, critic, log_std_len, dist, s_actor, s_critic, d_out, d_val, .. } = self;
+        let Self { params, grads, actor, critic, log_std_len, dist, s_actor, s_critic, d_out, d_val, pair, .. } = self;
         let (pa, rest) = params.split_at(actor.len());
         let (pc, p_ls) = rest.split_at(critic.len());
         let (ga, rest) = grads.split_at_mut(actor.len());
         let (gc, g_ls) = rest.split_at_mut(critic.len());
         debug_assert_eq!(p_ls.len(), *log_std_len);
-        let (actor_stats, v_loss) = rayon::join(
+        let (actor_stats, v_loss) = pair.join(
             || {
                 actor.forward(pa, mb.obs, b, s_actor);
                 let stats = policy_loss_grad(dist, s_actor.output(), p_ls, mb, c, d_out, g_ls);
