@@ -270,6 +270,14 @@ fn train_config_errors_name_the_key() {
     let e = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).err().expect("refused").to_string();
     assert!(e.contains("aux_reward_coef") && e.contains("pixel"), "{e}");
     std::fs::remove_dir_all(&run.path).ok();
+    // The random shift moves pixel stacks: bounded, and refused on a state env.
+    let e = msg(&["ppo.random_shift=17"]);
+    assert!(e.contains("ppo.random_shift") && e.contains("0..=16"), "{e}");
+    let cfg = config("ppo_cartpole.toml", &["ppo.random_shift=4"]);
+    let run = RunDir::create(Some(tmp("shift-state")), &cfg).unwrap();
+    let e = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).err().expect("refused").to_string();
+    assert!(e.contains("ppo.random_shift") && e.contains("states"), "{e}");
+    std::fs::remove_dir_all(&run.path).ok();
     // A rollout that cannot fit in memory is refused before it is allocated, with its size.
     let cfg = config(
         "ppo_pixel_lander.toml",
@@ -429,6 +437,45 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
         assert_eq!(resumed.return_rms, ppo.return_rms, "{cnn}: the checkpoint keeps the reward moments");
         std::fs::remove_dir_all(&run.path).ok();
     }
+}
+
+/// `ppo.random_shift` moves the stacks the update reads and nothing else: from one seed, the
+/// first rollout (its values, hence the explained variance) is the same with and without it,
+/// and the update's losses and weights differ.
+#[test]
+fn the_random_shift_changes_the_update_and_not_the_rollout() {
+    let run_with = |pad: usize| {
+        let sets = [
+            "ppo.num_envs=2".to_string(),
+            "ppo.num_steps=8".into(),
+            "ppo.num_minibatches=2".into(),
+            "ppo.update_epochs=1".into(),
+            "ppo.total_timesteps=16".into(),
+            format!("ppo.random_shift={pad}"),
+        ];
+        let cfg = config("ppo_pixel_lander.toml", &sets.iter().map(String::as_str).collect::<Vec<_>>());
+        let mut run = RunDir::create(Some(tmp(&format!("shift-{pad}"))), &cfg).unwrap();
+        let mut ppo = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
+        train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
+        let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
+        let header: Vec<String> = csv.lines().next().unwrap().split(',').map(String::from).collect();
+        let row: Vec<f64> = csv.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+        let get = |k: &str| row[header.iter().position(|h| h == k).unwrap_or_else(|| panic!("a {k} column"))];
+        let out = (
+            get("losses/explained_variance"),
+            get("losses/policy_loss"),
+            get("losses/aux_state_loss"),
+            gpugym::learn::nets::fused::read_params(&ppo.model).unwrap().0,
+        );
+        std::fs::remove_dir_all(&run.path).ok();
+        out
+    };
+    let (ev0, pg0, st0, w0) = run_with(0);
+    let (ev4, pg4, st4, w4) = run_with(4);
+    assert!(ev0.is_finite() && ev0 == ev4, "the rollout's values: {ev0} vs {ev4}");
+    assert!(pg0.is_finite() && pg4.is_finite() && st0.is_finite() && st4.is_finite());
+    assert!(pg0 != pg4 && st0 != st4, "the update's losses: {pg0} vs {pg4}, {st0} vs {st4}");
+    assert!(w0 != w4, "the weights after the update");
 }
 
 /// The main job's network and losses train: its first 40 updates (41k decisions; the result

@@ -2,6 +2,7 @@
 //! CleanRL's `ppo.py`; the options beyond CleanRL say whose they are.
 
 use crate::error::{Error, Result};
+use crate::learn::config::dqn::MAX_SHIFT;
 use crate::learn::core::optim::Optimizer;
 use crate::learn::nets::CnnArch;
 use serde::{Deserialize, Serialize};
@@ -61,6 +62,10 @@ pub struct PpoConfig {
     /// the policy ends near-deterministic, so its greedy actions are the ones it learned
     /// rather than ones it relied on noise around.
     pub anneal_ent: bool,
+    /// Pixel policies: RAD's / DrQ's random shift (Laskin et al. 2020) of every minibatch's
+    /// stacks in the update by up to this many pixels (0: off, CleanRL). The rollout, its
+    /// old log-probabilities and values, and evaluation see the frames as they are.
+    pub random_shift: usize,
     /// Pixel policies: one CNN torso for actor and critic (CleanRL's `ppo_atari.py`, SB3's
     /// default) or, with `false`, one each (twice the CNN cost). State policies always have
     /// separate actor and critic MLPs.
@@ -132,6 +137,7 @@ impl Default for PpoConfig {
             aux_reward_coef: 0.0,
             aux_state_coef: 0.0,
             anneal_ent: false,
+            random_shift: 0,
             share_features_extractor: true,
             fused: true,
             algo: OnPolicy::Ppo,
@@ -198,6 +204,10 @@ impl PpoConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(f, format!("{v}; expected a finite value >= 0"));
             }
+        }
+        if self.random_shift > MAX_SHIFT {
+            let most = MAX_SHIFT;
+            return bad("random_shift", format!("{}; expected pixels in 0..={most}", self.random_shift));
         }
         crate::learn::config::require_widths("ppo", &self.hidden)?;
         Ok(())

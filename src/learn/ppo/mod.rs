@@ -39,6 +39,7 @@ use crate::learn::core::optim::clip_global_norm;
 use crate::learn::core::policy::Policy;
 use crate::learn::core::seed::iteration_rng;
 use crate::learn::core::stats::{RunningMeanStd, episode_charts};
+use crate::learn::offpolicy::augment;
 use crate::learn::ppo::nets::ActorCritic;
 use crate::learn::run::checkpoint::{
     Checkpoint, LearnerState, load_module, load_optimizer, module_bytes, optimizer_part,
@@ -158,6 +159,12 @@ impl Ppo {
             if coef > 0.0 && pixels.is_none() {
                 return Err(Error::invalid(key, format!("{coef}; {head}, expected 0")));
             }
+        }
+        if cfg.random_shift > 0 && pixels.is_none() {
+            return Err(Error::invalid(
+                format!("{table}.random_shift"),
+                format!("{}; it shifts pixel stacks, and the observations are states, expected 0", cfg.random_shift),
+            ));
         }
         // The rollout storage, `[num_steps, num_envs, ...]` on the host: observations (unless
         // they stay on a GPU), actions, the privileged state targets, and six floats per step
@@ -419,8 +426,14 @@ impl Ppo {
                     normalize(&mut adv);
                 }
                 let x = match &obs_all {
-                    Some(all) => all.clone().select(0, rows(chunk, &all.device())).autodiff(),
-                    None => Tensor::from_data(TensorData::new(take(&ro.obs_b, od), [chunk.len(), od]), d),
+                    Some(all) => {
+                        let x = all.clone().select(0, rows(chunk, &all.device()));
+                        augment::random_shift(x, c.random_shift, rng).autodiff()
+                    }
+                    None => {
+                        let x = Tensor::from_data(TensorData::new(take(&ro.obs_b, od), [chunk.len(), od]), d);
+                        augment::random_shift(x, c.random_shift, rng)
+                    }
                 };
                 let (act, logp, ret, val) =
                     (take(&ro.act_b, ad), take(&ro.logp_b, 1), take(tg.ret, 1), take(&ro.val_b, 1));
