@@ -338,11 +338,11 @@ fn product_avx2(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usiz
     product_any::<true>(m, k, n, a, a_strides, b, out)
 }
 
-/// Four rows by sixteen columns of `out` at a time in registers, each row of `b` read once
-/// per four rows; then eight columns; the last one to seven columns (an output layer's one
+/// Six rows by sixteen columns of `out` at a time in registers, each row of `b` read once
+/// per six rows; then eight columns; the last one to seven columns (an output layer's one
 /// or two, DQN's 84 = 5 x 16 + 4) as an eight-wide block whose extra lanes are dropped; the
-/// last rows (m not a multiple of 4) one at a time the same way. Each output is one chain of
-/// multiply-adds in the order of `k`, whichever block computes it.
+/// rows left over, four at once if there are four, then one at a time the same way. Each
+/// output is one chain of multiply-adds in the order of `k`, whichever block computes it.
 #[inline(always)]
 fn product_any<const FMA: bool>(
     m: usize,
