@@ -4,6 +4,7 @@
 //! step saves, so `rayon::join` there is slower than one core. The helper spins for a while
 //! after each job, then parks; a job that finds it parked unparks it.
 
+use std::any::Any;
 use std::cell::UnsafeCell;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -19,16 +20,20 @@ const STOP: u8 = 3;
 const SPIN: Duration = Duration::from_micros(500);
 
 type Job = *mut (dyn FnMut() + Send);
+type Payload = Box<dyn Any + Send>;
 
 struct Shared {
     state: AtomicU8,
     parked: AtomicBool,
-    panicked: AtomicBool,
     job: UnsafeCell<Option<Job>>,
+    /// The payload of a panic in the helper's half, handed to the owner as it is (the
+    /// helper never drops it: a payload whose `Drop` panics cannot stop it reaching DONE).
+    panic: UnsafeCell<Option<Payload>>,
 }
 
-// SAFETY: `job` is written by the owner only while the state is IDLE and read by the helper
-// only while it is WORK; the state's release/acquire orders those accesses.
+// SAFETY: `job` and `panic` are written and taken by the owner only while the state is IDLE
+// or DONE, and by the helper (it takes `job`, writes `panic`) only while it is WORK; the
+// state's release/acquire orders those accesses.
 unsafe impl Sync for Shared {}
 unsafe impl Send for Shared {}
 
@@ -50,8 +55,8 @@ impl Pair {
         let shared = Arc::new(Shared {
             state: AtomicU8::new(IDLE),
             parked: AtomicBool::new(false),
-            panicked: AtomicBool::new(false),
             job: UnsafeCell::new(None),
+            panic: UnsafeCell::new(None),
         });
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let thread = (cores > 1)
@@ -63,8 +68,9 @@ impl Pair {
         Self { shared, thread }
     }
 
-    /// Runs `a` here and `b` on the helper and returns both results when both are done; a
-    /// panic in `b` is raised here.
+    /// Runs `a` here and `b` on the helper and returns both results when both are done. A
+    /// panic in either half is raised here, with its own payload, once both have stopped
+    /// (`a`'s where both panicked); the pair stays usable.
     pub fn join<RA, RB: Send, A: FnOnce() -> RA, B: FnOnce() -> RB + Send>(&mut self, a: A, b: B) -> (RA, RB) {
         let Some(thread) = &self.thread else {
             let ra = a();
@@ -99,15 +105,23 @@ impl Pair {
                 std::hint::spin_loop();
             }
         }
+        // SAFETY: the state is DONE: the helper wrote `panic` before it and reads nothing now.
+        let helper_panic = unsafe { (*self.shared.panic.get()).take() };
         self.shared.state.store(IDLE, Ordering::Release);
-        let ra = match ran {
-            Ok(ra) => ra,
-            Err(e) => std::panic::resume_unwind(e),
-        };
-        if self.shared.panicked.swap(false, Ordering::AcqRel) {
-            panic!("the pair's helper thread panicked in its half of the step");
+        match (ran, helper_panic) {
+            (Ok(ra), None) => (ra, rb.expect("the helper ran its half")),
+            (Ok(_), Some(p)) => std::panic::resume_unwind(p),
+            (Err(e), other) => {
+                // Both halves panicked: `a`'s is raised; the helper's payload is dropped here,
+                // and a panic in its `Drop` is caught and its own payload forgotten.
+                if let Some(p) = other
+                    && let Err(q) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(p)))
+                {
+                    std::mem::forget(q);
+                }
+                std::panic::resume_unwind(e)
+            }
         }
-        (ra, rb.expect("the helper ran its half"))
     }
 }
 
@@ -152,8 +166,9 @@ fn helper(s: &Shared) {
         if let Some(job) = job {
             // SAFETY: see `Pair::join`: the closure lives until DONE is stored.
             let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| unsafe { (*job)() }));
-            if ran.is_err() {
-                s.panicked.store(true, Ordering::Release);
+            if let Err(p) = ran {
+                // SAFETY: the state is WORK: the owner does not touch `panic` until DONE.
+                unsafe { *s.panic.get() = Some(p) };
             }
         }
         s.state.store(DONE, Ordering::Release);
@@ -189,13 +204,41 @@ mod tests {
         }
     }
 
+    /// The message of a caught panic.
+    fn message(p: &Payload) -> &str {
+        p.downcast_ref::<&str>().copied().or(p.downcast_ref::<String>().map(|s| s.as_str())).unwrap_or("?")
+    }
+
+    /// Catches a join's panic, then checks that the next join succeeds with both halves.
+    fn caught(pair: &mut Pair, a: impl FnOnce() + Send, b: impl FnOnce() + Send) -> String {
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pair.join(a, b)));
+        let msg = message(&r.expect_err("the join panics")).to_string();
+        let (mut x, mut y) = (false, false);
+        pair.join(|| x = true, || y = true);
+        assert!(x && y, "the next join runs both halves");
+        msg
+    }
+
     #[test]
-    fn a_panic_in_the_helpers_half_reaches_the_caller_and_the_pair_goes_on() {
+    fn a_panic_in_either_half_reaches_the_caller_with_its_payload_and_the_pair_goes_on() {
         let mut pair = Pair::new();
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pair.join(|| (), || panic!("half"))));
-        assert!(r.is_err());
-        let mut hit = false;
-        pair.join(|| (), || hit = true);
-        assert!(hit);
+        assert_eq!(caught(&mut pair, || (), || panic!("helper's half")), "helper's half");
+        assert_eq!(caught(&mut pair, || panic!("caller's half"), || ()), "caller's half");
+        // Both: the caller's payload; the helper's is not left to fail the next join.
+        assert_eq!(caught(&mut pair, || panic!("caller's half"), || panic!("helper's half")), "caller's half");
+        assert_eq!(caught(&mut pair, || (), || panic!("{}", 7)), "7");
+    }
+
+    #[test]
+    fn a_helper_payload_whose_drop_panics_still_lets_the_join_return() {
+        struct Loud;
+        impl Drop for Loud {
+            fn drop(&mut self) {
+                panic!("payload drop");
+            }
+        }
+        let mut pair = Pair::new();
+        let msg = caught(&mut pair, || panic!("caller's half"), || std::panic::panic_any(Loud));
+        assert_eq!(msg, "caller's half");
     }
 }
