@@ -75,7 +75,7 @@ fn ppo_mlp(c: &mut Criterion) {
             fused.step(&mb, &loss, 1e-6)
         })
     });
-    let layout = MlpLayout::of(&model.actor);
+    let layout = MlpLayout::of(&model.actor).expect("the actor has biases");
     let (flat, _) = read_params(&model.actor).expect("actor");
     let mut s = MlpScratch::default();
     let mut grads = vec![0.0; flat.len()];

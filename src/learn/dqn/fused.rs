@@ -53,7 +53,7 @@ impl FusedQ {
         Ok(Self {
             grads: vec![0.0; qp.len()],
             adam: FlatAdam::new(qp.len(), epsilon),
-            layout: MlpLayout::of(&q.head),
+            layout: MlpLayout::of(&q.head)?,
             q: qp,
             target: tp,
             s_act: MlpScratch::default(),

@@ -4,9 +4,9 @@
 //! parameters live in one flat buffer, in the order burn's visitor walks them; an MLP over
 //! that buffer runs forward (keeping its activations), backward into a gradient buffer of
 //! the same layout, through register-blocked products (a wide layer's through the `gemm`
-//! crate) and vectorised loops, with scratch reused across minibatches. [`read_params`] / [`write_params`] move the buffer from
-//! and back into the burn module, which stays the model everything else (checkpoints,
-//! evaluation, the GPU learner) reads.
+//! crate) and vectorised loops, with scratch reused across minibatches. [`read_params`] /
+//! [`write_params`] move the buffer from and back into the burn module, which stays the
+//! model everything else (checkpoints, evaluation, the GPU learner) reads.
 
 use super::{Activation, Mlp};
 use crate::error::Result;
@@ -111,19 +111,22 @@ impl MlpScratch {
 }
 
 impl MlpLayout {
-    pub fn of(mlp: &Mlp) -> Self {
+    /// The layout of `mlp`; every layer must have a bias (the flat layout has no place for a
+    /// missing one: the next layer's weights would be read as it).
+    pub fn of(mlp: &Mlp) -> Result<Self> {
         let mut at = 0;
-        let layers = mlp
-            .layers
-            .iter()
-            .map(|l| {
-                let [d_in, d_out] = l.weight.val().dims();
-                let off = at;
-                at += d_in * d_out + if l.bias.is_some() { d_out } else { 0 };
-                (off, d_in, d_out)
-            })
-            .collect();
-        Self { layers, activation: mlp.activation, threads: 1 }
+        let mut layers = Vec::with_capacity(mlp.layers.len());
+        for (i, l) in mlp.layers.iter().enumerate() {
+            let [d_in, d_out] = l.weight.val().dims();
+            if l.bias.is_none() {
+                return Err(crate::error::Error::Learner(format!(
+                    "the fused update needs a bias on every layer; layer {i} ({d_in} x {d_out}) has none"
+                )));
+            }
+            layers.push((at, d_in, d_out));
+            at += d_in * d_out + d_out;
+        }
+        Ok(Self { layers, activation: mlp.activation, threads: 1 })
     }
 
     /// This layout with its wide layers' products (those [`gemm_for`] hands to the packing
@@ -326,16 +329,20 @@ fn product(
     }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: as in `bias_act`.
+        // SAFETY: the CPU has the features (checked); the operands' bounds are asserted above.
         return unsafe { product_avx2(m, k, n, a, a_strides, b, out) };
     }
-    product_any::<false>(m, k, n, a, a_strides, b, out)
+    // SAFETY: the operands' bounds are asserted above.
+    unsafe { product_any::<false>(m, k, n, a, a_strides, b, out) }
 }
 
+/// # Safety
+/// The CPU has AVX2 and FMA; the operands are as [`product_any`] requires.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn product_avx2(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usize), b: &[f32], out: &mut [f32]) {
-    product_any::<true>(m, k, n, a, a_strides, b, out)
+unsafe fn product_avx2(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usize), b: &[f32], out: &mut [f32]) {
+    // SAFETY: the caller's contract.
+    unsafe { product_any::<true>(m, k, n, a, a_strides, b, out) }
 }
 
 /// Six rows by sixteen columns of `out` at a time in registers, each row of `b` read once
@@ -343,8 +350,12 @@ fn product_avx2(m: usize, k: usize, n: usize, a: &[f32], a_strides: (usize, usiz
 /// or two, DQN's 84 = 5 x 16 + 4) as an eight-wide block whose extra lanes are dropped; the
 /// rows left over, four at once if there are four, then one at a time the same way. Each
 /// output is one chain of multiply-adds in the order of `k`, whichever block computes it.
+///
+/// # Safety
+/// `a` reaches element `(m - 1, k - 1)` by its `strides` (it is read unchecked), `b` holds
+/// `[k, n]` and `out` `[m, n]` row-major (as [`product`] asserts).
 #[inline(always)]
-fn product_any<const FMA: bool>(
+unsafe fn product_any<const FMA: bool>(
     m: usize,
     k: usize,
     n: usize,
@@ -354,22 +365,26 @@ fn product_any<const FMA: bool>(
     out: &mut [f32],
 ) {
     let mut r0 = 0;
+    // SAFETY (each call): r0 + R <= m, and the caller's contract covers rows 0..m.
     while r0 + 6 <= m {
-        rows::<FMA, 6>(r0, k, n, a, strides, b, out);
+        unsafe { rows::<FMA, 6>(r0, k, n, a, strides, b, out) };
         r0 += 6;
     }
     if r0 + 4 <= m {
-        rows::<FMA, 4>(r0, k, n, a, strides, b, out);
+        unsafe { rows::<FMA, 4>(r0, k, n, a, strides, b, out) };
         r0 += 4;
     }
     for r0 in r0..m {
-        rows::<FMA, 1>(r0, k, n, a, strides, b, out);
+        unsafe { rows::<FMA, 1>(r0, k, n, a, strides, b, out) };
     }
 }
 
 /// Every column of `out[r0..r0 + R]`.
+///
+/// # Safety
+/// As [`product_any`], and `r0 + R <= m`: `a` reaches row `r0 + R - 1`, column `k - 1`.
 #[inline(always)]
-fn rows<const FMA: bool, const R: usize>(
+unsafe fn rows<const FMA: bool, const R: usize>(
     r0: usize,
     k: usize,
     n: usize,
@@ -380,23 +395,27 @@ fn rows<const FMA: bool, const R: usize>(
 ) {
     let c16 = n / 16 * 16;
     let c8 = c16 + (n - c16) / 8 * 8;
+    // SAFETY (each call): the caller's contract; the blocks' columns lie inside 0..n.
     for j0 in (0..c16).step_by(16) {
-        block::<FMA, R, 16>(r0, j0, 16, k, n, a, strides, b, out);
+        unsafe { block::<FMA, R, 16>(r0, j0, 16, k, n, a, strides, b, out) };
     }
     for j0 in (c16..c8).step_by(8) {
-        block::<FMA, R, 8>(r0, j0, 8, k, n, a, strides, b, out);
+        unsafe { block::<FMA, R, 8>(r0, j0, 8, k, n, a, strides, b, out) };
     }
     if c8 < n {
-        block::<FMA, R, 8>(r0, c8, n - c8, k, n, a, strides, b, out);
+        unsafe { block::<FMA, R, 8>(r0, c8, n - c8, k, n, a, strides, b, out) };
     }
 }
 
 /// `out[r0..r0 + R, j0..j0 + cols]` in registers, `cols <= C`. With `cols < C` the loads of
 /// `b`'s row read on into the next row (values that only reach the dropped lanes); the last
 /// rows of `b`, where that would pass its end, go through a zero-padded copy.
+///
+/// # Safety
+/// As [`rows`]: `a` reaches row `r0 + R - 1`, column `k - 1` by its strides (read unchecked).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn block<const FMA: bool, const R: usize, const C: usize>(
+unsafe fn block<const FMA: bool, const R: usize, const C: usize>(
     r0: usize,
     j0: usize,
     cols: usize,
@@ -410,8 +429,8 @@ fn block<const FMA: bool, const R: usize, const C: usize>(
     let mut acc = [[0.0f32; C]; R];
     let step = |acc: &mut [[f32; C]; R], kk: usize, br: &[f32; C]| {
         for (r, acc) in acc.iter_mut().enumerate() {
-            // SAFETY: `product` checked that `a` reaches row m - 1, column k - 1; the
-            // callers keep r0 + R <= m and kk < k.
+            // SAFETY: the function's contract: `a` reaches row r0 + R - 1, column k - 1,
+            // and kk < k.
             let av = unsafe { *a.get_unchecked((r0 + r) * a_rs + kk * a_cs) };
             for c in 0..C {
                 acc[c] = madd::<FMA>(av, br[c], acc[c]);
@@ -631,7 +650,8 @@ mod tests {
     }
 
     /// Forward and backward over the flat buffer give burn's outputs and burn's autodiff
-    /// gradients (the parameters' and the input's), for both activations and a wide layer, with nonzero biases and an odd row count.
+    /// gradients (the parameters' and the input's), for both activations and a wide layer,
+    /// with nonzero biases and an odd row count.
     #[test]
     fn the_flat_mlp_equals_burns_forward_and_autodiff() {
         let device = Device::flex().autodiff();
@@ -660,7 +680,7 @@ mod tests {
             let want_y = y.into_data().try_to_vec::<f32>().unwrap();
             let want_g = read_grads(&mlp, &grads);
 
-            let layout = MlpLayout::of(&mlp);
+            let layout = MlpLayout::of(&mlp).unwrap();
             assert_eq!(layout.len(), flat.len());
             let mut s = MlpScratch::default();
             layout.forward(&flat, &x, rows, &mut s);
@@ -759,5 +779,15 @@ mod tests {
         assert_eq!(read_params(&mlp).unwrap().0, moved);
         assert_eq!(mlp.layers.iter().map(|l| l.weight.id).collect::<Vec<_>>(), ids, "ids kept");
         assert!(mlp.layers[0].weight.val().is_require_grad(), "still trainable");
+    }
+
+    #[test]
+    fn a_layer_without_a_bias_is_refused() {
+        let device = Device::flex();
+        let mut mlp = Mlp::relu(5, &[8], 3, &device);
+        assert!(MlpLayout::of(&mlp).is_ok());
+        mlp.layers[1].bias = None;
+        let e = MlpLayout::of(&mlp).unwrap_err().to_string();
+        assert!(e.contains("layer 1") && e.contains("bias"), "{e}");
     }
 }

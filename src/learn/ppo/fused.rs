@@ -78,7 +78,7 @@ impl FusedActorCritic {
     /// The flat copy of `model` with a fresh `optimizer`.
     pub fn new(model: &ActorCritic, dist: ActionDist, optimizer: Optimizer) -> Result<Self> {
         let (params, _) = read_params(model)?;
-        let (actor, critic) = (MlpLayout::of(&model.actor), MlpLayout::of(&model.critic));
+        let (actor, critic) = (MlpLayout::of(&model.actor)?, MlpLayout::of(&model.critic)?);
         let log_std_len = params.len() - actor.len() - critic.len();
         if log_std_len != if dist.has_log_std() { dist.action_dim() } else { 0 } {
             return Err(Error::Learner(format!(

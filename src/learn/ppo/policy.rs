@@ -49,8 +49,8 @@ impl Infer {
         let (params, _) = read_params(model)?;
         Ok(Infer::Flat(Box::new(FlatActorCritic {
             params,
-            actor: MlpLayout::of(&model.actor),
-            critic: MlpLayout::of(&model.critic),
+            actor: MlpLayout::of(&model.actor)?,
+            critic: MlpLayout::of(&model.critic)?,
         })))
     }
 

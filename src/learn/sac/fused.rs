@@ -89,7 +89,7 @@ impl FusedSac {
         let (q, _) = read_params(critics)?;
         let (t, _) = read_params(target)?;
         let (la, _) = read_params(log_alpha)?;
-        let q_l = MlpLayout::of(&critics.qf1.mlp);
+        let q_l = MlpLayout::of(&critics.qf1.mlp)?;
         assert_eq!(2 * q_l.len(), q.len(), "the critics are two MLPs of one layout");
         Ok(Self {
             actor_adam: FlatAdam::new(a.len(), epsilon),
@@ -97,7 +97,7 @@ impl FusedSac {
             alpha_adam: FlatAdam::new(1, epsilon),
             g_actor: vec![0.0; a.len()],
             g_q: vec![0.0; q.len()],
-            actor_l: MlpLayout::of(&actor.mlp).threads(2),
+            actor_l: MlpLayout::of(&actor.mlp)?.threads(2),
             q_l,
             tg: tg.clone(),
             actor: a,

@@ -70,7 +70,7 @@ impl FusedTd3 {
         let (q, _) = read_params(critics)?;
         let (ta, _) = read_params(target_actor)?;
         let (t, _) = read_params(target)?;
-        let q_l = MlpLayout::of(&critics.qf1.mlp);
+        let q_l = MlpLayout::of(&critics.qf1.mlp)?;
         let n = 1 + critics.qf2.is_some() as usize;
         assert_eq!(n * q_l.len(), q.len(), "the critics are MLPs of one layout");
         Ok(Self {
@@ -78,7 +78,7 @@ impl FusedTd3 {
             q_adam: FlatAdam::new(q.len(), epsilon),
             g_actor: vec![0.0; a.len()],
             g_q: vec![0.0; q.len()],
-            actor_l: MlpLayout::of(&actor.mlp).threads(2),
+            actor_l: MlpLayout::of(&actor.mlp)?.threads(2),
             q_l,
             s_q: vec![MlpScratch::default(); n],
             s_t: vec![MlpScratch::default(); n],
