@@ -85,9 +85,12 @@ fn ray_hit(ox: f32, oy: f32, ux: f32, uy: f32, a: vec2<f32>, b: vec2<f32>) -> f3
     }
     let wx = a.x - ox;
     let wy = a.y - oy;
+    // The ray's line meets the segment by its end points' sides (as racecar.rs, which says why).
+    let side_a = cross2(ux, uy, wx, wy);
+    let side_b = cross2(ux, uy, b.x - ox, b.y - oy);
     let t = cross2(wx, wy, ex, ey) / den;
-    let s = cross2(wx, wy, ux, uy) / den;
-    return select(FAR, t, t >= 0.0 && s >= 0.0 && s <= 1.0);
+    let meets = (side_a <= 0.0 && side_b >= 0.0) || (side_a >= 0.0 && side_b <= 0.0);
+    return select(FAR, t, t >= 0.0 && meets);
 }
 
 fn crosses_gate(p: vec2<f32>, q: vec2<f32>, l: vec2<f32>, r: vec2<f32>) -> bool {

@@ -156,8 +156,14 @@ impl Env for Pong {
                 ),
             ));
         }
-        if !(p.spin.is_finite() && p.spin >= 0.0) {
-            return Err(Error::invalid("spin", format!("{}; expected a finite value >= 0", p.spin)));
+        // The fastest vertical speed a hit gives, `spin * max_speed`, must fit one wall
+        // reflection inside the court, or the ball leaves it (and its observation bounds).
+        let spin_max = (COURT - 2.0 * p.ball_half) / p.max_speed;
+        if !(p.spin.is_finite() && p.spin >= 0.0 && p.spin <= spin_max) {
+            return Err(Error::invalid(
+                "spin",
+                format!("{}; expected a finite value in [0, (court - 2 ball_half) / max_speed = {spin_max}]", p.spin),
+            ));
         }
         if p.points_to_win == 0 {
             return Err(Error::invalid("points_to_win", "0; expected >= 1"));
@@ -351,6 +357,12 @@ mod tests {
         assert!(err(|p| p.paddle_half = 40.0).contains("paddle_half"));
         assert!(err(|p| p.points_to_win = 0).contains("points_to_win"));
         assert!(err(|p| p.spin = f32::NAN).contains("spin"));
+        // Above the cap one wall reflection cannot keep the fastest ball inside the court.
+        let mut p = PongParams::default();
+        p.spin = (COURT - 2.0 * p.ball_half) / p.max_speed;
+        Pong::validate(&p).unwrap();
+        p.spin *= 1.01;
+        assert!(Pong::validate(&p).unwrap_err().to_string().contains("(court - 2 ball_half) / max_speed"));
         Pong::validate(&PongParams::default()).unwrap();
     }
 }

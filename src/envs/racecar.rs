@@ -23,7 +23,8 @@
 //! * Wall: the car's centre within `car_radius` of the road's edge: `wall_reward`,
 //!   terminated. Rewards of one step add; a step with neither earns `step_reward`.
 //! * Start, `spawn`: `start` at gate 0; `fixed17` at one of 17 gates spread evenly (uniform);
-//!   `anywhere` at a uniform point of the centre line. Heading along the centre line.
+//!   `anywhere` at a uniform point of a uniformly drawn segment of the centre line (each gate
+//!   the same share of starts, docs/ENVS.md). Heading along the centre line.
 //!   Truncated: `max_episode_steps`.
 //! * Observation (`len(ray_angles)` + 2): for each ray (angle relative to the heading, positive
 //!   to the right) the distance to the first edge it meets, `/ ray_range`, or -1 beyond
@@ -177,6 +178,10 @@ fn dist2_to_segment(px: f32, py: f32, a: [f32; 2], b: [f32; 2]) -> f32 {
 }
 
 /// Distance along the unit ray `(ox, oy) + t (ux, uy)` to the segment `a-b`, or infinity.
+/// Whether the ray's line meets the segment is decided by the sides its two end points lie
+/// on, not by the segment parameter `s` in [0, 1]: two edge segments share their joint
+/// point, and with it that point's side, so a ray through a joint meets one of them
+/// (rounded, `s` could fall just outside [0, 1] on both).
 #[inline(always)]
 fn ray_hit(ox: f32, oy: f32, ux: f32, uy: f32, a: [f32; 2], b: [f32; 2]) -> f32 {
     let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
@@ -185,9 +190,29 @@ fn ray_hit(ox: f32, oy: f32, ux: f32, uy: f32, a: [f32; 2], b: [f32; 2]) -> f32 
         return f32::INFINITY;
     }
     let (wx, wy) = (a[0] - ox, a[1] - oy);
+    let side_a = cross(ux, uy, wx, wy);
+    let side_b = cross(ux, uy, b[0] - ox, b[1] - oy);
     let t = cross(wx, wy, ex, ey) / den;
-    let s = cross(wx, wy, ux, uy) / den;
-    if t >= 0.0 && (0.0..=1.0).contains(&s) { t } else { f32::INFINITY }
+    let meets = (side_a <= 0.0 && side_b >= 0.0) || (side_a >= 0.0 && side_b <= 0.0);
+    if t >= 0.0 && meets { t } else { f32::INFINITY }
+}
+
+/// The smallest distance between two consecutive gates (segments that do not meet, so the
+/// least of their end points' distances to the other), and the first gate of that pair.
+fn gate_gap(t: &Track) -> (f32, usize) {
+    let n = t.len();
+    let mut best = (f32::INFINITY, 0);
+    for g in 0..n {
+        let (l0, r0, l1, r1) = (t.left[g], t.right[g], t.left[(g + 1) % n], t.right[(g + 1) % n]);
+        let d2 = dist2_to_segment(l0[0], l0[1], l1, r1)
+            .min(dist2_to_segment(r0[0], r0[1], l1, r1))
+            .min(dist2_to_segment(l1[0], l1[1], l0, r0))
+            .min(dist2_to_segment(r1[0], r1[1], l0, r0));
+        if d2.sqrt() < best.0 {
+            best = (d2.sqrt(), g);
+        }
+    }
+    best
 }
 
 /// Does the move `p -> q` cross gate `g` (left to right edge point) forwards? Division-free,
@@ -308,8 +333,31 @@ impl Env for RaceCar {
         if let Some(a) = rays.iter().find(|a| !(a.is_finite() && (-180.0..=180.0).contains(*a))) {
             return Err(Error::invalid("ray_angles", format!("{a}; expected angles in [-180, 180] degrees")));
         }
-        if p.laps == 0 {
-            return Err(Error::invalid("laps", "0; expected >= 1"));
+        // The gates passed are counted in a u32 (both backends).
+        if p.laps == 0 || p.laps.checked_mul(p.track.len() as u32).is_none() {
+            return Err(Error::invalid(
+                "laps",
+                format!(
+                    "{}; expected 1 to {} (laps times the track's {} gates must fit a u32)",
+                    p.laps,
+                    u32::MAX / p.track.len() as u32,
+                    p.track.len()
+                ),
+            ));
+        }
+        // A step tests only the next gate, so it must not be able to cross two: consecutive
+        // gates must lie farther apart than the car moves in a step.
+        let (gap, g) = gate_gap(&p.track);
+        if p.max_speed >= gap {
+            return Err(Error::invalid(
+                "max_speed",
+                format!(
+                    "{}; expected < {gap}, the gap between the track's gates {g} and {} (a faster car \
+                     could cross both in one step)",
+                    p.max_speed,
+                    (g + 1) % p.track.len()
+                ),
+            ));
         }
         if p.spawn == Spawn::Fixed17 && p.track.len() < 17 {
             return Err(Error::invalid(
@@ -530,6 +578,30 @@ mod tests {
         assert_eq!(turned, [-3.0, -3.0, -3.0]);
     }
 
+    /// A ray aimed at the joint of two edge segments, whose far points lie on either side of
+    /// it, meets one of them: 200,000 random joints, none missed (deciding by the segment
+    /// parameter `s` in [0, 1] missed about 1 % of them).
+    #[test]
+    fn a_ray_through_a_joint_of_two_edges_meets_one() {
+        let mut rng = Rng::new(7, 0);
+        let mut misses = 0;
+        for _ in 0..200_000 {
+            let j = [rng.range(-500.0, 500.0), rng.range(-500.0, 500.0)];
+            let a = [j[0] + rng.range(-30.0, 30.0), j[1] + rng.range(-30.0, 30.0)];
+            let c = [j[0] + rng.range(-30.0, 30.0), j[1] + rng.range(-30.0, 30.0)];
+            let (angle, d) = (rng.range(0.0, std::f32::consts::TAU), rng.range(1.0, 35.0));
+            let o = [j[0] - d * angle.cos(), j[1] - d * angle.sin()];
+            let l = crate::math::length(j[0] - o[0], j[1] - o[1]);
+            let (ux, uy) = ((j[0] - o[0]) / l, (j[1] - o[1]) / l);
+            let sides = cross(ux, uy, a[0] - o[0], a[1] - o[1]) * cross(ux, uy, c[0] - o[0], c[1] - o[1]);
+            if sides < 0.0 && ray_hit(o[0], o[1], ux, uy, a, j).min(ray_hit(o[0], o[1], ux, uy, j, c)) == f32::INFINITY
+            {
+                misses += 1;
+            }
+        }
+        assert_eq!(misses, 0);
+    }
+
     #[test]
     fn spawns_start_on_the_centre_line() {
         let mut p = RaceCarParams::default();
@@ -561,6 +633,19 @@ mod tests {
         assert!(err(|p| p.ray_range = 0.0).contains("ray_range"));
         assert!(err(|p| p.car_radius = 20.0).contains("car_radius"));
         assert!(err(|p| p.laps = 0).contains("laps"));
+        assert!(err(|p| p.laps = u32::MAX / 40).contains("laps times the track's 48 gates"));
+        // A circle of 100 points 1.26 apart: a car at max_speed 2 could cross two gates a step.
+        let circle = |p: &mut RaceCarParams| {
+            let pts: Vec<[f32; 2]> = (0..100)
+                .map(|k| {
+                    let a = k as f32 * std::f32::consts::TAU / 100.0;
+                    [20.0 * a.cos(), 20.0 * a.sin()]
+                })
+                .collect();
+            p.track = Track::new(None, 30.0, &pts).unwrap();
+        };
+        let e = err(circle);
+        assert!(e.contains("max_speed") && e.contains("the gap between the track's gates"), "{e}");
         assert!(
             err(|p| {
                 let hexagon: Vec<[f32; 2]> = (0..6)
