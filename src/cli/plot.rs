@@ -146,6 +146,7 @@ impl Names {
             .filter(|k| flat.iter().any(|m| m.get(*k) != flat[0].get(*k)))
             .filter(|k| flat.iter().all(|m| m.contains_key(*k)))
             .collect();
+        let differing = telling_keys(&flat, differing);
         let short = |k: &str| -> String {
             let last = k.rsplit('.').next().unwrap_or(k);
             let clash = differing.iter().filter(|d| d.rsplit('.').next() == Some(last)).count() > 1;
@@ -163,7 +164,8 @@ impl Names {
                     parts.push(r.algo.clone());
                 }
                 parts.extend(differing.iter().map(|k| format!("{}={}", short(k), m[*k])));
-                if parts.is_empty() { format!("{} {}", r.env, r.algo) } else { parts.join(" ") }
+                let label = if parts.is_empty() { format!("{} {}", r.env, r.algo) } else { parts.join(" ") };
+                clip(&label, MAX_LABEL)
             })
             .collect();
         let mut common = String::new();
@@ -175,6 +177,47 @@ impl Names {
         }
         Ok(Names { common, labels })
     }
+}
+
+/// Most characters of a legend entry: the widest fits inside the chart's frame.
+const MAX_LABEL: usize = 48;
+/// Most config keys a legend entry names.
+const MAX_KEYS: usize = 3;
+
+/// Of the keys whose values differ between the groups, the few that tell them apart: each
+/// next key the one that separates the most pairs of groups not yet told apart (the first
+/// in order where they tie), until every pair is, or `MAX_KEYS` are chosen.
+fn telling_keys<'a>(flat: &[BTreeMap<String, String>], mut left: Vec<&'a String>) -> Vec<&'a String> {
+    let n = flat.len();
+    let mut apart = vec![vec![false; n]; n];
+    let mut chosen = Vec::new();
+    while chosen.len() < MAX_KEYS {
+        let gain = |k: &String| {
+            (0..n)
+                .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+                .filter(|&(i, j)| !apart[i][j] && flat[i][k] != flat[j][k])
+                .count()
+        };
+        let Some((best, g)) = left.iter().enumerate().map(|(i, k)| (i, gain(k))).rev().max_by_key(|&(_, g)| g) else {
+            break;
+        };
+        if g == 0 {
+            break;
+        }
+        let k = left.remove(best);
+        for i in 0..n {
+            for j in i + 1..n {
+                apart[i][j] |= flat[i][k] != flat[j][k];
+            }
+        }
+        chosen.push(k);
+    }
+    chosen
+}
+
+/// `s` cut to `max` characters, the cut marked with an ellipsis.
+fn clip(s: &str, max: usize) -> String {
+    if s.chars().count() <= max { s.to_string() } else { format!("{}…", s.chars().take(max - 1).collect::<String>()) }
 }
 
 fn flatten(prefix: &str, v: &toml::Value, out: &mut BTreeMap<String, String>) {
@@ -232,4 +275,42 @@ fn mean_band(runs: Vec<&[(f64, f64)]>) -> Vec<(f64, f64, f64, f64)> {
             (x, min, max, ys.iter().sum::<f64>() / ys.len() as f64)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(group: &str) -> Run {
+        Run { group: group.to_string(), env: "moon".into(), algo: "PPO".into(), points: Vec::new() }
+    }
+
+    /// Four configs that differ in six keys, as the README's plot: each legend entry names at
+    /// most three keys, the ones that tell the four apart, and stays short enough for the frame.
+    #[test]
+    fn a_legend_of_many_differing_keys_names_the_few_that_tell_the_runs_apart() {
+        let group = |ent: bool, aux: f64, lr: f64, clip: f64, minibatches: u32, steps: u64| {
+            run(&format!(
+                "[ppo]\nanneal_ent = {ent}\naux_state_coef = {aux:?}\nlearning_rate = {lr:?}\n\
+                 max_grad_norm = {clip:?}\n\
+                 num_minibatches = {minibatches}\ntotal_timesteps = {steps}"
+            ))
+        };
+        let groups = [
+            group(true, 5.0, 5e-4, 5.0, 8, 1_000_000),
+            group(true, 5.0, 5e-4, 5.0, 4, 1_000_000),
+            group(false, 0.0, 2.5e-4, 0.5, 4, 400_000),
+            group(false, 0.0, 2.5e-4, 0.5, 4, 2_000_000),
+        ];
+        let names = Names::of(&groups.iter().collect::<Vec<_>>()).unwrap();
+        let distinct: std::collections::BTreeSet<&String> = names.labels.iter().collect();
+        assert_eq!(distinct.len(), 4, "{:?}", names.labels);
+        for l in &names.labels {
+            assert!(l.split(' ').count() <= MAX_KEYS && l.chars().count() <= MAX_LABEL, "{l}");
+        }
+        // Two keys tell these four apart: the first that splits the most pairs, then the
+        // minibatches (or the budget) for the pairs it leaves.
+        assert_eq!(names.labels[0].split(' ').count(), 2, "{:?}", names.labels);
+        assert_eq!(clip("abcdef", 4), "abc…");
+    }
 }

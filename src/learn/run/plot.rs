@@ -120,20 +120,27 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Where a panel's legend covers the fewest points: the right side of the lower, middle or
-/// upper third of its y range (lower where they tie).
-fn legend_position(panel: &Panel, y0: f64, y1: f64) -> SeriesLabelPosition {
-    let mut count = [0usize; 3];
+/// Where a panel's legend covers the fewest points: the left or right half of the lower,
+/// middle or upper third of its y range (lower right where they tie, then lower left...).
+fn legend_position(panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
+    let mut count = [[0usize; 2]; 3];
+    let cell =
+        |v: f64, lo: f64, hi: f64, n: f64| ((v - lo) / (hi - lo).max(1e-12) * n).floor().clamp(0.0, n - 1.0) as usize;
     for c in &panel.curves {
-        for p in c.line.iter().chain(&c.raw).filter(|p| p.1.is_finite()) {
-            count[(((p.1 - y0) / (y1 - y0).max(1e-12) * 3.0).floor().clamp(0.0, 2.0)) as usize] += 1;
+        for p in c.line.iter().chain(&c.raw).filter(|p| p.0.is_finite() && p.1.is_finite()) {
+            count[cell(p.1, y0, y1, 3.0)][cell(p.0, x0, x1, 2.0)] += 1;
         }
     }
-    match (0..3).min_by_key(|&k| count[k]) {
-        Some(2) => SeriesLabelPosition::UpperRight,
-        Some(1) => SeriesLabelPosition::MiddleRight,
-        _ => SeriesLabelPosition::LowerRight,
-    }
+    use SeriesLabelPosition::*;
+    let order = [
+        (0, 1, LowerRight),
+        (1, 1, MiddleRight),
+        (2, 1, UpperRight),
+        (0, 0, LowerLeft),
+        (1, 0, MiddleLeft),
+        (2, 0, UpperLeft),
+    ];
+    order.into_iter().min_by_key(|&(y, x, _)| count[y][x]).map_or(LowerRight, |(_, _, pos)| pos)
 }
 
 /// Draw `panels` stacked under `title`, sharing the x axis `x_label` (and `top`, along the
@@ -220,7 +227,7 @@ pub fn draw(path: &Path, title: &str, x_label: &str, panels: &[Panel], top: Opti
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK.mix(0.3))
                     .label_font(("sans-serif", 14))
-                    .position(legend_position(panel, y0, y1))
+                    .position(legend_position(panel, (x0, x1), (y0, y1)))
                     .draw()
                     .map_err(|e| err(e.to_string()))?;
             }
