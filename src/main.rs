@@ -43,6 +43,15 @@ enum Cmd {
 }
 
 fn main() {
+    // Mesa's Vulkan driver, probed for adapters, asks libwayland for a display and prints
+    // "error: XDG_RUNTIME_DIR is invalid or not set in the environment." where the variable is
+    // unset (a machine without a display): nothing is wrong, so the first screen must not say
+    // `error:`. Any directory silences it; a run needs none (`cargo run` sets it likewise in
+    // .cargo/config.toml).
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        // SAFETY: the first statement of `main`, before any thread is started.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Envs { json } => cli::envs::run(json),

@@ -41,6 +41,23 @@ fn envs_lists_every_env_with_its_spaces() {
     assert_eq!(moon["action_space"], "Box(-1.0, 1.0, (3,))");
 }
 
+/// The adapter probe of `--backend auto`, run as the installed binary is (no
+/// XDG_RUNTIME_DIR, which .cargo/config.toml sets for cargo's own processes), prints no
+/// `error:` line: with Mesa's Vulkan driver installed, its display probe used to.
+#[test]
+fn probing_the_adapters_prints_no_error_line() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gpugym"))
+        .args(["bench", "--env", "cartpole", "--obs", "state", "--backend", "auto", "--num-envs", "64", "--steps", "2"])
+        .args(["--warmup", "1", "--json"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.lines().any(|l| l.contains("error")), "{err}");
+}
+
 #[test]
 fn bench_json_reports_steps_per_second() {
     let (code, out, err) = gpugym(
