@@ -7,21 +7,33 @@
 # run's event files with TensorBoard's own reader. The package is built from python/ with
 # maturin (pip fetches it) in this workspace's target directory, so the simulator's
 # dependencies compile once for both.
-set -euo pipefail
+#
+# A failing Rust test does not stop the run: `--no-fail-fast` runs every test binary, and
+# the Python suite still runs after it, so that one run shows every failure. The script
+# exits non-zero if any part failed.
+set -uo pipefail
 cd "$(dirname "$0")/.."
 venv="$PWD/target/test-python"
 if [ ! -x "$venv/bin/python" ]; then
   mkdir -p target
-  python3 -m venv "$venv"
+  python3 -m venv "$venv" || exit 1
 fi
-"$venv/bin/pip" install -q --disable-pip-version-check tensorboard numpy "gymnasium>=1.0,<2" pytest
+"$venv/bin/pip" install -q --disable-pip-version-check tensorboard numpy "gymnasium>=1.0,<2" pytest || exit 1
 export GPUGYM_PYTHON="${GPUGYM_PYTHON:-$venv/bin/python}"
 
-python3 scripts/check_layers.py
+failed=()
+python3 scripts/check_layers.py || failed+=("layer check")
 
-cargo test --release
+cargo test --release --no-fail-fast || failed+=("cargo test")
 
 # The package (no burn in its build); its oracle test runs the CLI that cargo just built.
-"$venv/bin/pip" install -q --disable-pip-version-check ./python
-export GPUGYM_REQUIRE_BIN=1
-cd python && "$venv/bin/pytest" -q -p no:cacheprovider
+if "$venv/bin/pip" install -q --disable-pip-version-check ./python; then
+  (export GPUGYM_REQUIRE_BIN=1; cd python && "$venv/bin/pytest" -q -p no:cacheprovider) || failed+=("pytest")
+else
+  failed+=("the Python package's build")
+fi
+
+if [ "${#failed[@]}" -gt 0 ]; then
+  printf 'scripts/test.sh: failed: %s\n' "$(IFS=,; echo "${failed[*]}" | sed 's/,/, /g')" >&2
+  exit 1
+fi
