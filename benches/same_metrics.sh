@@ -13,7 +13,8 @@
 # learning) and on moon (continuous, 7,000 steps, 2,000 learning); DQN on CartPole (30,000
 # steps); ES (10 generations) and NEAT (5 generations) on CartPole: every env's state step
 # and every algorithm. About 4 minutes on 2 cores. Exits non-zero, naming the run and the
-# column, where the two differ.
+# column, where the two differ. `SAME_METRICS_RUNS="cartpole sac_moon"` runs only those (by
+# the names below); `benches/cpu_kinds.sh` uses it with an emulated CPU as the second side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 before=${1:?usage: same_metrics.sh OLD_GPUGYM NEW_GPUGYM}
@@ -34,8 +35,10 @@ runs=(
   "neat_cartpole configs/neat_cartpole.toml neat.generations=5 neat.no_fitness_termination=true"
 )
 status=0
+only=" ${SAME_METRICS_RUNS:-} "
 for r in "${runs[@]}"; do
   read -r name config sets <<<"$r"
+  [ -z "${SAME_METRICS_RUNS:-}" ] || [[ "$only" == *" $name "* ]] || continue
   args=()
   for s in $sets; do args+=(--set "$s"); done
   for side in before after; do

@@ -74,7 +74,10 @@ fn assert_hovers_the_planar_quadcopter(file: &str) {
     assert!(worst < 10.0, "{file}: worst episode's mean distance {worst:.2} (mean {mean:.2})");
 }
 
+/// A documented run, not a CI test: the result depends on the seed and on the CPU's float
+/// order (docs/TRAINING.md has the rates); `benches/learning_seeds.sh` runs it.
 #[test]
+#[ignore = "seed- and CPU-sensitive: a documented run (docs/TRAINING.md)"]
 fn sac_hovers_the_planar_quadcopter_at_its_target_point() {
     assert_hovers_the_planar_quadcopter("sac_quadcopter_planar.toml");
 }

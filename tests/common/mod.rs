@@ -39,10 +39,18 @@ pub mod learn {
         Device::flex().autodiff()
     }
 
-    /// `configs/<name>` with `key=value` overrides.
+    /// `configs/<name>` with `key=value` overrides. `GPUGYM_TEST_SEED=S` in the environment
+    /// sets `run.seed = S` before them: `benches/learning_seeds.sh` runs the learning tests
+    /// so on other seeds (an explicit `run.seed` in `sets` still wins).
     pub fn config(name: &str, sets: &[&str]) -> TrainConfig {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name);
-        TrainConfig::load(&path, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
+        let mut all: Vec<String> = Vec::new();
+        if let Ok(seed) = std::env::var("GPUGYM_TEST_SEED") {
+            let seed: u64 = seed.parse().unwrap_or_else(|_| panic!("GPUGYM_TEST_SEED={seed:?}: expected an integer"));
+            all.push(format!("run.seed={seed}"));
+        }
+        all.extend(sets.iter().map(|s| s.to_string()));
+        TrainConfig::load(&path, &all).unwrap()
     }
 
     /// `configs/<name>` with `key=value` overrides, the error kept (the refusal tests).
