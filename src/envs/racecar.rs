@@ -619,6 +619,16 @@ mod tests {
         }
     }
 
+    /// A regular polygon of `n` points on a circle of radius `r`, counter-clockwise.
+    fn polygon(n: usize, r: f32) -> Vec<[f32; 2]> {
+        (0..n)
+            .map(|k| {
+                let a = k as f32 * std::f32::consts::TAU / n as f32;
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect()
+    }
+
     #[test]
     fn params_out_of_range_name_the_key() {
         let err = |f: fn(&mut RaceCarParams)| {
@@ -635,26 +645,11 @@ mod tests {
         assert!(err(|p| p.laps = 0).contains("laps"));
         assert!(err(|p| p.laps = u32::MAX / 40).contains("laps times the track's 48 gates"));
         // A circle of 100 points 1.26 apart: a car at max_speed 2 could cross two gates a step.
-        let circle = |p: &mut RaceCarParams| {
-            let pts: Vec<[f32; 2]> = (0..100)
-                .map(|k| {
-                    let a = k as f32 * std::f32::consts::TAU / 100.0;
-                    [20.0 * a.cos(), 20.0 * a.sin()]
-                })
-                .collect();
-            p.track = Track::new(None, 30.0, &pts).unwrap();
-        };
-        let e = err(circle);
+        let e = err(|p| p.track = Track::new(None, 30.0, &polygon(100, 20.0)).unwrap());
         assert!(e.contains("max_speed") && e.contains("the gap between the track's gates"), "{e}");
         assert!(
             err(|p| {
-                let hexagon: Vec<[f32; 2]> = (0..6)
-                    .map(|k| {
-                        let a = k as f32 * std::f32::consts::TAU / 6.0;
-                        [10.0 * a.cos(), 10.0 * a.sin()]
-                    })
-                    .collect();
-                p.track = Track::new(None, 2.0, &hexagon).unwrap();
+                p.track = Track::new(None, 2.0, &polygon(6, 10.0)).unwrap();
                 p.car_radius = 0.5;
                 p.max_speed = 0.5;
                 p.spawn = Spawn::Fixed17;
