@@ -11,7 +11,9 @@
 #   benches/cpu_kinds.sh target/release/gpugym [RUN...]           # RUN: names in same_metrics.sh
 #
 # Emulation is slow (30-100x), so name a few runs; every run of same_metrics.sh by default.
-# `CPU_KINDS_QEMU_CPU` picks another emulated model.
+# `CPU_KINDS_QEMU_CPU` picks another emulated model. Equal files are evidence; a difference
+# is a lead, not proof: under QEMU 7.2 PPO CartPole and SAC differed in the last bits with
+# builds whose kernels give the same bits there in isolation (BENCHMARKS.md, machine D).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=$(realpath "${1:?usage: cpu_kinds.sh GPUGYM_BINARY [RUN...]}")
