@@ -5,7 +5,7 @@
 # are seed 1; a claim that a config is robust is this script on five seeds on both kinds of
 # CPU (docs/TRAINING.md has the table).
 #
-#   benches/learning_seeds.sh "1 2 3 4 5" offpolicy sac_hovers_the_planar_quadcopter_at_its_target_point
+#   benches/learning_seeds.sh "1 2 3 4 5" offpolicy sac_flies_the_planar_quadcopter_without_a_crash
 #   CARGO_FLAGS="--no-default-features --features cli,mimalloc" benches/learning_seeds.sh ...   # portable kernels
 #
 # Arguments: the seeds (one word, space-separated), the test binary (tests/NAME.rs), then
