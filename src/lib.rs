@@ -19,6 +19,7 @@ pub mod learn;
 pub mod math;
 pub mod memory;
 pub mod oracle;
+pub mod physics;
 pub mod render;
 pub mod rng;
 pub mod shaders;

@@ -203,7 +203,7 @@ fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
 #[test]
 fn gpu_matches_cpu_for_every_env() {
     let Some(ctx) = common::gpu_context() else { return };
-    for (env, sets, _) in common::variants() {
+    for (env, sets, _) in common::variants().filter(|(env, _, _)| gpugym::envs::info(env).unwrap().gpu) {
         let label = format!("{env} {sets:?}");
         let cfg = config(env, sets, ObsMode::State);
         gpugym::with_env!(env, E => {

@@ -75,7 +75,7 @@ fn check<T: serde::Serialize>(env: &str, module: &naga::Module, ty_name: &str, v
 
 #[test]
 fn every_env_shader_validates_and_matches_the_rust_layouts() {
-    for info in REGISTRY {
+    for info in REGISTRY.iter().filter(|i| i.gpu) {
         let (_, m) = module(info.name);
         gpugym::with_env!(info.name, E => {
             let p = <E as Env>::Params::default();

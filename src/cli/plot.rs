@@ -31,6 +31,10 @@ pub struct PlotArgs {
     /// `return`, `metric` (the env's own: moon hits, landings) or any metrics.csv column.
     #[arg(long, default_value = "return")]
     y: String,
+    /// A legend entry per group of runs, in the order their first run is given (instead of
+    /// the config keys that tell the groups apart); give one per group.
+    #[arg(long = "label", value_name = "TEXT")]
+    labels: Vec<String>,
 }
 
 /// One run's points.
@@ -78,7 +82,17 @@ pub fn run(a: PlotArgs) -> Result<()> {
             None => groups.push((r.group.clone(), vec![r])),
         }
     }
-    let names = Names::of(&groups.iter().map(|(_, m)| m[0]).collect::<Vec<_>>())?;
+    let mut names = Names::of(&groups.iter().map(|(_, m)| m[0]).collect::<Vec<_>>())?;
+    if !a.labels.is_empty() {
+        if a.labels.len() != groups.len() {
+            bail!(
+                "--label: {} given; expected one per group of runs ({} groups: runs that differ only in their seed are one)",
+                a.labels.len(),
+                groups.len()
+            );
+        }
+        names.labels = a.labels.iter().map(|l| clip(l, MAX_LABEL)).collect();
+    }
     let curves: Vec<Curve> = groups
         .iter()
         .zip(&names.labels)
@@ -146,7 +160,10 @@ impl Names {
             .filter(|k| flat.iter().any(|m| m.get(*k) != flat[0].get(*k)))
             .filter(|k| flat.iter().all(|m| m.contains_key(*k)))
             .collect();
-        let differing = telling_keys(&flat, differing);
+        // Groups of different envs or algorithms are told apart by those names already.
+        let told: Vec<Vec<bool>> =
+            groups.iter().map(|a| groups.iter().map(|b| a.env != b.env || a.algo != b.algo).collect()).collect();
+        let differing = telling_keys(&flat, differing, told);
         let short = |k: &str| -> String {
             let last = k.rsplit('.').next().unwrap_or(k);
             let clash = differing.iter().filter(|d| d.rsplit('.').next() == Some(last)).count() > 1;
@@ -163,7 +180,7 @@ impl Names {
                 if !same_algo {
                     parts.push(r.algo.clone());
                 }
-                parts.extend(differing.iter().map(|k| format!("{}={}", short(k), m[*k])));
+                parts.extend(differing.iter().map(|k| format!("{}={}", short(k), compact(&m[*k]))));
                 let label = if parts.is_empty() { format!("{} {}", r.env, r.algo) } else { parts.join(" ") };
                 clip(&label, MAX_LABEL)
             })
@@ -179,17 +196,30 @@ impl Names {
     }
 }
 
-/// Most characters of a legend entry: the widest fits inside the chart's frame.
-const MAX_LABEL: usize = 48;
+/// Most characters of a legend entry: the widest fits in half the chart's width.
+const MAX_LABEL: usize = 56;
+
+/// A round integer as people write budgets: 2000000 as `2M`, 400000 as `400k`; other values
+/// as they are.
+fn compact(v: &str) -> String {
+    match v.parse::<u64>() {
+        Ok(n) if n >= 1_000_000 && n % 1_000_000 == 0 => format!("{}M", n / 1_000_000),
+        Ok(n) if n >= 1_000 && n % 1_000 == 0 => format!("{}k", n / 1_000),
+        _ => v.to_string(),
+    }
+}
 /// Most config keys a legend entry names.
 const MAX_KEYS: usize = 3;
 
-/// Of the keys whose values differ between the groups, the few that tell them apart: each
-/// next key the one that separates the most pairs of groups not yet told apart (the first
+/// Of the keys whose values differ between the groups, the few that tell apart the pairs
+/// `apart` does not already separate: each next key the one that separates the most pairs of groups not yet told apart (the first
 /// in order where they tie), until every pair is, or `MAX_KEYS` are chosen.
-fn telling_keys<'a>(flat: &[BTreeMap<String, String>], mut left: Vec<&'a String>) -> Vec<&'a String> {
+fn telling_keys<'a>(
+    flat: &[BTreeMap<String, String>],
+    mut left: Vec<&'a String>,
+    mut apart: Vec<Vec<bool>>,
+) -> Vec<&'a String> {
     let n = flat.len();
-    let mut apart = vec![vec![false; n]; n];
     let mut chosen = Vec::new();
     while chosen.len() < MAX_KEYS {
         let gain = |k: &String| {
@@ -312,5 +342,28 @@ mod tests {
         // minibatches (or the budget) for the pairs it leaves.
         assert_eq!(names.labels[0].split(' ').count(), 2, "{:?}", names.labels);
         assert_eq!(clip("abcdef", 4), "abc…");
+    }
+
+    /// The README's plot: three pixel runs and the state agent on another env. The env's name
+    /// tells the state agent apart, so the keys go to the pixel runs, and no entry is cut.
+    #[test]
+    fn a_differing_env_counts_as_telling_its_group_apart() {
+        let group = |env: &str, minibatches: u32, steps: u64| Run {
+            env: env.into(),
+            ..run(&format!("[env]\nenv = \"{env}\"\n[ppo]\nnum_minibatches = {minibatches}\ntotal_timesteps = {steps}"))
+        };
+        let groups = [
+            group("pixel_lander", 8, 1_000_000),
+            group("pixel_lander", 4, 1_000_000),
+            group("pixel_lander", 4, 400_000),
+            group("moon", 4, 2_000_000),
+        ];
+        let names = Names::of(&groups.iter().collect::<Vec<_>>()).unwrap();
+        let distinct: std::collections::BTreeSet<&String> = names.labels.iter().collect();
+        assert_eq!(distinct.len(), 4, "{:?}", names.labels);
+        assert!(names.labels.iter().all(|l| !l.ends_with('…')), "{:?}", names.labels);
+        assert_eq!(names.labels[0], "pixel_lander num_minibatches=8 total_timesteps=1M", "{:?}", names.labels);
+        assert_eq!(names.labels[3], "moon num_minibatches=4 total_timesteps=2M", "{:?}", names.labels);
+        assert_eq!((compact("400000"), compact("1234"), compact("0.5")), ("400k".into(), "1234".into(), "0.5".into()));
     }
 }

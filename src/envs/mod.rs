@@ -10,6 +10,7 @@
 pub mod cartpole;
 pub mod dino;
 pub mod lander;
+pub mod lunar_lander;
 pub mod moon;
 pub mod pong;
 pub mod quadcopter;
@@ -181,6 +182,7 @@ pub enum EnvKind {
     CartPole,
     Pong,
     RaceCar,
+    LunarLander,
 }
 
 /// One registry entry: everything a consumer of the env list needs (the CLI, the Python
@@ -198,6 +200,10 @@ pub struct EnvInfo {
     pub test_variants: &'static [&'static [&'static str]],
     /// The gray levels its frames may contain (what `draw` paints with).
     pub gray_levels: &'static [u8],
+    /// Whether it has a WGSL port (`--backend gpu`); without one, `auto` runs it on the CPU.
+    pub gpu: bool,
+    /// More Gymnasium ids for it, each with one param set: (id, param, value).
+    pub gym_aliases: &'static [(&'static str, &'static str, &'static str)],
 }
 
 /// Every registered env, in `docs/ENVS.md` order: the one list of names. Adding an env adds
@@ -217,6 +223,8 @@ pub const REGISTRY: &[EnvInfo] = &[
             &["moon_radius=120", "min_spawn_dist=100", "max_episode_steps=100"],
         ],
         gray_levels: &[0, 128, 255],
+        gpu: true,
+        gym_aliases: &[],
     },
     EnvInfo {
         name: "pixel_lander",
@@ -226,6 +234,8 @@ pub const REGISTRY: &[EnvInfo] = &[
         gym_id: "gpugym/PixelLander-v0",
         test_variants: &[&[], &["shaped=false"]],
         gray_levels: &[0, 128, 255],
+        gpu: true,
+        gym_aliases: &[],
     },
     EnvInfo {
         name: "lander",
@@ -235,6 +245,8 @@ pub const REGISTRY: &[EnvInfo] = &[
         gym_id: "gpugym/Lander-v0",
         test_variants: &[&[], &["action_mode=continuous", "spawn=anywhere"], &["spawn=left", "preset=source"]],
         gray_levels: &[0, 128, 255],
+        gpu: true,
+        gym_aliases: &[],
     },
     EnvInfo {
         name: "quadcopter",
@@ -244,6 +256,8 @@ pub const REGISTRY: &[EnvInfo] = &[
         gym_id: "gpugym/Quadcopter-v0",
         test_variants: &[&[], &["num_actions=3", "preset=source"], &["mode=planar"]],
         gray_levels: &[0, 128, 255],
+        gpu: true,
+        gym_aliases: &[],
     },
     EnvInfo {
         name: "dino",
@@ -253,6 +267,8 @@ pub const REGISTRY: &[EnvInfo] = &[
         gym_id: "gpugym/Dino-v0",
         test_variants: &[&[], &["rich_obs=true"]],
         gray_levels: &[0, 64, 128, 192, 255],
+        gpu: true,
+        gym_aliases: &[],
     },
     EnvInfo {
         name: "cartpole",
@@ -262,6 +278,8 @@ pub const REGISTRY: &[EnvInfo] = &[
         gym_id: "gpugym/CartPole-v1",
         test_variants: &[&[]],
         gray_levels: &[0, 64, 192, 255],
+        gpu: true,
+        gym_aliases: &[],
     },
     EnvInfo {
         name: "pong",
@@ -272,6 +290,8 @@ pub const REGISTRY: &[EnvInfo] = &[
         // Fast balls and short games: hits, points, serves and game ends within a rollout.
         test_variants: &[&[], &["serve_speed=2", "max_speed=3.5", "opponent_speed=0.5", "points_to_win=3"]],
         gray_levels: &[0, 255],
+        gpu: true,
+        gym_aliases: &[],
     },
     EnvInfo {
         name: "racecar",
@@ -286,6 +306,20 @@ pub const REGISTRY: &[EnvInfo] = &[
             &["action_mode=pair", "spawn=fixed17", "track=test"],
         ],
         gray_levels: &[0, 128, 255],
+        gpu: true,
+        gym_aliases: &[],
+    },
+    EnvInfo {
+        name: "lunar_lander",
+        kind: EnvKind::LunarLander,
+        summary: "Gymnasium's LunarLander-v3 on Box2D's algorithms (discrete or continuous; CPU only for now)",
+        default_obs: ObsMode::State,
+        gym_id: "gpugym/LunarLander-v3",
+        // Wind, turbulence and the continuous engines; engines off for the other.
+        test_variants: &[&[], &["action_mode=continuous", "enable_wind=true"]],
+        gray_levels: &[0, 128, 192, 255],
+        gpu: false,
+        gym_aliases: &[("gpugym/LunarLanderContinuous-v3", "action_mode", "continuous")],
     },
 ];
 
@@ -328,6 +362,10 @@ macro_rules! with_env {
             }
             Ok($crate::envs::EnvKind::RaceCar) => {
                 type $E = $crate::envs::racecar::RaceCar;
+                Ok($body)
+            }
+            Ok($crate::envs::EnvKind::LunarLander) => {
+                type $E = $crate::envs::lunar_lander::LunarLander;
                 Ok($body)
             }
             Err(e) => Err::<_, $crate::Error>(e),

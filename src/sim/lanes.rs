@@ -120,11 +120,14 @@ pub struct Block<'a, S> {
 /// the flags back from memory just after their byte stores stalls on store forwarding.
 #[inline(always)]
 pub fn step_block<E: Env>(c: &BlockCtx<'_, E::Params>, b: Block<'_, E::State>) -> u32 {
+    // Only envs with `LANE_STEP` (and states of at most `MAX_WORDS` words) come here.
     let words = const {
         let size = std::mem::size_of::<E::State>();
-        assert!(size % 4 == 0 && size <= MAX_WORDS * 4 && std::mem::align_of::<E::State>() >= 4);
+        assert!(size % 4 == 0 && std::mem::align_of::<E::State>() >= 4);
+        assert!(!E::LANE_STEP || size <= MAX_WORDS * 4, "a LANE_STEP env's state must fit a block");
         size / 4
     };
+    assert!(words <= MAX_WORDS, "a state of {words} words does not fit a block ({MAX_WORDS})");
     let (ad, od) = (c.ad, c.od);
     assert!((1..=MAX_ACTION_DIM).contains(&ad) && od <= MAX_OBS_DIM);
     let aos: &mut [u32] = bytemuck::cast_slice_mut(&mut b.states[..LANES]);
@@ -444,6 +447,13 @@ mod tests {
     #[test]
     fn a_block_steps_as_sixteen_scalar_steps_for_every_env_variant() {
         for info in REGISTRY {
+            // A state too large for a block never takes the lane step (its env's LANE_STEP is
+            // false, which `step_block` checks when it compiles).
+            let fits =
+                crate::with_env!(info.name, E => std::mem::size_of::<<E as Env>::State>() <= MAX_WORDS * 4).unwrap();
+            if !fits {
+                continue;
+            }
             for sets in info.test_variants {
                 let mut cfg = crate::config::EnvConfig::new(info.name).unwrap();
                 for s in *sets {

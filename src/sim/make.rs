@@ -59,8 +59,16 @@ pub fn make(
     backend: Backend,
     ctx: Option<Arc<GpuContext>>,
 ) -> Result<(Box<dyn VecEnv>, String)> {
+    let info = crate::envs::info(&cfg.env)?;
+    if !info.gpu && backend == Backend::Gpu {
+        return Err(crate::Error::invalid(
+            "backend",
+            format!("gpu: {} has no GPU port yet (its WGSL is not written); use the cpu or auto backend", cfg.env),
+        ));
+    }
     let (gpu, note) = match (backend, ctx) {
         (Backend::Cpu, _) => (None, String::new()),
+        (_, _) if !info.gpu => (None, format!(" ({} has no GPU port yet)", cfg.env)),
         (_, Some(ctx)) => (Some(ctx), String::new()),
         (b, None) => choose_gpu(b)?,
     };

@@ -117,6 +117,9 @@ impl<E: Env> GpuVecEnv<E> {
         if n == 0 {
             return Err(Error::invalid("num_envs", "0; expected >= 1"));
         }
+        if E::WGSL.is_empty() {
+            return Err(Error::invalid("backend", format!("gpu: {name} has no GPU port yet; use the cpu backend")));
+        }
         let space = E::action_space(&params);
         let obs_dim = E::obs_dim(&params);
         let pixels = batch.obs == ObsMode::Pixels;
