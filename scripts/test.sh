@@ -18,7 +18,7 @@ if [ ! -x "$venv/bin/python" ]; then
   mkdir -p target
   python3 -m venv "$venv" || exit 1
 fi
-"$venv/bin/pip" install -q --disable-pip-version-check tensorboard numpy "gymnasium>=1.0,<2" pytest || exit 1
+"$venv/bin/pip" install -q --disable-pip-version-check tensorboard numpy "gymnasium>=1.0,<2" pytest "box2d==2.3.10" pygame || exit 1
 export GPUGYM_PYTHON="${GPUGYM_PYTHON:-$venv/bin/python}"
 
 failed=()

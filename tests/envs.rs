@@ -156,3 +156,15 @@ fn dino_needs_both_jump_and_duck() {
     assert!(!dino_survives(|_| 1, 5000), "jumping everything dies (high obstacles are too tall)");
     assert!(!dino_survives(|_| 2, 5000), "ducking everything dies (low obstacles are too tall)");
 }
+
+/// The README's table of what works has one row per registered env.
+#[test]
+fn the_readme_table_lists_every_registered_env() {
+    let readme = include_str!("../README.md");
+    let mut rows: Vec<&str> =
+        readme.lines().filter_map(|l| l.strip_prefix("| `")).filter_map(|l| l.split('`').next()).collect();
+    let mut names: Vec<&str> = gpugym::envs::REGISTRY.iter().map(|i| i.name).collect();
+    rows.sort();
+    names.sort();
+    assert_eq!(rows, names, "README.md's env table against the registry");
+}

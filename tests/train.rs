@@ -753,3 +753,14 @@ fn learners_started_at_once_in_one_process_train_alike_from_the_same_seed() {
         assert_ne!(out[0], out[2], "seeds 7 and 8 differ");
     }
 }
+
+#[test]
+fn ppo_lands_gymnasiums_lunar_lander_with_the_shipped_config() {
+    // A random policy scores about -180 and crashes; Gymnasium's "solved" is 200, which the
+    // config reaches on seeds 1-5 (207-225, docs/TRAINING.md). Held here with room for other
+    // seeds and CPU kinds: 150, and some episodes ending asleep on the pad.
+    let (_, _, report) = train_shipped("ppo_lunar_lander.toml");
+    eprintln!("lunar_lander: {}", report.summary());
+    assert!(report.mean_return >= 150.0, "{}", report.summary());
+    assert!(report.mean_metric.expect("lunar_lander reports its landings") >= 0.3, "{}", report.summary());
+}

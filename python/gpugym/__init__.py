@@ -14,14 +14,18 @@ from __future__ import annotations
 
 import gymnasium
 
-from gpugym._gpugym import Batch, envs as _registry, registry as _full_registry
+from gpugym._gpugym import Batch, envs as _registry, gym_aliases as _gym_aliases, registry as _full_registry
 from gpugym.env import GpugymEnv
 from gpugym.vector import GpugymVectorEnv
 
-__all__ = ["Batch", "GpugymEnv", "GpugymVectorEnv", "ENV_IDS", "envs", "make", "make_vec"]
+__all__ = ["Batch", "GpugymEnv", "GpugymVectorEnv", "ENV_IDS", "GYM_ALIASES", "envs", "make", "make_vec"]
 
 #: gpugym env name -> Gymnasium id (under the ``gpugym/`` namespace), from the crate's registry.
-ENV_IDS = {name: gym_id for name, gym_id, _obs, _summary, _variants in _full_registry()}
+ENV_IDS = {name: gym_id for name, gym_id, _obs, _summary, _variants, _gpu in _full_registry()}
+
+#: More Gymnasium ids, each an env with one param set: id -> (env name, {param: value})
+#: (``gpugym/LunarLanderContinuous-v3`` is ``lunar_lander`` with ``action_mode="continuous"``).
+GYM_ALIASES = {gym_id: (name, {key: value}) for name, gym_id, key, value in _gym_aliases()}
 
 
 def envs() -> list[tuple[str, str, str]]:
@@ -45,14 +49,16 @@ def make(env: str, **kwargs) -> GpugymEnv:
 
 
 def _register() -> None:
-    for name, env_id in ENV_IDS.items():
+    ids = [(env_id, {"env": name}) for name, env_id in ENV_IDS.items()]
+    ids += [(env_id, {"env": name, **params}) for env_id, (name, params) in GYM_ALIASES.items()]
+    for env_id, kwargs in ids:
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(
             id=env_id,
             entry_point="gpugym.env:GpugymEnv",
             vector_entry_point="gpugym.vector:GpugymVectorEnv",
-            kwargs={"env": name},
+            kwargs=kwargs,
         )
 
 

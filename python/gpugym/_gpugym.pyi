@@ -25,6 +25,7 @@ class Batch:
         params: Optional[dict[str, ParamValue]] = None,
     ) -> None: ...
     def reset(self, seed: Optional[int] = None) -> None: ...
+    def reset_options(self, options: str, seed: Optional[int] = None) -> None: ...
     def step(self, actions: npt.NDArray[np.float32]) -> None: ...
     def step_holding(self, actions: npt.NDArray[np.float32], hold: npt.NDArray[np.uint8]) -> None: ...
     def obs(self) -> npt.NDArray[np.float32]: ...
@@ -77,5 +78,9 @@ class Batch:
 def envs() -> list[tuple[str, str, str]]:
     """Every registered env: (name, default obs mode, one-line summary)."""
 
-def registry() -> list[tuple[str, str, str, str, list[list[str]]]]:
-    """Every registered env: (name, Gymnasium id, default obs mode, summary, test variants)."""
+def registry() -> list[tuple[str, str, str, str, list[list[str]], bool]]:
+    """Every registered env: (name, Gymnasium id, default obs mode, summary, test variants,
+    whether it has a GPU port)."""
+
+def gym_aliases() -> list[tuple[str, str, str, str]]:
+    """More Gymnasium ids: (env name, id, param, value)."""

@@ -14,7 +14,7 @@ import numpy as np
 
 from gpugym._gpugym import Batch
 from gpugym.spaces import single_spaces
-from gpugym.vector import _UINT32, check_seed
+from gpugym.vector import _UINT32, check_seed, options_json
 
 
 class GpugymEnv(gymnasium.Env):
@@ -50,13 +50,18 @@ class GpugymEnv(gymnasium.Env):
         return (self._batch.pixels() if self._pixels else self._batch.obs())[0].copy()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start a new episode. ``options`` gives some of the reset's draws, where the env
+        takes them (``lunar_lander``: Gymnasium's ``heights`` and ``initial_force``), so that
+        an episode of the original can be played here too; the other draws are gpugym's."""
         seed = check_seed(seed)
-        if options:
-            raise ValueError(f"options: {sorted(options)}; gpugym's reset takes no options")
         super().reset(seed=seed if seed is not None else self._seed)
         self._seed = None
         # Every reset starts a new episode: its key comes from np_random (seeded above).
-        self._batch.reset(int(self.np_random.integers(0, _UINT32)))
+        key = int(self.np_random.integers(0, _UINT32))
+        if options:
+            self._batch.reset_options(options_json(options), key)
+        else:
+            self._batch.reset(key)
         self._done = False
         return self._obs(), {}
 

@@ -28,6 +28,7 @@ stacks and every other ``info`` array are fresh. A view stays valid memory after
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -44,6 +45,24 @@ _UINT32 = 2**32
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+def options_json(options: Any) -> str:
+    """Reset options as the JSON object the batch reads (numpy arrays and scalars as lists
+    and numbers)."""
+    if not isinstance(options, dict):
+        raise ValueError(f"options: {options!r}; expected a dict of reset draws")
+    out = {}
+    for key, value in options.items():
+        if not isinstance(key, str):
+            raise ValueError(f"options: key {key!r}; expected str keys")
+        v = np.asarray(value)
+        if v.dtype.kind not in "biuf":
+            raise ValueError(f"options.{key}: {value!r}; expected numbers")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"options.{key}: {value!r}; expected finite numbers")
+        out[key] = v.astype(np.float64).tolist()
+    return json.dumps(out)
 
 
 def check_seed(seed: Any) -> int | None:
@@ -159,8 +178,6 @@ class GpugymVectorEnv(VectorEnv):
         second unseeded reset starts new episodes, reproducibly).
         """
         self._check_open()
-        if options:
-            raise ValueError(f"options: {sorted(options)}; gpugym's reset takes no options (every instance is reset)")
         seed = check_seed(seed)
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
@@ -170,7 +187,11 @@ class GpugymVectorEnv(VectorEnv):
             seed = int(self.np_random.integers(0, _UINT32))
         self._reset_once = True
         self._pending[:] = 0
-        self._batch.reset(seed)
+        if options:
+            # The same reset draws for every instance (see ``GpugymEnv.reset``).
+            self._batch.reset_options(options_json(options), seed)
+        else:
+            self._batch.reset(seed)
         return self._out(self._obs), {}
 
     def step(self, actions):

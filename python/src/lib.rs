@@ -179,6 +179,26 @@ impl Batch {
         self.gather()
     }
 
+    /// `reset`, every instance started from the reset draws in `options` (a JSON object, e.g.
+    /// LunarLander's `{"heights": [...], "initial_force": [fx, fy]}`).
+    #[pyo3(signature = (options, seed=None))]
+    fn reset_options(&mut self, py: Python<'_>, options: &str, seed: Option<i64>) -> PyResult<()> {
+        let seed = seed
+            .map(|s| u32::try_from(s).map_err(|_| PyValueError::new_err(format!("seed: {s}; expected 0..=4294967295"))))
+            .transpose()?;
+        let options: serde_json::Map<String, serde_json::Value> = serde_json::from_str(options)
+            .map_err(|e| PyValueError::new_err(format!("options: {e}; expected a dict of reset draws")))?;
+        let env = self.env.get_mut().unwrap_or_else(|p| p.into_inner());
+        py.detach(|| {
+            if let Some(s) = seed {
+                env.reseed(s);
+            }
+            env.reset_with_options(&options)
+        })
+        .map_err(py_err)?;
+        self.gather()
+    }
+
     /// Step every instance with `actions`: float32, `[N * action_dim]` (discrete actions as
     /// integral floats). The GIL is released while the batch steps.
     fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray1<'_, f32>) -> PyResult<()> {
@@ -441,16 +461,26 @@ fn envs() -> Vec<(&'static str, &'static str, &'static str)> {
 }
 
 /// Every registered env with what the package and its tests need: (name, Gymnasium id,
-/// default obs mode, summary, the test variants as lists of `key=value` overrides).
+/// default obs mode, summary, the test variants as lists of `key=value` overrides, whether
+/// it has a GPU port).
 #[pyfunction]
 #[allow(clippy::type_complexity)]
-fn registry() -> Vec<(&'static str, &'static str, &'static str, &'static str, Vec<Vec<&'static str>>)> {
+fn registry() -> Vec<(&'static str, &'static str, &'static str, &'static str, Vec<Vec<&'static str>>, bool)> {
     gpugym::envs::REGISTRY
         .iter()
         .map(|i| {
             let obs = if i.default_obs == ObsMode::Pixels { "pixels" } else { "state" };
-            (i.name, i.gym_id, obs, i.summary, i.test_variants.iter().map(|v| v.to_vec()).collect())
+            (i.name, i.gym_id, obs, i.summary, i.test_variants.iter().map(|v| v.to_vec()).collect(), i.gpu)
         })
+        .collect()
+}
+
+/// More Gymnasium ids: (env name, id, param, value), the id making the env with that param.
+#[pyfunction]
+fn gym_aliases() -> Vec<(&'static str, &'static str, &'static str, &'static str)> {
+    gpugym::envs::REGISTRY
+        .iter()
+        .flat_map(|i| i.gym_aliases.iter().map(move |&(id, key, value)| (i.name, id, key, value)))
         .collect()
 }
 
@@ -459,6 +489,7 @@ fn _gpugym(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Batch>()?;
     m.add_function(wrap_pyfunction!(envs, m)?)?;
     m.add_function(wrap_pyfunction!(registry, m)?)?;
+    m.add_function(wrap_pyfunction!(gym_aliases, m)?)?;
     m.add("FRAME_SIDE", 64)?;
     m.add("STACK", STACK)?;
     Ok(())

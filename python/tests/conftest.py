@@ -23,18 +23,21 @@ def _value(v: str):
     return v
 
 
-def _variants() -> list[tuple[str, dict]]:
+def _variants(gpu_only: bool = False) -> list[tuple[str, dict]]:
     from gpugym._gpugym import registry
 
     return [
         (name, {k: _value(v) for k, v in (s.split("=", 1) for s in sets)})
-        for name, _gym_id, _obs, _summary, variants in registry()
+        for name, _gym_id, _obs, _summary, variants, gpu in registry()
+        if gpu or not gpu_only
         for sets in variants
     ]
 
 
 #: Every env with the variants the tests step (env, keywords), from the crate's registry.
 VARIANTS = _variants()
+#: Those of the envs with a GPU port.
+GPU_VARIANTS = _variants(gpu_only=True)
 
 
 def require(var: str) -> bool:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import gpugym
-from conftest import VARIANTS
+from conftest import GPU_VARIANTS
 from test_vector import rollout
 
 
@@ -76,7 +76,7 @@ def test_transitions_match_the_gpugym_step_oracle(gpugym_bin):
         assert (r, term, trunc) == (ans["reward"], ans["terminated"], ans["truncated"])
 
 
-@pytest.mark.parametrize("env,params", VARIANTS)
+@pytest.mark.parametrize("env,params", GPU_VARIANTS)
 def test_gpu_backend_matches_the_cpu_reference(env, params, gpu_ok):
     obs_mode = "pixels" if env == "pixel_lander" else "state"
     runs = {

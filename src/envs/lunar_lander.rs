@@ -366,6 +366,8 @@ impl Env for LunarLander {
     const WGSL: &'static [&'static str] = &[];
     type Params = LunarLanderParams;
     type State = LunarLanderState;
+    // A step is ~10-20 us (180 velocity iterations): 64 instances are a millisecond's task.
+    const CPU_GRAIN: usize = 64;
 
     fn validate(p: &LunarLanderParams) -> Result<()> {
         if !(p.gravity > -12.0 && p.gravity < 0.0) {
@@ -411,6 +413,38 @@ impl Env for LunarLander {
     fn reset(rng: &mut Rng, p: &LunarLanderParams) -> LunarLanderState {
         let d = Self::draws(rng, p);
         Self::reset_with(&d, rng, p)
+    }
+
+    /// `heights`: Gymnasium's 12 terrain heights before the pad is flattened and the chunks
+    /// smoothed; `initial_force`: its first push (fx, fy). What is not given is drawn.
+    fn reset_from_options(
+        options: &serde_json::Map<String, serde_json::Value>,
+        rng: &mut Rng,
+        p: &LunarLanderParams,
+    ) -> Result<LunarLanderState> {
+        let floats = |key: &str, n: usize| -> Result<Option<Vec<f64>>> {
+            let Some(v) = options.get(key) else { return Ok(None) };
+            let bad =
+                || Error::invalid(format!("options.{key}"), format!("{v}; expected a list of {n} finite numbers"));
+            let list = v.as_array().ok_or_else(bad)?;
+            let xs: Vec<f64> =
+                list.iter().map(|x| x.as_f64().filter(|x| x.is_finite())).collect::<Option<_>>().ok_or_else(bad)?;
+            if xs.len() != n {
+                return Err(bad());
+            }
+            Ok(Some(xs))
+        };
+        if let Some(k) = options.keys().find(|k| !["heights", "initial_force"].contains(&k.as_str())) {
+            return Err(Error::invalid(format!("options.{k}"), "unknown key; expected heights or initial_force"));
+        }
+        let mut d = Self::draws(rng, p);
+        if let Some(h) = floats("heights", CHUNKS + 1)? {
+            d.heights.copy_from_slice(&h);
+        }
+        if let Some(f) = floats("initial_force", 2)? {
+            d.initial_force = [f[0] as f32, f[1] as f32];
+        }
+        Ok(Self::reset_with(&d, rng, p))
     }
 
     fn step(s: &mut LunarLanderState, action: &[f32], rng: &mut Rng, p: &LunarLanderParams) -> StepOut {

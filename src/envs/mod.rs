@@ -133,6 +133,10 @@ pub trait Env: Sized + Send + Sync + 'static {
     /// enough for the compiler to vectorise it (see [`crate::sim::lanes`]); the results are
     /// the same either way.
     const LANE_STEP: bool = false;
+    /// Most instances one CPU task steps in state mode: 8192 suits steps of well under a
+    /// microsecond; an env whose step costs tens of microseconds (a rigid-body world) sets
+    /// fewer, so that a small batch still spreads over every core.
+    const CPU_GRAIN: usize = 8192;
     /// `step`, except for its rare part that draws random numbers (a respawn): when that
     /// part is due, `advance` returns `true` and may leave the state and the outputs
     /// unfinished, and the lane step runs `step` again on that instance from its state before
@@ -144,6 +148,17 @@ pub trait Env: Sized + Send + Sync + 'static {
     }
     /// A fresh episode's start state. Draws come from stream 0 of the episode key.
     fn reset(rng: &mut Rng, p: &Self::Params) -> Self::State;
+    /// A start state with some of the reset's draws given (Python's `reset(options=...)`):
+    /// an env that follows a published one takes that one's draws, so that the same episode
+    /// can be played in both. Unknown keys and bad values are errors naming them.
+    fn reset_from_options(
+        options: &serde_json::Map<String, serde_json::Value>,
+        _rng: &mut Rng,
+        _p: &Self::Params,
+    ) -> Result<Self::State> {
+        let keys: Vec<&String> = options.keys().collect();
+        Err(Error::invalid("options", format!("{keys:?}: {} takes no reset options", Self::NAME)))
+    }
     /// Advance one step in place. `action` has `action_space(p).dim()` floats, already checked.
     fn step(s: &mut Self::State, action: &[f32], rng: &mut Rng, p: &Self::Params) -> StepOut;
     /// Write the state observation (`obs_dim` floats).

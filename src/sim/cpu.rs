@@ -148,7 +148,7 @@ impl<E: Env> CpuVecEnv<E> {
 
     /// Instances per task below which splitting further does not pay.
     fn grain(&self) -> usize {
-        if self.spec.batch.obs == ObsMode::Pixels { 512 } else { 8192 }
+        if self.spec.batch.obs == ObsMode::Pixels { E::CPU_GRAIN.min(512) } else { E::CPU_GRAIN }
     }
 
     fn run_parallel(&mut self, actions: &[f32], pass: Pass) {
@@ -461,6 +461,26 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
 
     fn reset(&mut self) -> Result<()> {
         self.run_parallel(&[], Pass::Reset);
+        Ok(())
+    }
+
+    fn reset_with_options(&mut self, options: &serde_json::Map<String, serde_json::Value>) -> Result<()> {
+        let seed = self.spec.batch.seed;
+        let states = (0..self.states.len())
+            .map(|i| E::reset_from_options(options, &mut Rng::new(episode_key(seed, i as u32, 0), 0), &self.params))
+            .collect::<Result<Vec<_>>>()?;
+        self.reset()?;
+        let od = self.spec.obs_dim;
+        for (i, s) in states.into_iter().enumerate() {
+            self.states[i] = s;
+            if self.spec.batch.obs == ObsMode::Pixels {
+                let head = StackView(self.meta[i].stack).head() as usize;
+                let slot = &mut self.ring[i * RING_BYTES + head * FRAME_PIXELS..][..FRAME_PIXELS];
+                crate::render::rasterize(&E::draw(&self.states[i], &self.params), slot);
+            } else {
+                E::observe(&self.states[i], &self.params, &mut self.out.obs[i * od..(i + 1) * od]);
+            }
+        }
         Ok(())
     }
 

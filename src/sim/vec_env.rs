@@ -99,6 +99,15 @@ pub trait VecEnv: Send {
 
     /// Start every instance's first episode (episode counters back to 0).
     fn reset(&mut self) -> Result<()>;
+    /// [`VecEnv::reset`], every instance started from the given reset draws
+    /// ([`crate::envs::Env::reset_from_options`]); on an error nothing changed.
+    fn reset_with_options(&mut self, options: &serde_json::Map<String, serde_json::Value>) -> Result<()> {
+        let _ = options;
+        Err(Error::invalid(
+            "options",
+            format!("reset options need the cpu backend ({} runs elsewhere)", self.describe()),
+        ))
+    }
     /// Key instance `i`'s episodes by `(seed, i, episode)` from the next [`VecEnv::reset`] on.
     fn reseed(&mut self, seed: u32);
     /// Step every instance. `actions` is `[N, action_dim]`; discrete actions are integral
