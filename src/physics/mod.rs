@@ -1114,21 +1114,8 @@ fn solve_island(
             c.tangent_impulse[j] = con.tangent_impulse[j];
         }
     }
-    // Integrate positions.
     for &b in ib {
-        let p = &mut pv[b];
-        let translation = h * p.v;
-        if dot(translation, translation) > MAX_TRANSLATION * MAX_TRANSLATION {
-            let ratio = MAX_TRANSLATION / length(translation);
-            p.v = ratio * p.v;
-        }
-        let rotation = h * p.w;
-        if rotation * rotation > MAX_ROTATION * MAX_ROTATION {
-            let ratio = MAX_ROTATION / rotation.abs();
-            p.w *= ratio;
-        }
-        p.c = p.c + h * p.v;
-        p.a += h * p.w;
+        integrate(&mut pv[b], h);
     }
     let mut position_solved = false;
     for _ in 0..w.position_iterations {
@@ -1246,6 +1233,23 @@ fn init_velocity_constraint(w: &World, con: &mut ContactConstraint, pv: &[Pv]) {
             con.point_count = 1;
         }
     }
+}
+
+/// Integrate one body's position over `h` with Box2D's caps on the step's translation (2
+/// units) and rotation (pi/2), which also cap its velocities.
+fn integrate(p: &mut Pv, h: f32) {
+    let translation = h * p.v;
+    if dot(translation, translation) > MAX_TRANSLATION * MAX_TRANSLATION {
+        let ratio = MAX_TRANSLATION / length(translation);
+        p.v = ratio * p.v;
+    }
+    let rotation = h * p.w;
+    if rotation * rotation > MAX_ROTATION * MAX_ROTATION {
+        let ratio = MAX_ROTATION / rotation.abs();
+        p.w *= ratio;
+    }
+    p.c = p.c + h * p.v;
+    p.a += h * p.w;
 }
 
 /// `b2WorldManifold::Initialize` for face manifolds: the world normal (from A to B) and
@@ -2233,19 +2237,8 @@ fn solve_toi(
                 contact_solve_velocity(w, con, &mut pv);
             }
         }
-        let p = &mut pv[b];
-        let translation = h * p.v;
-        if dot(translation, translation) > MAX_TRANSLATION * MAX_TRANSLATION {
-            let ratio = MAX_TRANSLATION / length(translation);
-            p.v = ratio * p.v;
-        }
-        let rotation = h * p.w;
-        if rotation * rotation > MAX_ROTATION * MAX_ROTATION {
-            let ratio = MAX_ROTATION / rotation.abs();
-            p.w *= ratio;
-        }
-        p.c = p.c + h * p.v;
-        p.a += h * p.w;
+        integrate(&mut pv[b], h);
+        let p = &pv[b];
         let body = &mut bodies[b];
         (body.cx, body.cy, body.a, body.vx, body.vy, body.w) = (p.c.x, p.c.y, p.a, p.v.x, p.v.y, p.w);
         body.synchronize_transform(shape.local_center);
