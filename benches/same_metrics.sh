@@ -11,8 +11,10 @@
 # decisions: two updates of its 1,024-decision batch), the dino runner and the 1-D
 # quadcopter (200k steps each); SAC on the planar quadcopter (4,000 steps, 2,000 of them
 # learning) and on moon (continuous, 7,000 steps, 2,000 learning); DQN on CartPole (30,000
-# steps); ES (10 generations) and NEAT (5 generations) on CartPole: every env's state step
-# and every algorithm. About 4 minutes on 2 cores. Exits non-zero, naming the run and the
+# steps); ES (10 generations) and NEAT (5 generations) on CartPole; PPO on the race car
+# (50k steps, from random points and from the start gate) and on lunar_lander (100k steps,
+# the rigid-body layer): every env's state step and every algorithm. About 4 minutes on 2
+# cores. A binary older than an env cannot run its line: leave it out with the filter. Exits non-zero, naming the run and the
 # column, where the two differ. `SAME_METRICS_RUNS="cartpole sac_moon"` runs only those (by
 # the names below); `benches/cpu_kinds.sh` uses it with an emulated CPU as the second side.
 set -euo pipefail
@@ -33,6 +35,9 @@ runs=(
   "dqn_cartpole configs/dqn_cartpole.toml dqn.total_timesteps=30000"
   "es_cartpole configs/es_cartpole.toml es.generations=10"
   "neat_cartpole configs/neat_cartpole.toml neat.generations=5 neat.no_fitness_termination=true"
+  "racecar configs/ppo_racecar.toml ppo.total_timesteps=50000"
+  "racecar_start configs/ppo_racecar.toml ppo.total_timesteps=50000 env.params.spawn=\"start\""
+  "lunar_lander configs/ppo_lunar_lander.toml ppo.total_timesteps=100000"
 )
 status=0
 only=" ${SAME_METRICS_RUNS:-} "
