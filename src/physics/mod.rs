@@ -2114,7 +2114,6 @@ fn solve_toi(
     events: &mut StepEvents,
 ) -> bool {
     let mut ok = true;
-    let nb = bodies.len();
     // Sweep times: the static body's is shared by every contact (Box2D's quirk kept).
     let mut alpha0 = [0.0f32; MAX_BODIES];
     let mut ground_alpha0 = 0.0f32;
@@ -2256,6 +2255,5 @@ fn solve_toi(
             }
         }
     }
-    let _ = nb;
     ok
 }
