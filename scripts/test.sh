@@ -26,8 +26,11 @@ python3 scripts/check_layers.py || failed+=("layer check")
 
 cargo test --release --no-fail-fast || failed+=("cargo test")
 
-# The package (no burn in its build); its oracle test runs the CLI that cargo just built.
+# The package (the simulator and the learners' inference, for `load_policy`); its oracle and
+# policy tests run the CLI that cargo just built.
+start=$SECONDS
 if "$venv/bin/pip" install -q --disable-pip-version-check ./python; then
+  echo "scripts/test.sh: the Python package built and installed in $((SECONDS - start)) s"
   (export GPUGYM_REQUIRE_BIN=1; cd python && "$venv/bin/pytest" -q -p no:cacheprovider) || failed+=("pytest")
 else
   failed+=("the Python package's build")

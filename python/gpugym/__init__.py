@@ -8,6 +8,9 @@
 Importing gpugym registers every env with Gymnasium (``gym.make_vec("gpugym/CartPole-v1",
 num_envs=...)``, ``gym.make("gpugym/CartPole-v1")``). See ``gpugym.vector`` for what the
 returned arrays share with the batch and how long they hold their values.
+
+``gpugym.load_policy(run_dir)`` turns a run of ``gpugym train`` into a callable from
+observations to actions, for Gymnasium's own envs as well as gpugym's.
 """
 
 from __future__ import annotations
@@ -16,9 +19,21 @@ import gymnasium
 
 from gpugym._gpugym import Batch, envs as _registry, gym_aliases as _gym_aliases, registry as _full_registry
 from gpugym.env import GpugymEnv
+from gpugym.policy import TrainedPolicy, load_policy
 from gpugym.vector import GpugymVectorEnv
 
-__all__ = ["Batch", "GpugymEnv", "GpugymVectorEnv", "ENV_IDS", "GYM_ALIASES", "envs", "make", "make_vec"]
+__all__ = [
+    "Batch",
+    "GpugymEnv",
+    "GpugymVectorEnv",
+    "ENV_IDS",
+    "GYM_ALIASES",
+    "TrainedPolicy",
+    "envs",
+    "load_policy",
+    "make",
+    "make_vec",
+]
 
 #: gpugym env name -> Gymnasium id (under the ``gpugym/`` namespace), from the crate's registry.
 ENV_IDS = {name: gym_id for name, gym_id, _obs, _summary, _variants, _gpu in _full_registry()}

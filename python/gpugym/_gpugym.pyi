@@ -75,6 +75,35 @@ class Batch:
     @property
     def config(self) -> str: ...
 
+class Policy:
+    """A run's policy from its checkpoint (``load_policy``); ``gpugym.TrainedPolicy`` wraps it."""
+
+    def act(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        """``[n, obs_len]`` observations to ``[n, action_dim]`` env actions."""
+    @property
+    def env(self) -> str: ...
+    @property
+    def obs(self) -> Literal["state", "pixels"]: ...
+    @property
+    def obs_len(self) -> int: ...
+    @property
+    def algorithm(self) -> str: ...
+    @property
+    def config(self) -> str: ...
+    def env_kwargs(self) -> dict[str, ParamValue]:
+        """``make_vec``'s keywords for the env ``gpugym eval`` plays the policy on."""
+    @property
+    def eval_seed(self) -> int:
+        """The seed of ``gpugym eval``'s batch."""
+    @property
+    def discrete(self) -> int:
+        """Actions of a discrete space, or 0 for a continuous one."""
+    @property
+    def bounds(self) -> tuple[list[float], list[float]]: ...
+
+def load_policy(run: str, sample: bool = False, seed: Optional[int] = None) -> Policy:
+    """The policy of a ``gpugym train`` run directory, from its checkpoint."""
+
 def envs() -> list[tuple[str, str, str]]:
     """Every registered env: (name, default obs mode, one-line summary)."""
 

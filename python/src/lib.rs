@@ -53,6 +53,26 @@ fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     }
 }
 
+/// A TOML param value as the Python value `toml_value` reads back.
+fn py_value<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => f.into_pyobject(py)?.into_any(),
+        toml::Value::String(s) => s.into_pyobject(py)?.into_any(),
+        toml::Value::Array(a) => {
+            let items: PyResult<Vec<_>> = a.iter().map(|x| py_value(py, x)).collect();
+            PyList::new(py, items?)?.into_any()
+        }
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "params: a {} value, which no env param takes",
+                other.type_str()
+            )));
+        }
+    })
+}
+
 fn parse_backend(s: &str) -> PyResult<Backend> {
     match s {
         "auto" => Ok(Backend::Auto),
@@ -484,9 +504,119 @@ fn gym_aliases() -> Vec<(&'static str, &'static str, &'static str, &'static str)
         .collect()
 }
 
+/// A trained run's policy, loaded from its checkpoint by the learner that wrote it (so it
+/// acts exactly as `gpugym eval` acts): observations in, env actions out.
+#[pyclass(module = "gpugym._gpugym", name = "Policy", unsendable)]
+struct Policy {
+    inner: gpugym::learn::LoadedPolicy,
+    config: String,
+}
+
+#[pymethods]
+impl Policy {
+    /// `[n, obs_len]` float32 observations (state floats, or `[4, 64, 64]` stacks as 0..255
+    /// floats, flattened) to `[n, action_dim]` float32 env actions (a discrete action is its
+    /// index as a float).
+    fn act<'py>(
+        &mut self,
+        py: Python<'py>,
+        obs: numpy::PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray<f32, numpy::Ix2>>> {
+        let view = obs.as_array();
+        let n = view.nrows();
+        let flat: Vec<f32> = match view.as_slice() {
+            Some(s) => s.to_vec(),
+            None => view.iter().copied().collect(),
+        };
+        let actions = self.inner.act(&flat, n).map_err(py_err)?;
+        let arr = numpy::ndarray::Array2::from_shape_vec((n, self.inner.spec.space.dim()), actions)
+            .map_err(|e| PyRuntimeError::new_err(format!("the policy's actions: {e}")))?;
+        Ok(PyArray::from_owned_array(py, arr))
+    }
+    /// The env the policy was trained on (`lunar_lander`).
+    #[getter]
+    fn env(&self) -> String {
+        self.inner.config.env.env.clone()
+    }
+    /// `state` or `pixels`.
+    #[getter]
+    fn obs(&self) -> &'static str {
+        if self.inner.spec.batch.obs == ObsMode::Pixels { "pixels" } else { "state" }
+    }
+    /// Floats per observation.
+    #[getter]
+    fn obs_len(&self) -> usize {
+        self.inner.obs_len
+    }
+    /// The config table that trained it (`ppo`, `sac`, `neat`).
+    #[getter]
+    fn algorithm(&self) -> &'static str {
+        self.inner.config.algo.name()
+    }
+    /// The run's resolved config, as TOML.
+    #[getter]
+    fn config(&self) -> String {
+        self.config.clone()
+    }
+    /// What to make the env `gpugym eval` plays the policy on with (`make_vec`'s keywords:
+    /// `obs`, `preset`, `action_repeat` and the env's params, after the run's `eval_set`).
+    fn env_kwargs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let env = self.inner.eval_env().map_err(py_err)?;
+        let out = PyDict::new(py);
+        let obs = match env.obs_mode() {
+            ObsMode::Pixels => "pixels",
+            ObsMode::State => "state",
+        };
+        out.set_item("obs", obs)?;
+        if let Some(p) = &env.preset {
+            out.set_item("preset", p)?;
+        }
+        if let Some(r) = env.action_repeat {
+            out.set_item("action_repeat", r)?;
+        }
+        for (k, v) in &env.params {
+            out.set_item(k, py_value(py, v)?)?;
+        }
+        Ok(out)
+    }
+    /// The seed of `gpugym eval`'s batch (its episodes).
+    #[getter]
+    fn eval_seed(&self) -> u32 {
+        self.inner.eval_seed()
+    }
+    /// Actions of a discrete space (`n`), or 0 for a continuous one.
+    #[getter]
+    fn discrete(&self) -> u32 {
+        match self.inner.spec.space {
+            ActionSpace::Discrete(n) => n,
+            ActionSpace::Box { .. } => 0,
+        }
+    }
+    /// A continuous space's bounds (empty lists for a discrete one).
+    #[getter]
+    fn bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        match &self.inner.spec.space {
+            ActionSpace::Discrete(_) => (Vec::new(), Vec::new()),
+            ActionSpace::Box { low, high } => (low.clone(), high.clone()),
+        }
+    }
+}
+
+/// The policy of the run directory `run` (what `gpugym train` wrote), from its checkpoint;
+/// `sample` draws its actions, seeded by `seed` (default: as `gpugym eval --sample` seeds).
+#[pyfunction]
+#[pyo3(signature = (run, sample = false, seed = None))]
+fn load_policy(run: std::path::PathBuf, sample: bool, seed: Option<u64>) -> PyResult<Policy> {
+    let inner = gpugym::learn::LoadedPolicy::open(&run, sample, seed).map_err(py_err)?;
+    let config = inner.config.to_toml().map_err(py_err)?;
+    Ok(Policy { inner, config })
+}
+
 #[pymodule]
 fn _gpugym(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Batch>()?;
+    m.add_class::<Policy>()?;
+    m.add_function(wrap_pyfunction!(load_policy, m)?)?;
     m.add_function(wrap_pyfunction!(envs, m)?)?;
     m.add_function(wrap_pyfunction!(registry, m)?)?;
     m.add_function(wrap_pyfunction!(gym_aliases, m)?)?;

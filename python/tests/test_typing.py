@@ -22,9 +22,11 @@ def test_the_stub_names_what_the_extension_has():
     tree = _stub()
     functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     constants = {t.id for n in tree.body if isinstance(n, ast.AnnAssign) for t in [n.target]}
-    (batch,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Batch"]
-    members = {n.name for n in batch.body if isinstance(n, ast.FunctionDef)} - {"__init__"}
+    classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
+    assert set(classes) == {"Batch", "Policy"}
     public = {k for k in dir(ext) if not k.startswith("_")}
-    assert public - {"Batch"} == functions | constants, "module-level names differ from the stub"
-    have = {k for k in dir(ext.Batch) if not k.startswith("_")}
-    assert have == members, f"only in the extension: {have - members}; only in the stub: {members - have}"
+    assert public - set(classes) == functions | constants, "module-level names differ from the stub"
+    for name, cls in classes.items():
+        members = {n.name for n in cls.body if isinstance(n, ast.FunctionDef)} - {"__init__"}
+        have = {k for k in dir(getattr(ext, name)) if not k.startswith("_")}
+        assert have == members, f"{name}: only in the extension: {have - members}; only in the stub: {members - have}"

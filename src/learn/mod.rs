@@ -77,6 +77,75 @@ pub fn open_trainer(
     })
 }
 
+/// A run directory's policy, restored from its checkpoint by the learner that wrote it, for
+/// acting outside gpugym's own loops (the Python package's `load_policy`): it acts as
+/// `gpugym eval` does. Its networks run on burn's CPU backend.
+pub struct LoadedPolicy {
+    policy: Box<dyn Policy>,
+    /// The run's config (its env, as trained, without `run.eval_set`).
+    pub config: TrainConfig,
+    /// The env's spaces.
+    pub spec: crate::sim::BatchSpec,
+    /// Floats per observation: the state's, or `4 * 64 * 64` for pixel stacks.
+    pub obs_len: usize,
+    rng: Option<rand::rngs::StdRng>,
+}
+
+impl LoadedPolicy {
+    /// The policy of the run directory `run`; with `sample` it draws its actions (as in
+    /// training) from an RNG seeded by `seed` (default: the one `gpugym eval --sample` seeds),
+    /// else it takes the distribution's mode.
+    pub fn open(run: &std::path::Path, sample: bool, seed: Option<u64>) -> Result<Self> {
+        use rand::SeedableRng;
+        let (dir, config) = RunDir::open(run)?;
+        let sim = SimBackend::cpu();
+        let trainer = open_trainer(&config, &dir, &Device::flex().autodiff(), &sim, true)?;
+        let policy = trainer.policy()?;
+        let probe = sim.make(&config.env, 1, 0)?;
+        Ok(Self {
+            policy,
+            obs_len: self::core::obs::obs_len(probe.as_ref()),
+            spec: probe.spec().clone(),
+            rng: sample.then(|| {
+                rand::rngs::StdRng::seed_from_u64(seed.unwrap_or(config.run.seed ^ run::eval::EVAL_SAMPLE_SEED))
+            }),
+            config,
+        })
+    }
+
+    /// The env `gpugym eval` plays the policy on: the run's, with its `run.eval_set` applied.
+    pub fn eval_env(&self) -> Result<crate::EnvConfig> {
+        Ok(run::eval::eval_config(&self.config)?.env)
+    }
+
+    /// What seeds the batch of `gpugym eval` (its instances' episodes).
+    pub fn eval_seed(&self) -> u32 {
+        (self.config.run.seed as u32) ^ run::eval::EVAL_ENV_SEED
+    }
+
+    /// Env actions `[n, action_dim]` for `n` observations `[n, obs_len]` (state floats, or
+    /// flattened `[4, 64, 64]` stacks as 0..255 floats); the length and finiteness are checked.
+    pub fn act(&mut self, obs: &[f32], n: usize) -> Result<Vec<f32>> {
+        if n == 0 || obs.len() != n * self.obs_len {
+            return Err(crate::error::Error::invalid(
+                "obs",
+                format!("{} floats for {n} observations; expected n >= 1 and {} floats each", obs.len(), self.obs_len),
+            ));
+        }
+        if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
+            return Err(crate::error::Error::invalid(
+                "obs",
+                format!("{} in observation {}; expected finite values", obs[i], i / self.obs_len),
+            ));
+        }
+        let mode = match self.rng.as_mut() {
+            Some(r) => self::core::dist::Sampling::Sample(r),
+            None => self::core::dist::Sampling::Mode,
+        };
+        self.policy.act(obs, n, mode)
+    }
+}
+
 /// Write the trainer's checkpoint atomically, with its algorithm and config (and, for an
 /// off-policy learner with `run.save_replay`, its replay buffer first, beside it).
 pub fn save_checkpoint(trainer: &dyn Trainer, cfg: &TrainConfig, run: &RunDir) -> Result<()> {

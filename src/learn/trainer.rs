@@ -27,7 +27,7 @@ pub trait Trainer {
         Ok(())
     }
     /// The current policy, for evaluation and GIFs.
-    fn policy(&self) -> Result<Box<dyn Policy + '_>>;
+    fn policy(&self) -> Result<Box<dyn Policy>>;
     /// Sample actions on the host and read every step back, where the rollout would stay
     /// on the device (`--host-actions`, to compare the two loops).
     fn sample_on_host(&mut self) -> Result<()> {

@@ -337,7 +337,7 @@ impl OffPolicy for Dqn {
         ])
     }
 
-    fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+    fn acting_policy(&self) -> Result<Box<dyn Policy>> {
         let q = match &self.fused {
             Some(f) => write_params(self.q.clone(), &f.q),
             None => self.q.clone(),

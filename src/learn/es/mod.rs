@@ -282,7 +282,7 @@ impl Trainer for Es {
             parts: self.search.vectors(),
         })
     }
-    fn policy(&self) -> Result<Box<dyn Policy + '_>> {
+    fn policy(&self) -> Result<Box<dyn Policy>> {
         Ok(Box::new(MlpPolicy {
             shape: self.shape.clone(),
             params: self.search.mean.iter().map(|&x| x as f32).collect(),

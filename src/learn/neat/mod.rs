@@ -229,7 +229,7 @@ impl Trainer for Neat {
             parts: Vec::new(),
         })
     }
-    fn policy(&self) -> Result<Box<dyn Policy + '_>> {
+    fn policy(&self) -> Result<Box<dyn Policy>> {
         Ok(Box::new(NetworkPolicy { net: Network::compile(self.best(), &self.ctx()), space: self.space.clone() }))
     }
     fn total_steps(&self) -> Option<u64> {

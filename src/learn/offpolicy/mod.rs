@@ -288,7 +288,7 @@ pub trait OffPolicy {
     /// Its networks and optimisers as named checkpoint parts.
     fn parts(&self) -> Result<Vec<(String, Vec<u8>)>>;
     /// The current policy, for evaluation and GIFs.
-    fn acting_policy(&self) -> Result<Box<dyn Policy + '_>>;
+    fn acting_policy(&self) -> Result<Box<dyn Policy>>;
     /// Lines describing the learner, before the replay buffer's.
     fn describe(&self) -> Vec<String> {
         Vec::new()
@@ -330,7 +330,7 @@ impl<L: OffPolicy> Trainer for L {
         self.collector_ref().save_replay(path, config)
     }
 
-    fn policy(&self) -> Result<Box<dyn Policy + '_>> {
+    fn policy(&self) -> Result<Box<dyn Policy>> {
         self.acting_policy()
     }
 

@@ -721,7 +721,7 @@ impl Trainer for Ppo {
         })
     }
 
-    fn policy(&self) -> Result<Box<dyn Policy + '_>> {
+    fn policy(&self) -> Result<Box<dyn Policy>> {
         Ok(Box::new(ActorCriticPolicy::new(&self.model, self.dist.clone(), obs_len(self.env.as_ref()), &self.device)?))
     }
 

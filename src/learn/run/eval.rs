@@ -61,8 +61,13 @@ impl EvalReport {
     }
 }
 
+/// What seeds the evaluation batch (`^` the run's seed): its instances' episodes.
+pub const EVAL_ENV_SEED: u32 = 0x5EED_E7A1;
+/// What seeds a sampled evaluation's action RNG (`^` the run's seed).
+pub const EVAL_SAMPLE_SEED: u64 = 0xE7A1_5A3D;
+
 /// The config's env with `run.eval_set` applied.
-fn eval_config(cfg: &TrainConfig) -> Result<TrainConfig> {
+pub fn eval_config(cfg: &TrainConfig) -> Result<TrainConfig> {
     let mut eval_cfg = cfg.clone();
     for s in &cfg.run.eval_set {
         eval_cfg.env.set(s)?;
@@ -107,11 +112,11 @@ pub fn evaluate(
         return Err(Error::invalid("episodes", "0; expected >= 1"));
     }
     let eval_cfg = eval_config(cfg)?;
-    let mut env = sim.make(&eval_cfg.env, episodes, (cfg.run.seed as u32) ^ 0x5EED_E7A1)?;
+    let mut env = sim.make(&eval_cfg.env, episodes, (cfg.run.seed as u32) ^ EVAL_ENV_SEED)?;
     same_spaces(cfg, env.as_ref(), sim)?;
     let limit = env.max_episode_steps();
     let metric = env.metric_name();
-    let mut rng = sampled.then(|| StdRng::seed_from_u64(cfg.run.seed ^ 0xE7A1_5A3D));
+    let mut rng = sampled.then(|| StdRng::seed_from_u64(cfg.run.seed ^ EVAL_SAMPLE_SEED));
     let n = env.num_envs();
     env.reset()?;
     let mut result: Vec<Option<(f64, u32, f64)>> = vec![None; n];

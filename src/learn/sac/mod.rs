@@ -494,7 +494,7 @@ impl OffPolicy for Sac {
         ])
     }
 
-    fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+    fn acting_policy(&self) -> Result<Box<dyn Policy>> {
         let (actor, critics, ..) = self.modules();
         Ok(Box::new(SacPolicy {
             infer: ActorInfer::new(&critics.acting(&actor))?,

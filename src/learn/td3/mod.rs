@@ -375,7 +375,7 @@ impl OffPolicy for Td3 {
         ])
     }
 
-    fn acting_policy(&self) -> Result<Box<dyn Policy + '_>> {
+    fn acting_policy(&self) -> Result<Box<dyn Policy>> {
         let (actor, ..) = self.modules();
         Ok(Box::new(Td3Policy {
             infer: Infer::new(&actor)?,
