@@ -5,7 +5,8 @@
 //! Input: `{"state": {field: value, ...}, "action": a}` with optional `"t"` (steps already
 //! taken in the episode, for truncation), `"seed"`, `"env_index"`, `"episode"` (the RNG key).
 //! State fields are named as in the env's state struct; fields left out take their reset
-//! values (the reset of that key). Output: `{"state", "obs", "reward", "terminated",
+//! values (the reset of that key, or with `"options"` the reset that takes those draws, as
+//! Python's `reset(options=...)` does: `lunar_lander`'s `heights` and `initial_force`). Output: `{"state", "obs", "reward", "terminated",
 //! "truncated"}`, where `state` is the state the step reached, before any auto-reset.
 
 use crate::envs::Env;
@@ -13,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::rng::{Rng, episode_key};
 use serde_json::{Map, Value, json};
 
-const KEYS: [&str; 6] = ["state", "action", "t", "seed", "env_index", "episode"];
+const KEYS: [&str; 7] = ["state", "action", "t", "seed", "env_index", "episode", "options"];
 
 /// One parsed oracle request.
 pub struct Request<S> {
@@ -46,7 +47,12 @@ pub fn parse<E: Env>(line: &str, p: &E::Params) -> Result<Request<E::State>> {
     }
     let (seed, env_index, episode, t) =
         (u32_field(obj, "seed")?, u32_field(obj, "env_index")?, u32_field(obj, "episode")?, u32_field(obj, "t")?);
-    let reset = E::reset(&mut Rng::new(episode_key(seed, env_index, episode), 0), p);
+    let mut rng = Rng::new(episode_key(seed, env_index, episode), 0);
+    let reset = match obj.get("options") {
+        None => E::reset(&mut rng, p),
+        Some(Value::Object(options)) => E::reset_from_options(options, &mut rng, p)?,
+        Some(other) => return Err(Error::invalid("options", format!("{other}; expected an object of reset draws"))),
+    };
     let base = match serde_json::to_value(reset) {
         Ok(Value::Object(m)) => m,
         _ => unreachable!("env states serialize to JSON objects"),

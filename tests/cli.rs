@@ -541,3 +541,38 @@ fn neat_config_turns_a_neat_python_file_into_a_run() {
     assert!(err.contains("neat.num_outputs"), "dino has 4 inputs and 3 outputs: {err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn step_oracle_takes_reset_options_and_plays_gymnasiums_episode() {
+    // The first recorded Gymnasium episode (dispersion off there): its terrain and first
+    // push as reset options, then its actions, one process per step with the state fed back.
+    let text = std::fs::read_to_string("tests/fixtures/lunar_lander_gymnasium.jsonl").unwrap();
+    let rec = json(text.lines().next().unwrap());
+    let options = serde_json::json!({"heights": rec["heights"], "initial_force": rec["force"]});
+    let args = ["step", "--env", "lunar_lander", "--set", "params.dispersion=0"];
+    let mut state: Option<serde_json::Value> = None;
+    for t in 0..3 {
+        let mut req = serde_json::json!({"action": rec["actions"][t], "t": t});
+        match &state {
+            None => req["options"] = options.clone(),
+            Some(s) => req["state"] = s.clone(),
+        }
+        let (code, out, err) = gpugym(&args, &format!("{req}\n"));
+        assert_eq!(code, 0, "{err}");
+        let answer = json(out.trim());
+        let (got, want) = (answer["obs"].as_array().unwrap(), rec["obs"][t + 1].as_array().unwrap());
+        assert_eq!(got.len(), 8);
+        for (g, w) in got.iter().zip(want) {
+            let (g, w) = (g.as_f64().unwrap(), w.as_f64().unwrap());
+            assert!((g - w).abs() <= 1e-4, "step {}: {got:?} vs Gymnasium's {want:?}", t + 1);
+        }
+        state = Some(answer["state"].clone());
+    }
+    let bad = format!("{}\n", serde_json::json!({"options": {"heights": [1.0, 2.0]}, "action": 0}));
+    let (code, _, err) = gpugym(&args, &bad);
+    assert_eq!(code, 2);
+    assert!(err.contains("options.heights") && err.contains("12"), "{err}");
+    let (code, _, err) = gpugym(&["step", "--env", "cartpole"], "{\"options\": {\"x\": 1}, \"action\": 0}\n");
+    assert_eq!(code, 2);
+    assert!(err.contains("takes no reset options"), "{err}");
+}

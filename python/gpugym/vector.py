@@ -61,7 +61,7 @@ def options_json(options: Any) -> str:
             raise ValueError(f"options.{key}: {value!r}; expected numbers")
         if not np.all(np.isfinite(v)):
             raise ValueError(f"options.{key}: {value!r}; expected finite numbers")
-        out[key] = v.astype(np.float64).tolist()
+        out[key] = v.astype(np.int64 if v.dtype.kind in "biu" else np.float64).tolist()
     return json.dumps(out)
 
 

@@ -35,12 +35,17 @@ class _Mode:
         self.unwrapped = self
 
 
-def _draws(seed: int) -> dict:
-    """The draws Gymnasium's reset takes from ``seed``, in its order."""
+def _draws(seed: int, wind: bool = False) -> dict:
+    """The draws Gymnasium's reset takes from ``seed``, in its order (the wind's two phases
+    last, when its wind is on)."""
     rng, _ = seeding.np_random(seed)
     heights = rng.uniform(0, VIEWPORT_H / SCALE / 2, size=(12,))
     force = [rng.uniform(-1000.0, 1000.0), rng.uniform(-1000.0, 1000.0)]
-    return {"heights": heights, "initial_force": force}
+    out = {"heights": heights, "initial_force": force}
+    if wind:
+        out["wind_idx"] = int(rng.integers(-9999, 9999))
+        out["torque_idx"] = int(rng.integers(-9999, 9999))
+    return out
 
 
 def _pair(seed: int, continuous: bool, dispersion: bool):
@@ -130,6 +135,41 @@ def test_gymnasiums_heuristic_scores_the_same_here(continuous):
     assert abs(g.mean() - o.mean()) < 10, (g.mean(), o.mean())
 
 
+def test_replays_gymnasiums_wind_and_turbulence():
+    """Wind on (power 15, turbulence 1.5): 20 episodes of the heuristic, dispersion off in
+    both, Gymnasium's wind phases given to ours: within 1e-4 at every step, same ends."""
+    worst, steps, ends = 0.0, 0, 0
+    for seed in range(20):
+        continuous = seed % 2 == 1
+        kwargs = {"continuous": continuous, "enable_wind": True, "wind_power": 15.0, "turbulence_power": 1.5}
+        theirs = gym.make("LunarLander-v3", **kwargs)
+        obs_t, _ = theirs.reset(seed=seed)
+        theirs.unwrapped._np_random = _NoDispersion()
+        ours = gpugym.make(
+            "lunar_lander",
+            backend="cpu",
+            action_mode="continuous" if continuous else "discrete",
+            dispersion=0.0,
+            enable_wind=True,
+            wind_power=15.0,
+            turbulence_power=1.5,
+        )
+        obs_o, _ = ours.reset(seed=seed, options=_draws(seed, wind=True))
+        for _ in range(1000):
+            worst = max(worst, float(np.max(np.abs(obs_o - obs_t))))
+            a = heuristic(_Mode(continuous), obs_t)
+            obs_t, _, term_t, trunc_t, _ = theirs.step(a)
+            obs_o, _, term_o, trunc_o, _ = ours.step(a)
+            steps += 1
+            if term_t or trunc_t or term_o or trunc_o:
+                worst = max(worst, float(np.max(np.abs(obs_o - obs_t))))
+                ends += (term_t, trunc_t) == (term_o, trunc_o)
+                break
+        theirs.close()
+    print(f"wind and turbulence, 20 episodes, {steps} steps: largest observation difference {worst:.2e}, {ends} same ends")
+    assert worst <= 1e-4 and ends == 20, (worst, ends)
+
+
 def test_reset_options_name_the_bad_key():
     env = gpugym.make("lunar_lander", backend="cpu")
     with pytest.raises(ValueError, match="options.heights"):
@@ -138,6 +178,10 @@ def test_reset_options_name_the_bad_key():
         env.reset(options={"initial_force": [float("nan"), 0.0]})
     with pytest.raises(ValueError, match="options.wind"):
         env.reset(options={"wind": [1.0]})
+    with pytest.raises(ValueError, match=r"options.wind_idx.*\[-9999, 9999\)"):
+        env.reset(options={"wind_idx": 10000})
+    with pytest.raises(ValueError, match="options.torque_idx"):
+        env.reset(options={"torque_idx": 0.5})
     with pytest.raises(ValueError, match="takes no reset options"):
         gpugym.make("cartpole", backend="cpu").reset(options={"heights": [1.0]})
 
