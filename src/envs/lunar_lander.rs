@@ -436,7 +436,10 @@ impl Env for LunarLander {
         };
         const KEYS: [&str; 4] = ["heights", "initial_force", "wind_idx", "torque_idx"];
         if let Some(k) = options.keys().find(|k| !KEYS.contains(&k.as_str())) {
-            return Err(Error::invalid(format!("options.{k}"), format!("unknown key; expected one of {}", KEYS.join(", "))));
+            return Err(Error::invalid(
+                format!("options.{k}"),
+                format!("unknown key; expected one of {}", KEYS.join(", ")),
+            ));
         }
         // The wind's phases: Gymnasium draws them in [-9999, 9999) when its wind is on.
         let phase = |key: &str| -> Result<Option<i32>> {
@@ -445,7 +448,9 @@ impl Env for LunarLander {
                 .or_else(|| v.as_f64().filter(|x| x.fract() == 0.0 && x.abs() < 1e6).map(|x| x as i64))
                 .filter(|x| (-9999..9999).contains(x))
                 .map(|x| Some(x as i32))
-                .ok_or_else(|| Error::invalid(format!("options.{key}"), format!("{v}; expected an integer in [-9999, 9999)")))
+                .ok_or_else(|| {
+                    Error::invalid(format!("options.{key}"), format!("{v}; expected an integer in [-9999, 9999)"))
+                })
         };
         let mut d = Self::draws(rng, p);
         if let Some(h) = floats("heights", CHUNKS + 1)? {
