@@ -65,6 +65,11 @@ run() {
     timeout 30 "$bin/gpugym" bench --backend gpu --obs state --num-envs 1048576 --steps 200 --json || true
     echo "== gpugym bench, pixels, 65536 instances"
     timeout 30 "$bin/gpugym" bench --backend gpu --obs pixels --num-envs 65536 --steps 50 --json || true
+    # The rigid-body lander (180 solver iterations a step): its own sizes and step count.
+    echo "== gpugym bench, lunar_lander, state, 65536 and 262144 instances"
+    for n in 65536 262144; do
+      timeout 60 "$bin/gpugym" bench --backend gpu --env lunar_lander --obs state --num-envs $n --steps 20 --json || true
+    done
     # The main job at GPU scale (its run.gpu_set: more instances, more decisions), with its
     # evaluations; when the timeout stops it first, its last checkpoint is evaluated.
     echo "== the main job (pixel lander PPO), simulator and learner on the GPU (run.gpu_set), 180 s"

@@ -26,12 +26,24 @@ pub const QUADCOPTER: &str = include_str!("../shaders/envs/quadcopter.wgsl");
 pub const DINO: &str = include_str!("../shaders/envs/dino.wgsl");
 pub const PONG: &str = include_str!("../shaders/envs/pong.wgsl");
 pub const RACECAR: &str = include_str!("../shaders/envs/racecar.wgsl");
+/// The rigid-body layer (before the env that uses it; its constants are generated).
+pub const PHYSICS: &str = include_str!("../shaders/physics/physics.wgsl");
+pub const LUNAR_LANDER: &str = include_str!("../shaders/envs/lunar_lander.wgsl");
 
-/// The whole module of an env whose own sources are `env` (in order).
-pub fn compose(env: &[&str]) -> String {
-    let mut parts = vec![RNG, MATH, RASTER];
+/// The whole module of an env whose own sources are `env` (in order): its scene holds
+/// `max_shapes` shapes, and `consts` (generated declarations) follow its sources.
+pub fn compose(env: &[&str], max_shapes: usize, consts: &str) -> String {
+    let shapes = format!("const MAX_SHAPES: u32 = {max_shapes}u;");
+    let mut parts = vec![RNG, MATH, shapes.as_str(), RASTER];
     parts.extend_from_slice(env);
+    parts.push(consts);
     parts.push(RING);
     parts.push(BATCH);
     parts.join("\n")
+}
+
+/// A WGSL literal with exactly the bits of `v` (naga reads the shortest round-trip form back).
+pub fn f32_literal(v: f32) -> String {
+    assert!(v.is_finite(), "WGSL has no literal for {v}");
+    format!("{v:?}f")
 }

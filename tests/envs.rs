@@ -168,3 +168,37 @@ fn the_readme_table_lists_every_registered_env() {
     names.sort();
     assert_eq!(rows, names, "README.md's env table against the registry");
 }
+
+/// The GPU's scene holds `SCENE_SHAPES` shapes and drops the rest, so every env's draw must
+/// fit it: checked on the CPU's scenes over random rollouts (no adapter needed).
+#[test]
+fn every_draw_fits_the_gpu_scene() {
+    use gpugym::EnvConfig;
+    use rand::SeedableRng;
+    for info in gpugym::envs::REGISTRY {
+        for sets in info.test_variants {
+            let mut cfg = EnvConfig::new(info.name).unwrap();
+            for s in *sets {
+                cfg.set(s).unwrap();
+            }
+            gpugym::with_env!(info.name, E => {
+                let p = cfg.params::<E>().unwrap();
+                let mut most = 0;
+                let mut draws = rand::rngs::StdRng::seed_from_u64(4);
+                for i in 0..8u32 {
+                    let mut s = E::reset(&mut Rng::new(episode_key(3, i, 0), 0), &p);
+                    for t in 0..100u32 {
+                        most = most.max(E::draw(&s, &p).shapes().len());
+                        let mut a = vec![0.0; E::action_space(&p).dim()];
+                        E::action_space(&p).sample(&mut draws, &mut a);
+                        if E::step(&mut s, &a, &mut Rng::new(episode_key(3, i, 0), t + 1), &p).terminated {
+                            break;
+                        }
+                    }
+                }
+                assert!(most <= E::SCENE_SHAPES, "{} {sets:?}: a scene of {most} shapes, the GPU's holds {}", info.name, E::SCENE_SHAPES);
+            })
+            .unwrap();
+        }
+    }
+}

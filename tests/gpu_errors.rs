@@ -21,6 +21,20 @@ fn a_batch_over_the_device_limits_says_what_the_limit_is() {
 }
 
 #[test]
+fn a_rigid_body_batch_over_the_binding_limit_names_its_states_buffer() {
+    // A LunarLander world is ~1.2 KB of bodies, joints and contact slots: 4M of them exceed
+    // any device's binding limit at the states buffer, long before the observations.
+    use gpugym::envs::lunar_lander::{LunarLander, LunarLanderParams};
+    let Some(ctx) = common::gpu_context() else { return };
+    let batch = BatchConfig { num_envs: 4 << 20, seed: 0, obs: ObsMode::State, action_repeat: 1 };
+    let e = GpuVecEnv::<LunarLander>::new(ctx, "lunar_lander", LunarLanderParams::default(), batch)
+        .err()
+        .expect("a 5 GB states buffer cannot be bound");
+    let m = e.to_string();
+    assert!(m.contains("num_envs") && m.contains("states buffer") && m.contains("use at most"), "{m}");
+}
+
+#[test]
 fn bad_actions_are_refused_before_upload() {
     let Some(ctx) = common::gpu_context() else { return };
     let batch = BatchConfig { num_envs: 8, seed: 0, obs: ObsMode::State, action_repeat: 1 };

@@ -13,6 +13,16 @@
 //! multiply-adds and the device's division and square-root rounding differ. Flags, counters
 //! and pixels: exact.
 //!
+//! The rigid-body env (`lunar_lander`) gets a wider float tolerance, [`PHYSICS`]: its step
+//! runs 180 velocity and 60 position iterations over contacts and joints, which amplify the
+//! few-ulp differences of the GPU (its own `sin` / `cos`, fused multiply-adds, f32 where
+//! Gymnasium computes the engines, observation and shaping in f64) to 1e-4; the CPU moves as
+//! much when two velocities of its own state move by one ulp (docs/PHYSICS.md has both
+//! measurements). Its reward is a difference of shaping potentials of up to ~300 (an ulp of
+//! which is 3e-5), so it is held to 2e-4 |r| + 1e-3. Its counters, contact slots, flags and episode ends stay
+//! exact, and its frames are compared drawn from the same states (a rollout's worlds part by
+//! 1e-6 within steps, enough to move an edge pixel).
+//!
 //! Without any adapter the tests print why and pass; with `GPUGYM_REQUIRE_GPU=1` (set by
 //! `.ci/run`) a missing adapter fails them.
 
@@ -35,26 +45,48 @@ fn config(env: &str, sets: &[&str], obs: ObsMode) -> EnvConfig {
     c
 }
 
-fn close(gpu: f32, cpu: f32) -> bool {
-    (gpu - cpu).abs() <= 1e-5 * cpu.abs() + 1e-6 || (gpu.is_nan() && cpu.is_nan())
+/// How close the GPU's floats must come to the CPU's: `rel |cpu| + abs` for states and
+/// observations, `rel (|cpu| + reward_scale)` for rewards.
+#[derive(Clone, Copy)]
+struct Tol {
+    rel: f32,
+    abs: f32,
+    reward_scale: f32,
 }
 
-fn close_reward(gpu: f32, cpu: f32) -> bool {
-    (gpu - cpu).abs() <= 1e-5 * (cpu.abs() + 1.0)
+const EXACT_MATH: Tol = Tol { rel: 1e-5, abs: 1e-6, reward_scale: 1.0 };
+/// The rigid-body env's (see the module docs).
+const PHYSICS: Tol = Tol { rel: 2e-4, abs: 2e-4, reward_scale: 5.0 };
+
+fn tol(env: &str) -> Tol {
+    if env == "lunar_lander" { PHYSICS } else { EXACT_MATH }
+}
+
+fn close_with(t: Tol, gpu: f32, cpu: f32) -> bool {
+    (gpu - cpu).abs() <= t.rel * cpu.abs() + t.abs || (gpu.is_nan() && cpu.is_nan())
+}
+
+fn close(gpu: f32, cpu: f32) -> bool {
+    close_with(EXACT_MATH, gpu, cpu)
+}
+
+fn close_reward(t: Tol, gpu: f32, cpu: f32) -> bool {
+    (gpu - cpu).abs() <= t.rel * (cpu.abs() + t.reward_scale)
 }
 
 /// Compare two states word by word: floats within tolerance, integers exactly.
-fn same_state<S: serde::Serialize>(gpu: &S, cpu: &S) -> Result<(), String> {
+fn same_state<S: serde::Serialize>(t: Tol, gpu: &S, cpu: &S) -> Result<(), String> {
     let (g, c) = (to_words(gpu).unwrap(), to_words(cpu).unwrap());
     for (a, b) in g.iter().zip(&c) {
         let ok = match b.kind {
-            WordKind::F32 => close(f32::from_bits(a.bits), f32::from_bits(b.bits)),
-            WordKind::U32 => a.bits == b.bits,
+            WordKind::F32 => close_with(t, f32::from_bits(a.bits), f32::from_bits(b.bits)),
+            WordKind::U32 | WordKind::I32 => a.bits == b.bits,
         };
         if !ok {
             let show = |w: &gpugym::sim::gpu::words::Word| match w.kind {
                 WordKind::F32 => format!("{}", f32::from_bits(w.bits)),
                 WordKind::U32 => format!("{}", w.bits),
+                WordKind::I32 => format!("{}", w.bits as i32),
             };
             return Err(format!("field {}: gpu {} cpu {}", b.name, show(a), show(b)));
         }
@@ -68,15 +100,81 @@ fn actions(env: &dyn VecEnv, rng: &mut rand::rngs::StdRng) -> Vec<f32> {
     a
 }
 
+/// Whether a GPU step that missed the tolerance is still a step the CPU itself takes: the
+/// CPU steps the instance's state with every float moved by up to 2 ulps (200 draws), and
+/// each float of the GPU's state, reward and observation must lie within the range those
+/// steps span, widened by `t`. Integers must equal the CPU's. A contact solver's branch (which
+/// block-solver case, whether a limit holds) can flip on an ulp, and then the flipped step is
+/// one of the CPU's own (docs/PHYSICS.md).
+#[allow(clippy::too_many_arguments)]
+fn in_cpu_envelope<E: Env>(
+    p: &E::Params,
+    before: &E::State,
+    key: u32,
+    stream: u32,
+    action: &[f32],
+    gpu: (&E::State, f32, &[f32]),
+    cpu: &E::State,
+    t: Tol,
+) -> Result<(), String> {
+    use bytemuck::{bytes_of, bytes_of_mut};
+    use rand::RngExt;
+    let kinds: Vec<WordKind> = to_words(before).unwrap().iter().map(|w| w.kind).collect();
+    let words = |s: &E::State| -> Vec<u32> { bytemuck::cast_slice::<u8, u32>(bytes_of(s)).to_vec() };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+    let od = gpu.2.len();
+    let (mut lo, mut hi) = (vec![f32::MAX; kinds.len() + 1 + od], vec![f32::MIN; kinds.len() + 1 + od]);
+    for draw in 0..=200 {
+        let mut s = *before;
+        if draw > 0 {
+            let ws: &mut [u32] = bytemuck::cast_slice_mut(bytes_of_mut(&mut s));
+            for (w, k) in ws.iter_mut().zip(&kinds) {
+                if *k == WordKind::F32 && *w & 0x7fff_ffff != 0 {
+                    *w = (*w as i32).wrapping_add(rng.random_range(-2..=2)) as u32;
+                }
+            }
+        }
+        let out = E::step(&mut s, action, &mut gpugym::rng::Rng::new(key, stream), p);
+        let mut obs = vec![0.0f32; od];
+        E::observe(&s, p, &mut obs);
+        let floats = words(&s).into_iter().map(f32::from_bits).chain([out.reward]).chain(obs);
+        for (j, v) in floats.enumerate() {
+            (lo[j], hi[j]) = (lo[j].min(v), hi[j].max(v));
+        }
+    }
+    let names: Vec<String> = to_words(before).unwrap().into_iter().map(|w| w.name).collect();
+    let g = words(gpu.0).into_iter().map(f32::from_bits).chain([gpu.1]).chain(gpu.2.iter().copied());
+    let c = words(cpu);
+    for (j, v) in g.enumerate() {
+        let name = names
+            .get(j)
+            .cloned()
+            .unwrap_or_else(|| if j == kinds.len() { "reward".into() } else { format!("obs {}", j - kinds.len() - 1) });
+        if j < kinds.len() && kinds[j] != WordKind::F32 {
+            if v.to_bits() != c[j] {
+                return Err(format!("{name}: gpu {} cpu {}", v.to_bits(), c[j]));
+            }
+            continue;
+        }
+        let slack = |x: f32| t.rel * x.abs() + t.abs;
+        if !(v >= lo[j] - slack(lo[j]) && v <= hi[j] + slack(hi[j])) {
+            return Err(format!("{name}: gpu {v} outside the CPU's {} .. {}", lo[j], hi[j]));
+        }
+    }
+    Ok(())
+}
+
 /// (1) One step from the CPU's states, compared field by field, over several rounds.
 fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 2048;
+    let t = tol(E::NAME);
     let p = cfg.params::<E>().unwrap();
     let batch = BatchConfig { num_envs: n, seed: 5, obs: ObsMode::State, action_repeat: cfg.action_repeat() };
     let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
     let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(11);
-    let (mut compared, mut done) = (0usize, 0usize);
+    let (mut compared, mut done, mut flipped) = (0usize, 0usize, 0usize);
+    let ad = cpu.action_space().dim();
     for round in 0..6 {
         // Drive the CPU batch to new states (random actions, some episodes end and restart).
         for _ in 0..[0, 1, 7, 30, 60, 120][round] {
@@ -84,12 +182,40 @@ fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) 
             cpu.step(&a).unwrap();
         }
         gpu.upload_states(cpu.states(), cpu.meta()).unwrap();
+        let (before, before_meta) = (cpu.states().to_vec(), cpu.meta().to_vec());
         let a = actions(&cpu, &mut rng);
         cpu.step(&a).unwrap();
         gpu.step(&a).unwrap();
         let (gs, gm) = gpu.download_states().unwrap();
         let od = cpu.obs_dim();
         for i in 0..n {
+            // The physics env: a step outside the tolerance that lies within the CPU's own
+            // envelope (an episode that goes on, one physics step per step).
+            let ended = cpu.terminated()[i] != 0 || cpu.truncated()[i] != 0;
+            if t.abs > EXACT_MATH.abs && !ended && gpu.terminated()[i] == 0 && cfg.action_repeat() == 1 {
+                let plain = close_reward(t, gpu.rewards()[i], cpu.rewards()[i])
+                    && same_state(t, &gs[i], &cpu.states()[i]).is_ok()
+                    && (0..od).all(|j| close_with(t, gpu.obs()[i * od + j], cpu.obs()[i * od + j]));
+                if !plain {
+                    let m = before_meta[i];
+                    let key = gpugym::rng::episode_key(5, i as u32, m.episode);
+                    let gpu_out = (&gs[i], gpu.rewards()[i], &gpu.obs()[i * od..(i + 1) * od]);
+                    in_cpu_envelope::<E>(
+                        &cfg.params::<E>().unwrap(),
+                        &before[i],
+                        key,
+                        m.t + 1,
+                        &a[i * ad..(i + 1) * ad],
+                        gpu_out,
+                        &cpu.states()[i],
+                        t,
+                    )
+                    .unwrap_or_else(|e| panic!("{label} round {round} instance {i}: {e}"));
+                    flipped += 1;
+                    compared += 1;
+                    continue;
+                }
+            }
             let ctx = |what: &str, e: String| format!("{label} round {round} instance {i} {what}: {e}");
             assert_eq!(
                 gpu.terminated()[i],
@@ -99,23 +225,23 @@ fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) 
             );
             assert_eq!(gpu.truncated()[i], cpu.truncated()[i], "{label} instance {i} truncated");
             assert!(
-                close_reward(gpu.rewards()[i], cpu.rewards()[i]),
+                close_reward(t, gpu.rewards()[i], cpu.rewards()[i]),
                 "{}",
                 ctx("reward", format!("gpu {} cpu {}", gpu.rewards()[i], cpu.rewards()[i]))
             );
-            same_state(&gs[i], &cpu.states()[i]).unwrap_or_else(|e| panic!("{}", ctx("state", e)));
+            same_state(t, &gs[i], &cpu.states()[i]).unwrap_or_else(|e| panic!("{}", ctx("state", e)));
             assert_eq!((gm[i].episode, gm[i].t), (cpu.meta()[i].episode, cpu.meta()[i].t), "{label} instance {i} meta");
-            assert!(close_reward(gm[i].ep_return, cpu.meta()[i].ep_return));
+            assert!(close_reward(t, gm[i].ep_return, cpu.meta()[i].ep_return));
             for j in 0..od {
                 let (g, c) = (gpu.obs()[i * od + j], cpu.obs()[i * od + j]);
-                assert!(close(g, c), "{}", ctx("obs", format!("component {j}: gpu {g} cpu {c}")));
+                assert!(close_with(t, g, c), "{}", ctx("obs", format!("component {j}: gpu {g} cpu {c}")));
             }
             if cpu.terminated()[i] != 0 || cpu.truncated()[i] != 0 {
                 done += 1;
-                same_state(&gpu.final_states()[i], &cpu.final_states()[i])
+                same_state(t, &gpu.final_states()[i], &cpu.final_states()[i])
                     .unwrap_or_else(|e| panic!("{}", ctx("final state", e)));
                 for (j, (g, c)) in gpu.final_obs(i).iter().zip(cpu.final_obs(i)).enumerate() {
-                    assert!(close(*g, *c), "{}", ctx("final obs", format!("component {j}: gpu {g} cpu {c}")));
+                    assert!(close_with(t, *g, *c), "{}", ctx("final obs", format!("component {j}: gpu {g} cpu {c}")));
                 }
             }
             compared += 1;
@@ -129,7 +255,9 @@ fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) 
             );
         }
     }
-    eprintln!("{label}: {compared} one-step transitions agree ({done} ended an episode)");
+    eprintln!(
+        "{label}: {compared} one-step transitions agree ({done} ended an episode; {flipped} outside the tolerance, within the CPU's 2-ulp envelope)"
+    );
 }
 
 /// (2) Rollouts from the same reset with one fixed action sequence.
@@ -200,6 +328,35 @@ fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     eprintln!("{label}: 40 steps of {n} frame stacks agree pixel for pixel");
 }
 
+/// (3') Frames drawn from the same states: each step the CPU's states go to the GPU, which
+/// draws them into its ring heads; every instance's newest frame agrees pixel for pixel.
+fn same_state_frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
+    let n = 64;
+    let p = cfg.params::<E>().unwrap();
+    let batch = BatchConfig { num_envs: n, seed: 2, obs: ObsMode::Pixels, action_repeat: cfg.action_repeat() };
+    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
+    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+    let (mut cp, mut gp) = (vec![0u8; n * 4 * 4096], vec![0u8; n * 4 * 4096]);
+    let mut lit = 0usize;
+    for t in 0..60 {
+        gpu.upload_states(cpu.states(), cpu.meta()).unwrap();
+        gpu.draw_heads().unwrap();
+        cpu.pixels_into(&mut cp).unwrap();
+        gpu.pixels_into(&mut gp).unwrap();
+        for i in 0..n {
+            let newest = (i * 4 + 3) * 4096..(i * 4 + 4) * 4096;
+            let bad = cp[newest.clone()].iter().zip(&gp[newest.clone()]).filter(|(a, b)| a != b).count();
+            assert_eq!(bad, 0, "{label}: {bad} pixels of instance {i} differ at step {t}");
+            lit += cp[newest].iter().filter(|&&v| v == 255).count();
+        }
+        let a = actions(&cpu, &mut rng);
+        cpu.step(&a).unwrap();
+    }
+    assert!(lit > 0, "{label}: no lander was drawn");
+    eprintln!("{label}: 60 steps of {n} frames drawn from the same states agree pixel for pixel");
+}
+
 #[test]
 fn gpu_matches_cpu_for_every_env() {
     let Some(ctx) = common::gpu_context() else { return };
@@ -209,7 +366,12 @@ fn gpu_matches_cpu_for_every_env() {
         gpugym::with_env!(env, E => {
             one_step_parity::<E>(&ctx, &cfg, &label);
             rollout_parity::<E>(&ctx, &cfg, &label);
-            frame_parity::<E>(&ctx, &config(env, sets, ObsMode::Pixels), &label);
+            let pixels = config(env, sets, ObsMode::Pixels);
+            if env == "lunar_lander" {
+                same_state_frame_parity::<E>(&ctx, &pixels, &label);
+            } else {
+                frame_parity::<E>(&ctx, &pixels, &label);
+            }
         })
         .unwrap();
     }

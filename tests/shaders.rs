@@ -8,7 +8,8 @@ use gpugym::sim::gpu::words::{WordKind, to_words};
 use naga::{ScalarKind, TypeInner};
 
 fn module(name: &str) -> (String, naga::Module) {
-    let src = gpugym::with_env!(name, E => gpugym::shaders::compose(E::WGSL)).unwrap();
+    let src =
+        gpugym::with_env!(name, E => gpugym::shaders::compose(E::WGSL, E::SCENE_SHAPES, &E::wgsl_consts())).unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
     naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
         .validate(&module)
@@ -17,7 +18,7 @@ fn module(name: &str) -> (String, naga::Module) {
 }
 
 /// (name, kind, offset) of every 32-bit scalar in WGSL struct `ty_name`, arrays flattened
-/// as `field.i`, and the struct's size.
+/// as `field.i` (of structs: `field.i.inner`), and the struct's size.
 fn flat(module: &naga::Module, ty_name: &str) -> (Vec<(String, WordKind, u32)>, u32) {
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
@@ -30,7 +31,10 @@ fn flat(module: &naga::Module, ty_name: &str) -> (Vec<(String, WordKind, u32)>, 
     let kind = |inner: &TypeInner| match inner {
         TypeInner::Scalar(s) if s.width == 4 && s.kind == ScalarKind::Float => WordKind::F32,
         TypeInner::Scalar(s) if s.width == 4 && s.kind == ScalarKind::Uint => WordKind::U32,
-        other => panic!("{ty_name}: a shared struct may hold only f32/u32 scalars and arrays of them, found {other:?}"),
+        TypeInner::Scalar(s) if s.width == 4 && s.kind == ScalarKind::Sint => WordKind::I32,
+        other => panic!(
+            "{ty_name}: a shared struct may hold only 32-bit scalars, structs and arrays of them, found {other:?}"
+        ),
     };
     let mut out = Vec::new();
     flatten(module, members, "", 0, &kind, &mut out);
@@ -52,7 +56,13 @@ fn flatten(
         match &module.types[m.ty].inner {
             TypeInner::Array { base: elem, size: naga::ArraySize::Constant(n), stride } => {
                 for i in 0..n.get() {
-                    out.push((format!("{name}.{i}"), kind(&module.types[*elem].inner), base + m.offset + i * stride));
+                    let at = base + m.offset + i * stride;
+                    match &module.types[*elem].inner {
+                        TypeInner::Struct { members: inner, .. } => {
+                            flatten(module, inner, &format!("{name}.{i}."), at, kind, out)
+                        }
+                        inner => out.push((format!("{name}.{i}"), kind(inner), at)),
+                    }
                 }
             }
             TypeInner::Struct { members: inner, .. } => {

@@ -83,19 +83,23 @@ def test_gpu_backend_matches_the_cpu_reference(env, params, gpu_ok):
         b: rollout(gpugym.make_vec(env, num_envs=16, backend=b, obs=obs_mode, seed=9, **params), 40, 1)
         for b in ("cpu", "gpu")
     }
-    assert_backends_agree(runs, obs_mode == "pixels")
+    assert_backends_agree(runs, obs_mode == "pixels", physics=env == "lunar_lander")
 
 
-def assert_backends_agree(runs, pixels):
+def assert_backends_agree(runs, pixels, physics=False):
     """Flags exact; rewards and observations within float tolerance. Frames are exact step
-    for step; over a rollout float rounding may move an edge pixel."""
+    for step; over a rollout float rounding may move an edge pixel. The rigid-body env's
+    solver amplifies the backends' few-ulp differences (docs/PHYSICS.md, "On the GPU"), and
+    its reward is a difference of shaping potentials of up to ~300: its tolerances are the
+    Rust parity test's."""
     (o_c, r_c, f_c), (o_g, r_g, f_g) = runs["cpu"], runs["gpu"]
     np.testing.assert_array_equal(f_c, f_g)
-    np.testing.assert_allclose(r_g, r_c, rtol=1e-4, atol=1e-4)
+    rtol, r_atol, o_atol = (2e-4, 1e-3, 2e-4) if physics else (1e-4, 1e-4, 1e-4)
+    np.testing.assert_allclose(r_g, r_c, rtol=rtol, atol=r_atol)
     if pixels:
         assert np.mean(o_c != o_g) < 1e-3
     else:
-        np.testing.assert_allclose(o_g, o_c, rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(o_g, o_c, rtol=rtol, atol=o_atol)
 
 
 @pytest.mark.parametrize("env", ["cartpole", "pixel_lander"])

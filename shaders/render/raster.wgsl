@@ -1,8 +1,8 @@
 // The rasteriser, mirror of src/render/raster.rs: an env's `draw` fills a Scene with up to
-// MAX_SHAPES shapes (pixel coordinates); `shade` gives the level of the last shape that
-// covers a pixel centre, or 0. The predicates are the CPU's, term for term.
+// MAX_SHAPES shapes (pixel coordinates; `compose` declares it, the env's `SCENE_SHAPES`);
+// `shade` gives the level of the last shape that covers a pixel centre, or 0. The predicates
+// are the CPU's, term for term.
 
-const MAX_SHAPES: u32 = 8u;
 const SHAPE_RECT: u32 = 0u;
 const SHAPE_DISC: u32 = 1u;
 const SHAPE_TRI: u32 = 2u;

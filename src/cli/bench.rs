@@ -56,7 +56,16 @@ pub fn run(a: BenchArgs) -> Result<()> {
             (Some(_), ObsMode::State) => 65536,
             (Some(_), ObsMode::Pixels) => 16384,
         });
-        let (mut env, _) = gpugym::sim::make(&cfg, n, a.seed, backend, ctx.clone())?;
+        let mut env = match gpugym::sim::make(&cfg, n, a.seed, backend, ctx.clone()) {
+            Ok((env, _)) => env,
+            // Over every env, one that does not fit (a rigid-body world's state at a million
+            // instances exceeds a device's binding limit) is reported and the rest still run.
+            Err(e) if a.env == "all" => {
+                eprintln!("gpugym bench: {name} skipped: {e}");
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
         let mode = gpugym::bench::BenchMode { readback: a.readback, device_steps_per_submit: a.steps_per_submit };
         let label = if ctx.is_some() { "gpu" } else { "cpu" };
         let r = gpugym::bench::run(env.as_mut(), label, a.steps, a.warmup, a.seed as u64, mode)?;

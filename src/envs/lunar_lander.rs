@@ -18,8 +18,8 @@
 //! * Terminated as above (and when a body's state stops being finite). Truncated: 1000 steps.
 //!   Metric: `landings`, 1 when the episode ends asleep with both legs down between the flags.
 //! * Differences: the engines' dispersion draws come from gpugym's RNG (`dispersion = 0`
-//!   turns them off); Box2D's continuous collision is not part of the layer (docs/ENVS.md);
-//!   pixels are 64x64 grays: sky 0, ground 128, flags 192, lander 255.
+//!   turns them off); pixels are 64x64 grays: sky 0, ground 128, flags 192, lander 255. The
+//!   WGSL mirror runs Gymnasium's f64 arithmetic in f32 (docs/PHYSICS.md, "On the GPU").
 
 use super::{ActionMode, ActionSpace, Env, StepOut};
 use crate::error::{Error, Result};
@@ -188,6 +188,17 @@ pub fn terrain(heights: &[f64; CHUNKS + 1]) -> [f32; CHUNKS] {
 
 pub struct LunarLander;
 
+/// Leg `i` (-1 or 1) at the start: its x, its angle and its joint's motor speed.
+fn leg_x(i: f64) -> f32 {
+    (VIEWPORT_W / SCALE / 2.0 - i * LEG_AWAY / SCALE) as f32
+}
+fn leg_angle(i: f64) -> f32 {
+    (i * 0.05) as f32
+}
+fn leg_motor_speed(i: f64) -> f32 {
+    (0.3 * i) as f32
+}
+
 impl LunarLander {
     /// A fresh world from explicit draws, after Gymnasium's reset step (no action).
     pub fn reset_with(d: &ResetDraws, rng: &mut Rng, p: &LunarLanderParams) -> LunarLanderState {
@@ -199,9 +210,8 @@ impl LunarLander {
         s.bodies[0] = Body::new(v2(initial_x, initial_y), 0.0, &sh.lander);
         s.bodies[0].apply_force_to_center(v2(d.initial_force[0], d.initial_force[1]));
         for (k, i) in [-1.0f64, 1.0].into_iter().enumerate() {
-            let x = (VIEWPORT_W / SCALE / 2.0 - i * LEG_AWAY / SCALE) as f32;
-            s.bodies[1 + k] = Body::new(v2(x, initial_y), (i * 0.05) as f32, &sh.leg);
-            s.joints[k].motor_speed = (0.3 * i) as f32;
+            s.bodies[1 + k] = Body::new(v2(leg_x(i), initial_y), leg_angle(i), &sh.leg);
+            s.joints[k].motor_speed = leg_motor_speed(i);
         }
         s.wind_idx = d.wind_idx;
         s.torque_idx = d.torque_idx;
@@ -363,7 +373,9 @@ fn advance(s: &mut LunarLanderState, action: &[f32], rng: &mut Rng, p: &LunarLan
 
 impl Env for LunarLander {
     const NAME: &'static str = "lunar_lander";
-    const WGSL: &'static [&'static str] = &[];
+    const WGSL: &'static [&'static str] = &[crate::shaders::PHYSICS, crate::shaders::LUNAR_LANDER];
+    // Terrain (20 triangles), flags (4), lander (4) and legs (2).
+    const SCENE_SHAPES: usize = 32;
     type Params = LunarLanderParams;
     type State = LunarLanderState;
     // A step is ~10-20 us (180 velocity iterations): 64 instances are a millisecond's task.
@@ -517,6 +529,76 @@ impl Env for LunarLander {
 
     fn metric_name() -> Option<&'static str> {
         Some("landings")
+    }
+
+    fn wgsl_consts() -> String {
+        let f = crate::shaders::f32_literal;
+        let sh = shapes();
+        let mut out = physics::wgsl_consts();
+        out += &sh.lander.wgsl_const("LL_LANDER");
+        out += &sh.leg.wgsl_const("LL_LEG");
+        for (k, j) in sh.joints.iter().enumerate() {
+            out += &format!(
+                "const LL_JOINT_{k} = JointDef({}u, {}u, vec2<f32>({}, {}), vec2<f32>({}, {}), {}, {}, {}, {}, {}, {});\n",
+                j.body_a,
+                j.body_b,
+                f(j.local_anchor_a.x),
+                f(j.local_anchor_a.y),
+                f(j.local_anchor_b.x),
+                f(j.local_anchor_b.y),
+                f(j.reference_angle),
+                j.enable_limit,
+                f(j.lower_angle),
+                f(j.upper_angle),
+                j.enable_motor,
+                f(j.max_motor_torque),
+            );
+        }
+        let chunk_x: Vec<String> = (0..CHUNKS).map(|i| f((W / (CHUNKS - 1) as f64 * i as f64) as f32)).collect();
+        out += &format!("const LL_CHUNK_X = array<f32, {CHUNKS}>({});\n", chunk_x.join(", "));
+        let dt = (1.0 / FPS) as f32;
+        let scalars: [(&str, f32); 30] = [
+            ("LL_DT", dt),
+            ("LL_DT_RATIO", (1.0 / dt) * dt),
+            ("LL_FPS", FPS as f32),
+            ("LL_SCALE", SCALE as f32),
+            ("LL_W", W as f32),
+            ("LL_H", H as f32),
+            ("LL_H_HALF", (H / 2.0) as f32),
+            ("LL_HELIPAD_X1", HELIPAD_X1 as f32),
+            ("LL_HELIPAD_X2", HELIPAD_X2 as f32),
+            ("LL_HELIPAD_Y", HELIPAD_Y as f32),
+            ("LL_INITIAL_RANDOM", INITIAL_RANDOM),
+            ("LL_INITIAL_X", (VIEWPORT_W / SCALE / 2.0) as f32),
+            ("LL_INITIAL_Y", (VIEWPORT_H / SCALE) as f32),
+            ("LL_LEG_X0", leg_x(-1.0)),
+            ("LL_LEG_X1", leg_x(1.0)),
+            ("LL_LEG_ANGLE0", leg_angle(-1.0)),
+            ("LL_LEG_ANGLE1", leg_angle(1.0)),
+            ("LL_MOTOR_SPEED0", leg_motor_speed(-1.0)),
+            ("LL_MOTOR_SPEED1", leg_motor_speed(1.0)),
+            ("LL_MAIN_Y", (MAIN_ENGINE_Y_LOCATION / SCALE) as f32),
+            ("LL_MAIN_POWER", MAIN_ENGINE_POWER as f32),
+            ("LL_SIDE_POWER", SIDE_ENGINE_POWER as f32),
+            ("LL_SIDE_AWAY", (SIDE_ENGINE_AWAY / SCALE) as f32),
+            ("LL_SIDE_X", (17.0 / SCALE) as f32),
+            ("LL_SIDE_HEIGHT", (SIDE_ENGINE_HEIGHT / SCALE) as f32),
+            ("LL_HALF_W", (VIEWPORT_W / SCALE / 2.0) as f32),
+            ("LL_HALF_H", (VIEWPORT_H / SCALE / 2.0) as f32),
+            ("LL_PAD_OBS_Y", (HELIPAD_Y + LEG_DOWN / SCALE) as f32),
+            ("LL_LEG_HX", (LEG_W / SCALE) as f32),
+            ("LL_LEG_HY", (LEG_H / SCALE) as f32),
+        ];
+        for (name, v) in scalars {
+            out += &format!("const {name}: f32 = {};\n", f(v));
+        }
+        let s = SCALE as f32;
+        for (name, v) in
+            [("LL_FLAG_50", 50.0 / s), ("LL_FLAG_40", 40.0 / s), ("LL_FLAG_25", 25.0 / s), ("LL_FLAG_45", 45.0 / s)]
+        {
+            out += &format!("const {name}: f32 = {};\n", f(v));
+        }
+        out
     }
 
     fn metric(s: &LunarLanderState) -> f32 {

@@ -137,6 +137,15 @@ pub trait Env: Sized + Send + Sync + 'static {
     /// microsecond; an env whose step costs tens of microseconds (a rigid-body world) sets
     /// fewer, so that a small batch still spreads over every core.
     const CPU_GRAIN: usize = 8192;
+    /// Most shapes the env's `draw` lists: the size of the WGSL scene's array (the CPU's
+    /// holds [`crate::render::MAX_SHAPES`]); small keeps the GPU's per-row scene in registers.
+    const SCENE_SHAPES: usize = 8;
+    /// WGSL declarations generated on the Rust side and composed after [`Env::WGSL`]: values
+    /// both backends must share to the bit (shapes built by Box2D's hull and mass code,
+    /// constants Gymnasium computes in f64), written as exact f32 literals.
+    fn wgsl_consts() -> String {
+        String::new()
+    }
     /// `step`, except for its rare part that draws random numbers (a respawn): when that
     /// part is due, `advance` returns `true` and may leave the state and the outputs
     /// unfinished, and the lane step runs `step` again on that instance from its state before
@@ -327,13 +336,13 @@ pub const REGISTRY: &[EnvInfo] = &[
     EnvInfo {
         name: "lunar_lander",
         kind: EnvKind::LunarLander,
-        summary: "Gymnasium's LunarLander-v3 on Box2D's algorithms (discrete or continuous; CPU only for now)",
+        summary: "Gymnasium's LunarLander-v3 on Box2D's algorithms (discrete or continuous)",
         default_obs: ObsMode::State,
         gym_id: "gpugym/LunarLander-v3",
         // Wind, turbulence and the continuous engines; engines off for the other.
         test_variants: &[&[], &["action_mode=continuous", "enable_wind=true"]],
         gray_levels: &[0, 128, 192, 255],
-        gpu: false,
+        gpu: true,
         gym_aliases: &[("gpugym/LunarLanderContinuous-v3", "action_mode", "continuous")],
     },
 ];

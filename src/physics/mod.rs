@@ -5,14 +5,15 @@
 //! revolute joints with limits and motors, polygon-edge contacts (Box2D's `b2EPCollider`,
 //! two-point manifolds, feature ids for warm starting), the island solve (velocity iterations
 //! with friction, restitution and the two-point block solver, integration with Box2D's
-//! translation and rotation caps, Baumgarte position iterations), sleeping, and the broad
-//! phase's fat AABBs (they decide when a contact exists, which decides the order in which the
-//! solver visits contacts). The order of every floating-point operation follows Box2D's source,
-//! so that a world started from the same state as Gymnasium's takes the same steps. What it
-//! leaves out (continuous collision) is in `docs/PHYSICS.md`.
+//! translation and rotation caps, Baumgarte position iterations), sleeping, continuous
+//! collision (`b2TimeOfImpact`, `SolveTOI`), and the broad phase's fat AABBs (they decide when
+//! a contact exists, which decides the order in which the solver visits contacts). The order
+//! of every floating-point operation follows Box2D's source, so that a world started from the
+//! same state as Gymnasium's takes the same steps. What it leaves out is in `docs/PHYSICS.md`.
 //!
 //! The layer is a set of functions over slices: an env owns the arrays (in its `State`) and
-//! the shapes (constants), and calls [`step`].
+//! the shapes (constants), and calls [`step`]. `shaders/physics/physics.wgsl` mirrors it
+//! function for function; [`wgsl_consts`] and [`Polygon::wgsl_const`] give it the same bits.
 
 // Index loops as Box2D writes them, so the port reads against its source.
 #![allow(clippy::needless_range_loop)]
@@ -343,6 +344,68 @@ impl Polygon {
         let r = v2(POLYGON_RADIUS, POLYGON_RADIUS);
         (lower - r, upper + r)
     }
+}
+
+impl Polygon {
+    /// A WGSL `const` of the polygon (`shaders/physics/physics.wgsl` `Polygon`), every float
+    /// with its exact bits.
+    pub fn wgsl_const(&self, name: &str) -> String {
+        let f = crate::shaders::f32_literal;
+        let vs = |vs: &[V2; MAX_VERTICES]| {
+            let items: Vec<String> = vs.iter().map(|v| format!("vec2<f32>({}, {})", f(v.x), f(v.y))).collect();
+            format!("array<vec2<f32>, {MAX_VERTICES}>({})", items.join(", "))
+        };
+        format!(
+            "const {name} = Polygon({}u, {}, {}, vec2<f32>({}, {}), {}, {}, {}, {}, {}, {}, vec2<f32>({}, {}));\n",
+            self.count,
+            vs(&self.vertices),
+            vs(&self.normals),
+            f(self.centroid.x),
+            f(self.centroid.y),
+            f(self.friction),
+            f(self.restitution),
+            f(self.mass),
+            f(self.inv_mass),
+            f(self.inertia),
+            f(self.inv_inertia),
+            f(self.local_center.x),
+            f(self.local_center.y),
+        )
+    }
+}
+
+/// The layer's constants for `shaders/physics/physics.wgsl`, with the bits Rust computes
+/// them to (a WGSL constant expression would fold in higher precision).
+pub fn wgsl_consts() -> String {
+    let f = crate::shaders::f32_literal;
+    let consts = [
+        ("LINEAR_SLOP", LINEAR_SLOP),
+        ("ANGULAR_SLOP", ANGULAR_SLOP),
+        ("POLYGON_RADIUS", POLYGON_RADIUS),
+        ("B2_PI", PI),
+        ("AABB_EXTENSION", AABB_EXTENSION),
+        ("AABB_MULTIPLIER", AABB_MULTIPLIER),
+        ("VELOCITY_THRESHOLD", VELOCITY_THRESHOLD),
+        ("MAX_LINEAR_CORRECTION", MAX_LINEAR_CORRECTION),
+        ("MAX_ANGULAR_CORRECTION", MAX_ANGULAR_CORRECTION),
+        ("MAX_TRANSLATION", MAX_TRANSLATION),
+        ("MAX_ROTATION", MAX_ROTATION),
+        ("BAUMGARTE", BAUMGARTE),
+        ("TIME_TO_SLEEP", TIME_TO_SLEEP),
+        ("LINEAR_SLEEP_TOLERANCE", LINEAR_SLEEP_TOLERANCE),
+        ("ANGULAR_SLEEP_TOLERANCE", ANGULAR_SLEEP_TOLERANCE),
+        ("EPSILON", EPSILON),
+        ("F32_MAX", f32::MAX),
+        ("TOI_BAUMGARTE", TOI_BAUMGARTE),
+    ];
+    let mut out = String::new();
+    for (name, v) in consts {
+        out += &format!("const {name}: f32 = {};\n", f(v));
+    }
+    out += &format!(
+        "const MAX_VERTICES: u32 = {MAX_VERTICES}u;\nconst B2_MAX_POLYGON_VERTICES: u32 = {B2_MAX_POLYGON_VERTICES}u;\nconst MAX_SUB_STEPS: u32 = {MAX_SUB_STEPS}u;\n"
+    );
+    out
 }
 
 /// A terrain edge on the static body (at the origin, angle 0), without ghost vertices.

@@ -218,7 +218,7 @@ impl<E: Env> GpuVecEnv<E> {
             ring: make("ring", if pixels { n as u64 * RING_WORDS * 4 } else { 4 }),
         };
 
-        let source = crate::shaders::compose(E::WGSL);
+        let source = crate::shaders::compose(E::WGSL, E::SCENE_SHAPES, &E::wgsl_consts());
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(E::NAME),
             source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -363,6 +363,18 @@ impl<E: Env> GpuVecEnv<E> {
         }
         self.ctx.queue.write_buffer(&self.buf.states, 0, bytemuck::cast_slice(states));
         self.ctx.queue.write_buffer(&self.buf.meta, 0, bytemuck::cast_slice(meta));
+        self.ctx.wait()
+    }
+
+    /// Draw each instance's current state into its ring head, as a step's render pass does
+    /// (parity tests draw uploaded states this way; a pixel batch only).
+    pub fn draw_heads(&mut self) -> Result<()> {
+        if self.spec.batch.obs != ObsMode::Pixels {
+            return Err(Error::invalid("obs", "frames were asked for, but this batch runs in state mode"));
+        }
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        self.pass(&mut enc, &self.pipes.render, true);
+        self.ctx.queue.submit([enc.finish()]);
         self.ctx.wait()
     }
 

@@ -1,5 +1,5 @@
 //! Flatten a params or state struct into 32-bit words, in declaration order, for the GPU:
-//! `f32` as its bits, `u32` as is, `bool` as 0/1, a unit enum variant as its index, arrays
+//! `f32` as its bits, `u32` and `i32` as is, `bool` as 0/1, a unit enum variant as its index, arrays
 //! element by element. Each word is recorded with its field name and kind, so that the
 //! layout test can hold the WGSL struct (read through naga) against the Rust one.
 
@@ -11,6 +11,7 @@ use std::fmt;
 pub enum WordKind {
     F32,
     U32,
+    I32,
 }
 
 /// One word with the (dotted, for nested arrays: `obs_x.2`) name of its field.
@@ -84,10 +85,13 @@ impl ser::Serializer for &mut Words {
     fn serialize_u32(self, v: u32) -> Result<(), WordsError> {
         self.push(WordKind::U32, v)
     }
+    fn serialize_i32(self, v: i32) -> Result<(), WordsError> {
+        self.push(WordKind::I32, v as u32)
+    }
     fn serialize_f32(self, v: f32) -> Result<(), WordsError> {
         self.push(WordKind::F32, v.to_bits())
     }
-    unsupported!(serialize_i8: i8, serialize_i16: i16, serialize_i32: i32, serialize_i64: i64, serialize_u8: u8,
+    unsupported!(serialize_i8: i8, serialize_i16: i16, serialize_i64: i64, serialize_u8: u8,
         serialize_u16: u16, serialize_u64: u64, serialize_f64: f64, serialize_char: char, serialize_str: &str,
         serialize_bytes: &[u8]);
     fn serialize_none(self) -> Result<(), WordsError> {
