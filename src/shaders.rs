@@ -28,12 +28,14 @@ pub const PONG: &str = include_str!("../shaders/envs/pong.wgsl");
 pub const RACECAR: &str = include_str!("../shaders/envs/racecar.wgsl");
 /// The rigid-body layer (before the env that uses it; its constants are generated).
 pub const PHYSICS: &str = include_str!("../shaders/physics/physics.wgsl");
+pub const ASSAULT: &str = include_str!("../shaders/envs/assault.wgsl");
 pub const LUNAR_LANDER: &str = include_str!("../shaders/envs/lunar_lander.wgsl");
 
 /// The whole module of an env whose own sources are `env` (in order): its scene holds
-/// `max_shapes` shapes, and `consts` (generated declarations) follow its sources.
-pub fn compose(env: &[&str], max_shapes: usize, consts: &str) -> String {
-    let shapes = format!("const MAX_SHAPES: u32 = {max_shapes}u;");
+/// `max_shapes` shapes, its observation `obs_max` floats, and `consts` (generated
+/// declarations) follow its sources.
+pub fn compose(env: &[&str], max_shapes: usize, obs_max: usize, consts: &str) -> String {
+    let shapes = format!("const MAX_SHAPES: u32 = {max_shapes}u;\nconst OBS_MAX: u32 = {obs_max}u;");
     let mut parts = vec![RNG, MATH, shapes.as_str(), RASTER];
     parts.extend_from_slice(env);
     parts.push(consts);

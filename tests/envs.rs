@@ -170,7 +170,8 @@ fn the_readme_table_lists_every_registered_env() {
 }
 
 /// The GPU's scene holds `SCENE_SHAPES` shapes and drops the rest, so every env's draw must
-/// fit it: checked on the CPU's scenes over random rollouts (no adapter needed).
+/// fit it: checked on the CPU's scenes over random rollouts (no adapter needed); and its
+/// observation array `OBS_MAX` floats.
 #[test]
 fn every_draw_fits_the_gpu_scene() {
     use gpugym::EnvConfig;
@@ -197,6 +198,7 @@ fn every_draw_fits_the_gpu_scene() {
                     }
                 }
                 assert!(most <= E::SCENE_SHAPES, "{} {sets:?}: a scene of {most} shapes, the GPU's holds {}", info.name, E::SCENE_SHAPES);
+                assert!(E::obs_dim(&p) <= E::OBS_MAX, "{} {sets:?}: {} observation floats, the GPU's hold {}", info.name, E::obs_dim(&p), E::OBS_MAX);
             })
             .unwrap();
         }

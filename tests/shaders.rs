@@ -9,7 +9,8 @@ use naga::{ScalarKind, TypeInner};
 
 fn module(name: &str) -> (String, naga::Module) {
     let src =
-        gpugym::with_env!(name, E => gpugym::shaders::compose(E::WGSL, E::SCENE_SHAPES, &E::wgsl_consts())).unwrap();
+        gpugym::with_env!(name, E => gpugym::shaders::compose(E::WGSL, E::SCENE_SHAPES, E::OBS_MAX, &E::wgsl_consts()))
+            .unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
     naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
         .validate(&module)

@@ -27,7 +27,7 @@ struct StepOut {
     terminated: bool,
 }
 
-const OBS_MAX: u32 = 8u;
+// OBS_MAX: the env's `Env::OBS_MAX`, declared by `compose`.
 struct Obs {
     v: array<f32, OBS_MAX>,
 }

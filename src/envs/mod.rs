@@ -7,6 +7,7 @@
 //! (batching, auto-reset, truncation, episode statistics, frame stacking) lives in
 //! [`crate::sim`], written once.
 
+pub mod assault;
 pub mod cartpole;
 pub mod dino;
 pub mod lander;
@@ -140,6 +141,9 @@ pub trait Env: Sized + Send + Sync + 'static {
     /// Most shapes the env's `draw` lists: the size of the WGSL scene's array (the CPU's
     /// holds [`crate::render::MAX_SHAPES`]); small keeps the GPU's per-row scene in registers.
     const SCENE_SHAPES: usize = 8;
+    /// Most floats of a state observation over the env's params: the size of the WGSL
+    /// observation's array.
+    const OBS_MAX: usize = 8;
     /// WGSL declarations generated on the Rust side and composed after [`Env::WGSL`]: values
     /// both backends must share to the bit (shapes built by Box2D's hull and mass code,
     /// constants Gymnasium computes in f64), written as exact f32 literals.
@@ -207,6 +211,7 @@ pub enum EnvKind {
     Pong,
     RaceCar,
     LunarLander,
+    Assault,
 }
 
 /// One registry entry: everything a consumer of the env list needs (the CLI, the Python
@@ -345,6 +350,18 @@ pub const REGISTRY: &[EnvInfo] = &[
         gpu: true,
         gym_aliases: &[("gpugym/LunarLanderContinuous-v3", "action_mode", "continuous")],
     },
+    EnvInfo {
+        name: "assault",
+        kind: EnvKind::Assault,
+        summary: "the Atari write-up's Assault: a cannon against a mothership's ships, with heat and lives",
+        default_obs: ObsMode::Pixels,
+        gym_id: "gpugym/Assault-v0",
+        // The six actions with crawlers; fast hops and fire: lives lost within a rollout.
+        test_variants: &[&[], &["full_actions=true", "hop_interval=20", "fire_prob=0.05"]],
+        gray_levels: &[0, 128, 192, 255],
+        gpu: true,
+        gym_aliases: &[],
+    },
 ];
 
 pub fn info(name: &str) -> Result<&'static EnvInfo> {
@@ -390,6 +407,10 @@ macro_rules! with_env {
             }
             Ok($crate::envs::EnvKind::LunarLander) => {
                 type $E = $crate::envs::lunar_lander::LunarLander;
+                Ok($body)
+            }
+            Ok($crate::envs::EnvKind::Assault) => {
+                type $E = $crate::envs::assault::Assault;
                 Ok($body)
             }
             Err(e) => Err::<_, $crate::Error>(e),

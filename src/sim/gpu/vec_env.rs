@@ -218,7 +218,7 @@ impl<E: Env> GpuVecEnv<E> {
             ring: make("ring", if pixels { n as u64 * RING_WORDS * 4 } else { 4 }),
         };
 
-        let source = crate::shaders::compose(E::WGSL, E::SCENE_SHAPES, &E::wgsl_consts());
+        let source = crate::shaders::compose(E::WGSL, E::SCENE_SHAPES, E::OBS_MAX, &E::wgsl_consts());
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(E::NAME),
             source: wgpu::ShaderSource::Wgsl(source.into()),
