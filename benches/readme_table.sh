@@ -43,7 +43,7 @@ done
 
 kind=$(grep -qw avx512f /proc/cpuinfo && echo AVX-512 || { grep -qw avx2 /proc/cpuinfo && echo AVX2 || echo other; })
 table="$out/table.tsv"
-printf 'config\tseed\tcpu\tseconds\treturn\tmetric\tsampled_return\tsampled_metric\ttest_track\n' | tee "$table"
+printf 'config\tseed\tcpu\tseconds\treturn\tmetric\tfull_length\tsampled_return\tsampled_metric\ttest_track\n' | tee "$table"
 for c in "${configs[@]}"; do
   for seed in $seeds; do
     run="$out/$c-$seed"
@@ -66,8 +66,10 @@ def metric(d):
     return f"{d['metric']} {d['mean_metric']:.2f}" if d.get("metric") else ""
 d, s = json.loads(det), json.loads(sam)
 t = metric(json.loads(test)) if test else ""
+# The share of episodes that ran to the step limit (the dino's and the quadcopter's goal).
+full = f"{100 * d['full_length_rate']:.0f} %" if d.get("full_length_rate") is not None else ""
 print(f"{config}\t{seed}\t{kind}\t{seconds:.1f}\t{d['mean_return']:.2f} +- {d['std_return']:.2f}\t{metric(d)}"
-      f"\t{s['mean_return']:.2f}\t{metric(s)}\t{t}")
+      f"\t{full}\t{s['mean_return']:.2f}\t{metric(s)}\t{t}")
 PY
   done
 done
