@@ -100,6 +100,21 @@ fn actions(env: &dyn VecEnv, rng: &mut rand::rngs::StdRng) -> Vec<f32> {
     a
 }
 
+/// The CPU and the GPU batch of `n` instances of `cfg`, from the same seed.
+fn batches<E: Env>(
+    ctx: &Arc<GpuContext>,
+    cfg: &EnvConfig,
+    n: usize,
+    seed: u32,
+    obs: ObsMode,
+) -> (CpuVecEnv<E>, GpuVecEnv<E>) {
+    let p = cfg.params::<E>().unwrap();
+    let batch = BatchConfig { num_envs: n, seed, obs, action_repeat: cfg.action_repeat() };
+    let cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
+    let gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    (cpu, gpu)
+}
+
 /// Whether a GPU step that missed the tolerance is still a step the CPU itself takes: the
 /// CPU steps the instance's state with every float moved by up to 2 ulps (200 draws), and
 /// each float of the GPU's state, reward and observation must lie within the range those
@@ -168,10 +183,7 @@ fn in_cpu_envelope<E: Env>(
 fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 2048;
     let t = tol(E::NAME);
-    let p = cfg.params::<E>().unwrap();
-    let batch = BatchConfig { num_envs: n, seed: 5, obs: ObsMode::State, action_repeat: cfg.action_repeat() };
-    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
-    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let (mut cpu, mut gpu) = batches::<E>(ctx, cfg, n, 5, ObsMode::State);
     let mut rng = rand::rngs::StdRng::seed_from_u64(11);
     let (mut compared, mut done, mut flipped) = (0usize, 0usize, 0usize);
     let ad = cpu.action_space().dim();
@@ -255,18 +267,18 @@ fn one_step_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) 
             );
         }
     }
-    eprintln!(
-        "{label}: {compared} one-step transitions agree ({done} ended an episode; {flipped} outside the tolerance, within the CPU's 2-ulp envelope)"
-    );
+    let envelope = if t.abs > EXACT_MATH.abs {
+        format!("; {flipped} outside the tolerance, within the CPU's 2-ulp envelope")
+    } else {
+        String::new()
+    };
+    eprintln!("{label}: {compared} one-step transitions agree ({done} ended an episode{envelope})");
 }
 
 /// (2) Rollouts from the same reset with one fixed action sequence.
 fn rollout_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 256;
-    let p = cfg.params::<E>().unwrap();
-    let batch = BatchConfig { num_envs: n, seed: 9, obs: ObsMode::State, action_repeat: cfg.action_repeat() };
-    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
-    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let (mut cpu, mut gpu) = batches::<E>(ctx, cfg, n, 9, ObsMode::State);
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
     let mut ends = 0;
     for t in 0..300 {
@@ -289,10 +301,7 @@ fn rollout_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
 /// final stack agrees pixel for pixel.
 fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 64;
-    let p = cfg.params::<E>().unwrap();
-    let batch = BatchConfig { num_envs: n, seed: 2, obs: ObsMode::Pixels, action_repeat: cfg.action_repeat() };
-    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
-    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let (mut cpu, mut gpu) = batches::<E>(ctx, cfg, n, 2, ObsMode::Pixels);
     let mut rng = rand::rngs::StdRng::seed_from_u64(4);
     let (mut cp, mut gp) = (vec![0u8; n * 4 * 4096], vec![0u8; n * 4 * 4096]);
     let (mut cf, mut gf) = (vec![0u8; 4 * 4096], vec![0u8; 4 * 4096]);
@@ -332,10 +341,7 @@ fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
 /// draws them into its ring heads; every instance's newest frame agrees pixel for pixel.
 fn same_state_frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 64;
-    let p = cfg.params::<E>().unwrap();
-    let batch = BatchConfig { num_envs: n, seed: 2, obs: ObsMode::Pixels, action_repeat: cfg.action_repeat() };
-    let mut cpu = CpuVecEnv::<E>::new(&cfg.env, p.clone(), batch).unwrap();
-    let mut gpu = GpuVecEnv::<E>::new(ctx.clone(), &cfg.env, p, batch).unwrap();
+    let (mut cpu, mut gpu) = batches::<E>(ctx, cfg, n, 2, ObsMode::Pixels);
     let mut rng = rand::rngs::StdRng::seed_from_u64(4);
     let (mut cp, mut gp) = (vec![0u8; n * 4 * 4096], vec![0u8; n * 4 * 4096]);
     let mut lit = 0usize;
