@@ -14,6 +14,7 @@ struct Params {
     fire_prob: f32,
     fire_prob_per_level: f32,
     ships_per_level: u32,
+    life_penalty: f32,
     max_episode_steps: u32,
 }
 
@@ -215,6 +216,7 @@ fn step(s: ptr<function, State>, action: vec4<f32>, rng: ptr<function, Rng>) -> 
         }
     }
     if (lost) {
+        reward = reward + p.life_penalty;
         (*s).lives = (*s).lives - 1u;
         (*s).heat = 0.0;
         for (var k = 0u; k < SHIPS; k = k + 1u) {

@@ -22,7 +22,7 @@
 //!   step; a bullet that meets the cannon costs a life. With `full_actions`, a ship that hops
 //!   off the last row lands and crawls toward the cannon, and costs a life if it reaches it.
 //! * Levels: every `ships_per_level` ships destroyed. Reward: +1 per ship destroyed (Atari
-//!   gives points per ship; we count ships). Terminated at 0 lives; truncated at
+//!   gives points per ship; we count ships), plus `life_penalty` (0) per life lost. Terminated at 0 lives; truncated at
 //!   `max_episode_steps`. Metric: `ships` destroyed.
 //! * Observation (23): cannon x (centred, / 80), heat, lives / 4, mothership x (centred,
 //!   / 80); per ship slot: alive, x relative to the cannon / 160, y / 160; per ship bullet slot:
@@ -76,6 +76,9 @@ pub struct AssaultParams {
     pub fire_prob: f32,
     pub fire_prob_per_level: f32,
     pub ships_per_level: u32,
+    /// Reward added when a life is lost (0: the game's own score; a negative value tells a
+    /// learner what a life is worth, as Atari agents' episodic-life training does).
+    pub life_penalty: f32,
     pub max_episode_steps: u32,
 }
 
@@ -95,6 +98,7 @@ impl Default for AssaultParams {
             fire_prob: 0.01,
             fire_prob_per_level: 0.005,
             ships_per_level: 10,
+            life_penalty: 0.0,
             max_episode_steps: 10_000,
         }
     }
@@ -189,6 +193,9 @@ impl Env for Assault {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::invalid(key, format!("{v}; expected a finite value >= 0")));
             }
+        }
+        if !(p.life_penalty.is_finite() && p.life_penalty <= 0.0) {
+            return Err(Error::invalid("life_penalty", format!("{}; expected a finite value <= 0", p.life_penalty)));
         }
         if p.fire_prob > 1.0 {
             return Err(Error::invalid("fire_prob", format!("{}; expected a probability in [0, 1]", p.fire_prob)));
@@ -364,6 +371,7 @@ impl Env for Assault {
         }
         // A life lost (at most one a step): the heat resets, the bullets in flight go.
         if lost {
+            reward += p.life_penalty;
             s.lives -= 1;
             s.heat = 0.0;
             s.bullet = [0; SHIPS];
@@ -471,6 +479,13 @@ mod tests {
             assert!(steps < 100);
         }
         assert_eq!((s.lives, s.heat), (LIVES - 1, 0.0));
+        // With a life penalty the step that loses a life pays it.
+        let q = AssaultParams { life_penalty: -5.0, ..p.clone() };
+        let mut s2 = Assault::reset(&mut rng, &q);
+        s2.heat = 0.995;
+        s2.spawn_timer = 0;
+        let out = Assault::step(&mut s2, &[1.0], &mut rng, &q);
+        assert_eq!((out.reward, s2.lives), (-5.0, LIVES - 1));
         let mut ended = false;
         for _ in 0..1000 {
             if Assault::step(&mut s, &[1.0], &mut rng, &p).terminated {
@@ -523,6 +538,7 @@ mod tests {
         assert!(err(|p| p.fire_prob = 2.0).contains("fire_prob"));
         assert!(err(|p| p.hop_interval = 0).contains("hop_interval"));
         assert!(err(|p| p.cool_per_step = f32::NAN).contains("cool_per_step"));
+        assert!(err(|p| p.life_penalty = 1.0).contains("life_penalty"));
         Assault::validate(&AssaultParams::default()).unwrap();
     }
 }

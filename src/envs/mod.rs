@@ -357,7 +357,7 @@ pub const REGISTRY: &[EnvInfo] = &[
         default_obs: ObsMode::Pixels,
         gym_id: "gpugym/Assault-v0",
         // The six actions with crawlers; fast hops and fire: lives lost within a rollout.
-        test_variants: &[&[], &["full_actions=true", "hop_interval=20", "fire_prob=0.05"]],
+        test_variants: &[&[], &["full_actions=true", "hop_interval=20", "fire_prob=0.05", "life_penalty=-5"]],
         gray_levels: &[0, 128, 192, 255],
         gpu: true,
         gym_aliases: &[],
