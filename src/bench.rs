@@ -116,7 +116,7 @@ pub fn run(
         d.set_readback(true);
     }
     let steps_per_sec = (env.num_envs() * steps) as f64 / seconds;
-    let pixels = env.obs_mode() == ObsMode::Pixels;
+    let pixels = env.obs_mode().pixels();
     let bytes = if pixels { FRAME_PIXELS } else { 0 };
     let probe = pixels && backend == "cpu";
     let bw = if probe { write_bandwidth_gbs() } else { None };

@@ -2,7 +2,7 @@
 //!
 //! ```toml
 //! env = "cartpole"     # registry name
-//! obs = "state"        # "state" | "pixels" (default: the env's own)
+//! obs = "state"        # "state" | "pixels" | "pixels+state" (default: the env's own)
 //! preset = "default"   # "default" | "source" where the env has one
 //! [params]             # any field of the env's params struct; others keep the preset's value
 //! gravity = 9.8

@@ -292,3 +292,52 @@ fn a_pixel_batch_reports_the_state_observations_of_its_instances() {
     let e = px.state_obs_into(&mut vec![0.0; n * od - 1]).expect_err("short buffer").to_string();
     assert!(e.contains("state observation") && e.contains(&format!("[{n}, {od}]")), "{e}");
 }
+
+/// `pixels+state`: the same frames as a pixel batch of the same seed, and beside them the
+/// env's scalars of the current states; an instance that finished keeps its final state's
+/// scalars (and its final stack) while its new episode's scalars are the reset state's.
+#[test]
+fn a_hybrid_batch_gives_the_frames_and_the_scalars_of_its_states() {
+    use gpugym::envs::assault::{Assault, AssaultParams};
+    let p = AssaultParams { heat_per_shot: 0.3, ..AssaultParams::default() };
+    let n = 16;
+    let mut hy = CpuVecEnv::<Assault>::new("assault", p.clone(), batch(n, 4, ObsMode::Hybrid)).unwrap();
+    let mut px = CpuVecEnv::<Assault>::new("assault", p.clone(), batch(n, 4, ObsMode::Pixels)).unwrap();
+    assert_eq!(hy.spec().scalar_names, ["lives", "heat"]);
+    assert_eq!((hy.scalar_dim(), px.scalar_dim(), px.obs().len()), (2, 0, 0));
+    let scalars = |s: &<Assault as Env>::State| {
+        let mut o = [0.0f32; 2];
+        Assault::scalars(s, &p, &mut o);
+        o
+    };
+    let (mut a, mut b) = (vec![0u8; n * 4 * FRAME_PIXELS], vec![0u8; n * 4 * FRAME_PIXELS]);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2);
+    let (mut ends, mut hot) = (0, false);
+    for t in 0..3000 {
+        hy.pixels_into(&mut a).unwrap();
+        px.pixels_into(&mut b).unwrap();
+        assert!(a == b, "step {t}: the frames of the two batches");
+        for i in 0..n {
+            assert_eq!(&hy.obs()[2 * i..2 * i + 2], scalars(&hy.states()[i]), "step {t}, instance {i}");
+            if hy.terminated()[i] | hy.truncated()[i] != 0 {
+                assert_eq!(hy.final_obs(i), scalars(&hy.final_states()[i]), "step {t}, instance {i}'s final scalars");
+                assert_eq!(hy.final_obs(i)[0], 0.0, "a finished game has no lives left");
+                assert_eq!(hy.obs()[2 * i], 1.0, "the next game starts with four lives");
+                ends += 1;
+            }
+            hot |= hy.obs()[2 * i + 1] > 0.5;
+        }
+        let act: Vec<f32> = (0..n).map(|_| rng.random_range(0..4) as f32).collect();
+        hy.step(&act).unwrap();
+        px.step(&act).unwrap();
+    }
+    assert!(ends >= 4 && hot, "episodes ended ({ends}) and the heat rose above 0.5 ({hot})");
+}
+
+/// An env without scalars refuses `pixels+state`, naming itself and the envs that have them.
+#[test]
+fn a_hybrid_batch_of_an_env_without_scalars_is_refused() {
+    let e =
+        CpuVecEnv::<Moon>::new("moon", MoonParams::default(), batch(2, 0, ObsMode::Hybrid)).err().unwrap().to_string();
+    assert!(e.contains("pixels+state") && e.contains("moon exposes no scalars") && e.contains("assault"), "{e}");
+}

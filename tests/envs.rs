@@ -204,3 +204,45 @@ fn every_draw_fits_the_gpu_scene() {
         }
     }
 }
+
+/// The scalars `pixels+state` gives (where an env has them) are finite and within the bounds
+/// the env declares, one bound pair per name, over random rollouts of every test variant.
+#[test]
+fn every_envs_scalars_lie_in_their_bounds() {
+    use gpugym::EnvConfig;
+    use rand::SeedableRng;
+    let mut checked = 0;
+    for info in gpugym::envs::REGISTRY {
+        for sets in info.test_variants {
+            let mut cfg = EnvConfig::new(info.name).unwrap();
+            for s in *sets {
+                cfg.set(s).unwrap();
+            }
+            gpugym::with_env!(info.name, E => {
+                let p = cfg.params::<E>().unwrap();
+                let k = E::scalar_names(&p).len();
+                let (lo, hi) = E::scalar_bounds(&p);
+                assert_eq!((lo.len(), hi.len()), (k, k), "{} {sets:?}: bounds per scalar", info.name);
+                let mut draws = rand::rngs::StdRng::seed_from_u64(5);
+                let mut out = vec![0.0f32; k];
+                for i in 0..8u32 {
+                    let mut s = E::reset(&mut Rng::new(episode_key(6, i, 0), 0), &p);
+                    for t in 0..400u32 {
+                        E::scalars(&s, &p, &mut out);
+                        for (j, v) in out.iter().enumerate() {
+                            assert!(v.is_finite() && *v >= lo[j] && *v <= hi[j], "{} {sets:?}: {} = {v}, bounds {} to {}", info.name, E::scalar_names(&p)[j], lo[j], hi[j]);
+                        }
+                        checked += k;
+                        let mut a = vec![0.0; E::action_space(&p).dim()];
+                        E::action_space(&p).sample(&mut draws, &mut a);
+                        if E::step(&mut s, &a, &mut Rng::new(episode_key(6, i, 0), t + 1), &p).terminated {
+                            break;
+                        }
+                    }
+                }
+            })
+            .unwrap();
+        }
+    }
+    assert!(checked > 1000, "some env has scalars ({checked} checked)");
+}

@@ -298,10 +298,12 @@ fn rollout_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
 }
 
 /// (3) Frames: a pixel-mode rollout from the same reset; every observation stack and every
-/// final stack agrees pixel for pixel.
+/// final stack agrees pixel for pixel; in `pixels+state` mode the scalars beside them too.
 fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
     let n = 64;
-    let (mut cpu, mut gpu) = batches::<E>(ctx, cfg, n, 2, ObsMode::Pixels);
+    let (mut cpu, mut gpu) = batches::<E>(ctx, cfg, n, 2, cfg.obs_mode());
+    assert_eq!(gpu.scalar_dim(), cpu.scalar_dim(), "{label}");
+    let k = cpu.scalar_dim();
     let mut rng = rand::rngs::StdRng::seed_from_u64(4);
     let (mut cp, mut gp) = (vec![0u8; n * 4 * 4096], vec![0u8; n * 4 * 4096]);
     let (mut cf, mut gf) = (vec![0u8; 4 * 4096], vec![0u8; 4 * 4096]);
@@ -322,11 +324,19 @@ fn frame_parity<E: Env>(ctx: &Arc<GpuContext>, cfg: &EnvConfig, label: &str) {
             assert!(far.is_none(), "{label}: state observation {far:?} differs at step {t}");
         }
         lit += cp.iter().filter(|&&v| v != 0).count();
+        assert_eq!(cpu.obs().len(), n * k, "{label}");
+        let far = cpu.obs().iter().zip(gpu.obs()).position(|(c, g)| !close(*g, *c));
+        assert!(far.is_none() && gpu.obs().len() == n * k, "{label}: scalar {far:?} differs at step {t}");
         for i in 0..n {
             if cpu.terminated()[i] != 0 || cpu.truncated()[i] != 0 {
                 cpu.final_pixels_into(i, &mut cf).unwrap();
                 gpu.final_pixels_into(i, &mut gf).unwrap();
                 assert!(cf == gf, "{label}: final stack of instance {i} differs at step {t}");
+                let (c, g) = (cpu.final_obs(i), gpu.final_obs(i));
+                assert!(
+                    c.len() == k && c.iter().zip(g).all(|(c, g)| close(*g, *c)),
+                    "{label}: final scalars {c:?} vs {g:?}"
+                );
             }
         }
         let a = actions(&cpu, &mut rng);
@@ -377,6 +387,9 @@ fn gpu_matches_cpu_for_every_env() {
                 same_state_frame_parity::<E>(&ctx, &pixels, &label);
             } else {
                 frame_parity::<E>(&ctx, &pixels, &label);
+            }
+            if !E::scalar_names(&pixels.params::<E>().unwrap()).is_empty() {
+                frame_parity::<E>(&ctx, &config(env, sets, ObsMode::Hybrid), &format!("{label} pixels+state"));
             }
         })
         .unwrap();

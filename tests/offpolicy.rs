@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::learn::{config, device, tmp};
+use common::learn::{config, device, open_error, tmp};
 
 use gpugym::learn::config::TrainConfig;
 use gpugym::learn::core::dist::Sampling;
@@ -433,4 +433,89 @@ fn off_policy_config_errors_name_the_key() {
     // A shared torso needs pixels.
     let e = load("sac_cartpole_discrete.toml", &["sac.encoder=\"shared\""]);
     assert!(e.contains("sac.encoder") && e.contains("separate"), "{e}");
+}
+
+/// `env.obs = "pixels+state"` (the Atari write-up's hybrid: frames plus lives and heat): PPO
+/// and DQN train on it, checkpoint and resume (DQN with its replay buffer, which keeps each
+/// frame's scalars), evaluate, and the learners and keys that cannot take it say so, naming
+/// the key.
+#[test]
+fn pixels_plus_state_trains_resumes_and_is_refused_where_it_does_not_apply() {
+    let hybrid = ["env.obs=\"pixels+state\"", "env.params.max_episode_steps=200"];
+    let ppo = [
+        &hybrid[..],
+        &["ppo.total_timesteps=768", "ppo.num_envs=4", "ppo.num_steps=64", "ppo.cnn=\"fine\"", "ppo.update_epochs=1"],
+    ]
+    .concat();
+    let cfg = config("ppo_assault.toml", &ppo);
+    let mut run = RunDir::create(Some(tmp("hybrid-ppo")), &cfg).unwrap();
+    let sim = SimBackend::cpu();
+    let mut a = open_trainer(&cfg, &run, &device(), &sim, false).unwrap();
+    for _ in 0..2 {
+        let m = a.iterate().unwrap();
+        run.log(&m).unwrap();
+    }
+    save_checkpoint(a.as_ref(), &cfg, &run).unwrap();
+    let mut b = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
+    assert_eq!((b.iteration(), b.global_step()), (2, 512));
+    let rows: Vec<f32> = (0..2 * (4 * 64 * 64 + 2)).map(|i| (i % 251) as f32).collect();
+    let (pa, pb) = (a.policy().unwrap(), b.policy().unwrap());
+    assert_eq!(
+        pa.act(&rows, 2, Sampling::Mode).unwrap(),
+        pb.act(&rows, 2, Sampling::Mode).unwrap(),
+        "the weights came back"
+    );
+    train(b.as_mut(), &cfg, &mut run, |_| {}).unwrap();
+    let report = evaluate(b.policy().unwrap().as_ref(), &cfg, &sim, 2, false).unwrap();
+    assert!(report.episodes == 2 && report.mean_return.is_finite(), "{}", report.summary());
+    std::fs::remove_dir_all(&run.path).ok();
+    let dqn = [
+        &hybrid[..],
+        &[
+            "env.env=\"assault\"",
+            "dqn.total_timesteps=1200",
+            "dqn.num_envs=4",
+            "dqn.learning_starts=400",
+            "dqn.buffer_size=2000",
+            "dqn.cnn=\"fine\"",
+            "run.checkpoint_every=2",
+        ],
+    ]
+    .concat();
+    let cfg = config("dqn_cartpole.toml", &dqn);
+    let mut run = RunDir::create(Some(tmp("hybrid-dqn")), &cfg).unwrap();
+    let mut t = open_trainer(&cfg, &run, &device(), &sim, false).unwrap();
+    while t.global_step() < 800 {
+        let m = t.iterate().unwrap();
+        run.log(&m).unwrap();
+    }
+    save_checkpoint(t.as_ref(), &cfg, &run).unwrap();
+    let mut r = open_trainer(&cfg, &run, &device(), &sim, true).unwrap();
+    let said = r.prepare_training().unwrap();
+    let held = format!("restored {} transitions", t.global_step());
+    assert!(said.len() == 1 && said[0].contains(&held), "{said:?}");
+    let (pt, pr) = (t.policy().unwrap(), r.policy().unwrap());
+    assert_eq!(
+        pt.act(&rows, 2, Sampling::Mode).unwrap(),
+        pr.act(&rows, 2, Sampling::Mode).unwrap(),
+        "the Q-network came back"
+    );
+    train(r.as_mut(), &cfg, &mut run, |_| {}).unwrap();
+    assert_eq!(r.global_step(), 1200);
+    std::fs::remove_dir_all(&run.path).ok();
+    // Where it does not apply.
+    let e = open_error(&config("ppo_assault.toml", &[&ppo[..], &["ppo.random_shift=4"]].concat()));
+    assert!(e.contains("ppo.random_shift") && e.contains("pixels+state"), "{e}");
+    let e = open_error(&config("dqn_cartpole.toml", &[&dqn[..], &["dqn.random_shift=4"]].concat()));
+    assert!(e.contains("dqn.random_shift") && e.contains("pixels+state"), "{e}");
+    let sac = [&hybrid[..], &["env.env=\"assault\"", "sac.num_envs=4"]].concat();
+    let e = open_error(&config("sac_cartpole_discrete.toml", &sac));
+    assert!(e.contains("env.obs") && e.contains("sac"), "{e}");
+    let td3 = ["env.env=\"racecar\"", "env.obs=\"pixels+state\"", "env.params.action_mode=\"continuous\""];
+    let e = open_error(&config("td3_moon.toml", &td3));
+    assert!(e.contains("env.obs") && e.contains("td3"), "{e}");
+    let e = open_error(&config("es_cartpole.toml", &["env.env=\"assault\"", "env.obs=\"pixels+state\""]));
+    assert!(e.contains("pixels+state") && e.contains("state"), "{e}");
+    let e = open_error(&config("ppo_cartpole.toml", &["env.obs=\"pixels+state\""]));
+    assert!(e.contains("cartpole exposes no scalars"), "{e}");
 }

@@ -42,11 +42,14 @@ class GpugymEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.observation_space, self.action_space = single_spaces(self._batch)
         self.metric_name = self._batch.metric_name
-        self._pixels = self._batch.obs_mode == "pixels"
+        self._pixels = self._batch.obs_mode != "state"
+        self._hybrid = self._batch.obs_mode == "pixels+state"
         self._discrete = self._batch.action_space[0] == "discrete"
         self._done = True
 
-    def _obs(self) -> np.ndarray:
+    def _obs(self):
+        if self._hybrid:
+            return {"pixels": self._batch.pixels()[0].copy(), "state": self._batch.obs()[0].copy()}
         return (self._batch.pixels() if self._pixels else self._batch.obs())[0].copy()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -83,7 +86,12 @@ class GpugymEnv(gymnasium.Env):
             info["episode"] = {"r": float(meta[2:3].view(np.float32)[0]), "l": int(meta[1])}
             if self.metric_name:
                 info["episode"][self.metric_name] = float(self._batch.final_metric()[0])
-            obs = self._batch.final_pixels([0])[0] if self._pixels else self._batch.final_obs()[0].copy()
+            if self._hybrid:
+                obs = {"pixels": self._batch.final_pixels([0])[0], "state": self._batch.final_obs()[0].copy()}
+            elif self._pixels:
+                obs = self._batch.final_pixels([0])[0]
+            else:
+                obs = self._batch.final_obs()[0].copy()
         else:
             obs = self._obs()
         return obs, reward, terminated, truncated, info

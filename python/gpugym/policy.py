@@ -36,7 +36,11 @@ class TrainedPolicy:
         self.env: str = inner.env
         self.algorithm: str = inner.algorithm
         self.config: str = inner.config
-        if inner.obs == "pixels":
+        #: ``pixels+state`` policies take a dict of ``"pixels"`` stacks and ``"state"``
+        #: scalars (``observation_shape`` is the stack's; ``scalars`` counts the rest).
+        self.hybrid = inner.obs == "pixels+state"
+        self.scalars = inner.obs_len - STACK * FRAME_SIDE * FRAME_SIDE if self.hybrid else 0
+        if inner.obs in ("pixels", "pixels+state"):
             self.observation_shape: tuple[int, ...] = (STACK, FRAME_SIDE, FRAME_SIDE)
         else:
             self.observation_shape = (inner.obs_len,)
@@ -47,6 +51,8 @@ class TrainedPolicy:
             self.action_space = spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32))
 
     def __call__(self, obs):
+        if self.hybrid:
+            return self._call_hybrid(obs)
         a = np.asarray(obs)
         single = a.shape == self.observation_shape
         if single:
@@ -58,6 +64,28 @@ class TrainedPolicy:
             )
         flat = np.ascontiguousarray(a.reshape(a.shape[0], -1), dtype=np.float32)
         out = self._inner.act(flat)
+        if isinstance(self.action_space, spaces.Discrete):
+            idx = out[:, 0].astype(np.int64)
+            return int(idx[0]) if single else idx
+        return out[0] if single else out
+
+    def _call_hybrid(self, obs):
+        if not isinstance(obs, dict) or set(obs) != {"pixels", "state"}:
+            raise ValueError(
+                f"obs: {type(obs).__name__}; this {self.env} policy takes a dict with 'pixels' and 'state' (pixels+state)"
+            )
+        px, st = np.asarray(obs["pixels"]), np.asarray(obs["state"], dtype=np.float32)
+        single = px.shape == self.observation_shape
+        if single:
+            px, st = px[None], st[None]
+        n = px.shape[0] if px.ndim == 4 else -1
+        if px.shape[1:] != self.observation_shape or st.shape != (n, self.scalars):
+            raise ValueError(
+                f"obs: pixels {np.shape(obs['pixels'])}, state {np.shape(obs['state'])}; this {self.env} policy takes "
+                f"{self.observation_shape} and ({self.scalars},), or batches of both with the same leading axis"
+            )
+        flat = np.concatenate([px.reshape(n, -1).astype(np.float32), st], axis=1)
+        out = self._inner.act(np.ascontiguousarray(flat))
         if isinstance(self.action_space, spaces.Discrete):
             idx = out[:, 0].astype(np.int64)
             return int(idx[0]) if single else idx

@@ -131,9 +131,15 @@ class GpugymVectorEnv(VectorEnv):
         self._pending = np.zeros(self.num_envs, dtype=np.uint8)  # NEXT_STEP: reset due now
         self.metric_name = b.metric_name
         self.max_episode_steps = b.max_episode_steps
-        self._pixels = b.obs_mode == "pixels"
+        self._pixels = b.obs_mode != "state"
+        # pixels+state: a dict of the stacks and the scalars (Gymnasium's Dict space).
+        self._hybrid = b.obs_mode == "pixels+state"
         self._obs = _readonly(b.pixels() if self._pixels else b.obs())
+        if self._hybrid:
+            self._obs = {"pixels": self._obs, "state": _readonly(b.obs())}
         self._pixels_rw = b.pixels() if self._pixels else None  # NEXT_STEP writes final stacks here
+        self._scalars = _readonly(b.obs()) if self._hybrid else None
+        self._final_scalars = _readonly(b.final_obs()) if self._hybrid else None
         self._rewards = _readonly(b.rewards())
         self._terminated = _readonly(b.terminated().view(np.bool_))
         self._truncated = _readonly(b.truncated().view(np.bool_))
@@ -230,13 +236,17 @@ class GpugymVectorEnv(VectorEnv):
                 # The gathered stacks are rebuilt from the rings at every step: the final
                 # stacks can go straight into them.
                 self._pixels_rw[idx] = self._batch.final_pixels(idx.tolist())
+                if self._hybrid:
+                    state = self._scalars.copy()
+                    state[idx] = self._final_scalars[idx]
+                    obs = {"pixels": obs["pixels"], "state": state}
             else:
                 obs = obs.copy()
                 obs[idx] = self._final_obs[idx]
         self._pending[:] = 0
         self._pending[idx] = 1
         return (
-            obs if obs is not self._obs else self._out(obs),
+            obs if obs is not self._obs and not self._hybrid else self._out(obs),
             self._out(self._rewards),
             self._out(self._terminated),
             self._out(self._truncated),
@@ -257,7 +267,10 @@ class GpugymVectorEnv(VectorEnv):
             final = self._final
             final[self._final_idx] = None
             self._final_idx = idx
-        if self._pixels:
+        if self._hybrid:
+            stacks = self._batch.final_pixels(idx.tolist())
+            final[idx] = [{"pixels": p, "state": self._final_scalars[i].copy()} for p, i in zip(stacks, idx)]
+        elif self._pixels:
             final[idx] = list(self._batch.final_pixels(idx.tolist()))
         elif self.copy:
             final[idx] = list(self._final_obs[idx])
@@ -272,7 +285,9 @@ class GpugymVectorEnv(VectorEnv):
             "_episode": done,
         }
 
-    def _out(self, a: np.ndarray) -> np.ndarray:
+    def _out(self, a):
+        if isinstance(a, dict):
+            return {k: v.copy() for k, v in a.items()} if self.copy else a
         return a.copy() if self.copy else a
 
     def render(self):

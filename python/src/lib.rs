@@ -12,7 +12,7 @@
 //! `ValueError` (bad input) or `RuntimeError` (the device) with the crate's own message,
 //! which names the field; nothing panics across the boundary.
 
-use gpugym::envs::{ActionSpace, ObsMode};
+use gpugym::envs::ActionSpace;
 use gpugym::render::{FRAME_PIXELS, STACK};
 use gpugym::sim::{Backend, VecEnv};
 use gpugym::{EnvConfig, Error};
@@ -118,7 +118,7 @@ impl Batch {
     fn gather(&mut self) -> PyResult<()> {
         let Self { env, pixels, .. } = self;
         let env = env.get_mut().unwrap_or_else(|p| p.into_inner());
-        if env.obs_mode() == ObsMode::Pixels { env.pixels_into(pixels).map_err(py_err) } else { Ok(()) }
+        if env.obs_mode().pixels() { env.pixels_into(pixels).map_err(py_err) } else { Ok(()) }
     }
 }
 
@@ -173,7 +173,7 @@ impl Batch {
         let config = toml::to_string(&cfg)
             .map_err(|e| PyRuntimeError::new_err(format!("the resolved env config as TOML: {e}")))?;
         let (env, what) = py.detach(|| gpugym::sim::make(&cfg, num_envs, seed, backend, None)).map_err(py_err)?;
-        let pixel_bytes = if env.obs_mode() == ObsMode::Pixels { num_envs * STACK * FRAME_PIXELS } else { 0 };
+        let pixel_bytes = if env.obs_mode().pixels() { num_envs * STACK * FRAME_PIXELS } else { 0 };
         gpugym::memory::check_host_bytes("num_envs", "the gathered pixel stacks", pixel_bytes as u128)
             .map_err(py_err)?;
         let pixels = vec![0u8; pixel_bytes];
@@ -227,7 +227,7 @@ impl Batch {
         let env = env.get_mut().unwrap_or_else(|p| p.into_inner());
         py.detach(|| {
             env.step(actions)?;
-            if env.obs_mode() == ObsMode::Pixels { env.pixels_into(pixels) } else { Ok(()) }
+            if env.obs_mode().pixels() { env.pixels_into(pixels) } else { Ok(()) }
         })
         .map_err(py_err)
     }
@@ -246,7 +246,7 @@ impl Batch {
         let env = env.get_mut().unwrap_or_else(|p| p.into_inner());
         py.detach(|| {
             env.step_holding(actions, hold)?;
-            if env.obs_mode() == ObsMode::Pixels { env.pixels_into(pixels) } else { Ok(()) }
+            if env.obs_mode().pixels() { env.pixels_into(pixels) } else { Ok(()) }
         })
         .map_err(py_err)
     }
@@ -393,7 +393,7 @@ impl Batch {
         let env = env.get_mut().unwrap_or_else(|p| p.into_inner());
         py.detach(|| -> gpugym::Result<f64> {
             let sets = gpugym::bench::random_action_sets(env.as_ref(), seed);
-            let pixel = gather && env.obs_mode() == ObsMode::Pixels;
+            let pixel = gather && env.obs_mode().pixels();
             let mut go = |k: usize, env: &mut Box<dyn VecEnv>| -> gpugym::Result<()> {
                 for i in 0..k {
                     env.step(&sets[i % sets.len()])?;
@@ -419,13 +419,21 @@ impl Batch {
     fn env_name(&self) -> String {
         self.with(|e| e.env_name().to_string())
     }
-    /// "state" or "pixels".
+    /// "state", "pixels" or "pixels+state".
     #[getter]
     fn obs_mode(&self) -> &'static str {
-        match self.with(|e| e.obs_mode()) {
-            ObsMode::Pixels => "pixels",
-            ObsMode::State => "state",
-        }
+        self.with(|e| e.obs_mode()).name()
+    }
+    /// The names of the scalars "pixels+state" gives beside the frames (`obs` holds them,
+    /// `[N, len(scalar_names)]`); empty in the other modes.
+    #[getter]
+    fn scalar_names(&self) -> Vec<&'static str> {
+        self.with(|e| e.spec().scalar_names.clone())
+    }
+    /// (low, high) of those scalars, lists of `len(scalar_names)` floats.
+    #[getter]
+    fn scalar_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        self.with(|e| e.spec().scalar_bounds.clone())
     }
     #[getter]
     fn obs_dim(&self) -> usize {
@@ -474,10 +482,7 @@ impl Batch {
 /// Every registered env: (name, default obs mode, one-line summary).
 #[pyfunction]
 fn envs() -> Vec<(&'static str, &'static str, &'static str)> {
-    gpugym::envs::REGISTRY
-        .iter()
-        .map(|i| (i.name, if i.default_obs == ObsMode::Pixels { "pixels" } else { "state" }, i.summary))
-        .collect()
+    gpugym::envs::REGISTRY.iter().map(|i| (i.name, i.default_obs.name(), i.summary)).collect()
 }
 
 /// Every registered env with what the package and its tests need: (name, Gymnasium id,
@@ -489,7 +494,7 @@ fn registry() -> Vec<(&'static str, &'static str, &'static str, &'static str, Ve
     gpugym::envs::REGISTRY
         .iter()
         .map(|i| {
-            let obs = if i.default_obs == ObsMode::Pixels { "pixels" } else { "state" };
+            let obs = i.default_obs.name();
             (i.name, i.gym_id, obs, i.summary, i.test_variants.iter().map(|v| v.to_vec()).collect(), i.gpu)
         })
         .collect()
@@ -538,10 +543,10 @@ impl Policy {
     fn env(&self) -> String {
         self.inner.config.env.env.clone()
     }
-    /// `state` or `pixels`.
+    /// `state`, `pixels` or `pixels+state`.
     #[getter]
     fn obs(&self) -> &'static str {
-        if self.inner.spec.batch.obs == ObsMode::Pixels { "pixels" } else { "state" }
+        self.inner.spec.batch.obs.name()
     }
     /// Floats per observation.
     #[getter]
@@ -563,11 +568,7 @@ impl Policy {
     fn env_kwargs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let env = self.inner.eval_env().map_err(py_err)?;
         let out = PyDict::new(py);
-        let obs = match env.obs_mode() {
-            ObsMode::Pixels => "pixels",
-            ObsMode::State => "state",
-        };
-        out.set_item("obs", obs)?;
+        out.set_item("obs", env.obs_mode().name())?;
         if let Some(p) = &env.preset {
             out.set_item("preset", p)?;
         }

@@ -54,7 +54,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         let n = a.num_envs.unwrap_or(match (&ctx, obs) {
             (None, _) => 4096,
             (Some(_), ObsMode::State) => 65536,
-            (Some(_), ObsMode::Pixels) => 16384,
+            (Some(_), ObsMode::Pixels | ObsMode::Hybrid) => 16384,
         });
         let mut env = match gpugym::sim::make(&cfg, n, a.seed, backend, ctx.clone()) {
             Ok((env, _)) => env,

@@ -431,6 +431,20 @@ impl Env for Assault {
     fn metric(s: &AssaultState) -> f32 {
         s.destroyed as f32
     }
+
+    fn scalar_names(_: &AssaultParams) -> &'static [&'static str] {
+        &["lives", "heat"]
+    }
+
+    fn scalar_bounds(_: &AssaultParams) -> (Vec<f32>, Vec<f32>) {
+        (vec![0.0; 2], vec![1.0; 2])
+    }
+
+    /// The write-up's hybrid model's inputs besides the frame: lives / 4 and the heat.
+    fn scalars(s: &AssaultState, _: &AssaultParams, out: &mut [f32]) {
+        out[0] = s.lives as f32 / LIVES as f32;
+        out[1] = s.heat;
+    }
 }
 
 #[cfg(test)]

@@ -187,9 +187,22 @@ pub trait Env: Sized + Send + Sync + 'static {
     fn metric(_s: &Self::State) -> f32 {
         0.0
     }
+    /// Names of the scalars that `obs = "pixels+state"` gives beside the frames: what a frame
+    /// does not show (a cannon's heat, the lives left). Empty: the env has no hybrid mode.
+    fn scalar_names(_p: &Self::Params) -> &'static [&'static str] {
+        &[]
+    }
+    /// Lower and upper bounds of each scalar.
+    fn scalar_bounds(p: &Self::Params) -> (Vec<f32>, Vec<f32>) {
+        let k = Self::scalar_names(p).len();
+        (vec![f32::NEG_INFINITY; k], vec![f32::INFINITY; k])
+    }
+    /// Write those scalars (`scalar_names(p).len()` floats, each scaled to about [-1, 1]).
+    fn scalars(_s: &Self::State, _p: &Self::Params, _out: &mut [f32]) {}
 }
 
-/// Observation mode: a small f32 vector, or the 4-frame stack of 64x64 u8 frames.
+/// Observation mode: a small f32 vector, the 4-frame stack of 64x64 u8 frames, or the stack
+/// and a few named scalars of the env's choosing ([`Env::scalar_names`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, Default)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
@@ -197,6 +210,25 @@ pub enum ObsMode {
     #[default]
     State,
     Pixels,
+    /// `"pixels+state"`: the frames as in `Pixels`, and the env's scalars beside them.
+    #[serde(rename = "pixels+state")]
+    #[cfg_attr(feature = "cli", value(name = "pixels+state"))]
+    Hybrid,
+}
+
+impl ObsMode {
+    /// Whether the batch renders frames (`pixels` and `pixels+state`).
+    pub fn pixels(self) -> bool {
+        self != ObsMode::State
+    }
+    /// The name configs and Python use.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObsMode::State => "state",
+            ObsMode::Pixels => "pixels",
+            ObsMode::Hybrid => "pixels+state",
+        }
+    }
 }
 
 /// The env types, one per module; [`REGISTRY`] names them, [`crate::with_env!`] binds each

@@ -453,6 +453,20 @@ impl Env for RaceCar {
         out[k + 1] = v * sn;
     }
 
+    fn scalar_names(_: &RaceCarParams) -> &'static [&'static str] {
+        &["speed"]
+    }
+
+    fn scalar_bounds(_: &RaceCarParams) -> (Vec<f32>, Vec<f32>) {
+        (vec![0.0], vec![1.0])
+    }
+
+    /// The speed over its maximum: a frame centred on the car shows it only as the track's
+    /// motion between stacked frames.
+    fn scalars(s: &RaceCarState, p: &RaceCarParams, out: &mut [f32]) {
+        out[0] = s.speed / p.max_speed;
+    }
+
     fn draw(s: &RaceCarState, p: &RaceCarParams) -> Scene {
         let v = p.view;
         let mut sc = Scene::new(View::y_up(-0.5 * v, 0.5 * v, -0.25 * v, 0.75 * v));

@@ -4,7 +4,7 @@
 use super::lanes;
 use super::outputs::{Meta, StepOutputs};
 use super::vec_env::{BatchConfig, BatchSpec, HOLD, VecEnv, check_actions, hold_actions};
-use crate::envs::{Env, ObsMode};
+use crate::envs::Env;
 use crate::error::{Error, Result};
 use crate::render::raster::{FrameBuf, stream_fence, stream_frame};
 use crate::render::{FRAME_PIXELS, RING_SLOTS, STACK, StackView};
@@ -103,8 +103,9 @@ impl<E: Env> CpuVecEnv<E> {
     pub fn new(name: &str, params: E::Params, batch: BatchConfig) -> Result<Self> {
         let spec = BatchSpec::of::<E>(name, &params, batch)?;
         let n = batch.num_envs;
-        let obs_dim = spec.obs_dim;
-        let pixels = batch.obs == ObsMode::Pixels;
+        let pixels = batch.obs.pixels();
+        // Host floats per instance: the state observation, or the scalars of `pixels+state`.
+        let obs_dim = if pixels { spec.scalar_names.len() } else { spec.obs_dim };
         let ring_len = if pixels { RING_BYTES as u128 * n as u128 } else { 0 };
         crate::memory::check_host_bytes("num_envs", &format!("the frame rings of {n} pixel instances"), ring_len)?;
         let ring_len = ring_len as usize;
@@ -114,7 +115,7 @@ impl<E: Env> CpuVecEnv<E> {
             states: vec![E::State::zeroed(); n],
             meta: vec![Meta::default(); n],
             ring: vec![0; ring_len],
-            out: StepOutputs::new(n, if pixels { 0 } else { obs_dim }),
+            out: StepOutputs::new(n, obs_dim),
             final_states: vec![E::State::zeroed(); n],
         };
         env.reset()?;
@@ -148,13 +149,14 @@ impl<E: Env> CpuVecEnv<E> {
 
     /// Instances per task below which splitting further does not pay.
     fn grain(&self) -> usize {
-        if self.spec.batch.obs == ObsMode::Pixels { E::CPU_GRAIN.min(512) } else { E::CPU_GRAIN }
+        if self.spec.batch.obs.pixels() { E::CPU_GRAIN.min(512) } else { E::CPU_GRAIN }
     }
 
     fn run_parallel(&mut self, actions: &[f32], pass: Pass) {
         let (od, ad, grain) = (self.spec.obs_dim, self.spec.space.dim(), self.grain());
-        let rb = if self.spec.batch.obs == ObsMode::Pixels { RING_BYTES } else { 0 };
-        let od = if self.spec.batch.obs == ObsMode::Pixels { 0 } else { od };
+        let pixels = self.spec.batch.obs.pixels();
+        let rb = if pixels { RING_BYTES } else { 0 };
+        let od = if pixels { self.spec.scalar_names.len() } else { od };
         let ctx = LaneCtx::<E> {
             params: &self.params,
             seed: self.spec.batch.seed,
@@ -237,6 +239,14 @@ impl<E: Env> LaneCtx<'_, E> {
         }
     }
 
+    /// The scalars of `pixels+state` (`od` of them; none in pixel mode).
+    #[inline(always)]
+    fn scalars(&self, s: &E::State, out: &mut [f32]) {
+        if !out.is_empty() {
+            E::scalars(s, self.params, out);
+        }
+    }
+
     fn reset_lanes(&self, l: Lanes<'_, E::State>) {
         for k in 0..l.len() {
             let i = (l.first + k) as u32;
@@ -248,6 +258,7 @@ impl<E: Env> LaneCtx<'_, E> {
             l.truncated[k] = 0;
             if self.rb > 0 {
                 self.draw(s, &mut l.ring[k * self.rb..(k + 1) * self.rb], StackView::START);
+                self.scalars(s, &mut l.obs[k * self.od..(k + 1) * self.od]);
             } else {
                 E::observe(s, self.params, &mut l.obs[k * self.od..(k + 1) * self.od]);
             }
@@ -370,6 +381,7 @@ impl<E: Env> LaneCtx<'_, E> {
                 let view = StackView(m.stack).push();
                 self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
                 m.stack = view.0;
+                self.scalars(s, &mut l.obs[k * od..(k + 1) * od]);
             } else {
                 E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
             }
@@ -413,6 +425,10 @@ impl<E: Env> LaneCtx<'_, E> {
             let view = StackView(m.stack).restart();
             self.draw(s, &mut l.ring[k * rb..(k + 1) * rb], view);
             m.stack = view.0;
+            if od > 0 {
+                l.final_obs[k * od..(k + 1) * od].copy_from_slice(&l.obs[k * od..(k + 1) * od]);
+                self.scalars(s, &mut l.obs[k * od..(k + 1) * od]);
+            }
         } else {
             l.final_obs[k * od..(k + 1) * od].copy_from_slice(&l.obs[k * od..(k + 1) * od]);
             E::observe(s, self.params, &mut l.obs[k * od..(k + 1) * od]);
@@ -470,13 +486,16 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
             .map(|i| E::reset_from_options(options, &mut Rng::new(episode_key(seed, i as u32, 0), 0), &self.params))
             .collect::<Result<Vec<_>>>()?;
         self.reset()?;
-        let od = self.spec.obs_dim;
+        let od = self.out.obs.len() / self.states.len();
         for (i, s) in states.into_iter().enumerate() {
             self.states[i] = s;
-            if self.spec.batch.obs == ObsMode::Pixels {
+            if self.spec.batch.obs.pixels() {
                 let head = StackView(self.meta[i].stack).head() as usize;
                 let slot = &mut self.ring[i * RING_BYTES + head * FRAME_PIXELS..][..FRAME_PIXELS];
                 crate::render::rasterize(&E::draw(&self.states[i], &self.params), slot);
+                if od > 0 {
+                    E::scalars(&self.states[i], &self.params, &mut self.out.obs[i * od..(i + 1) * od]);
+                }
             } else {
                 E::observe(&self.states[i], &self.params, &mut self.out.obs[i * od..(i + 1) * od]);
             }
@@ -515,7 +534,7 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     fn pixels_into(&self, out: &mut [u8]) -> Result<()> {
         let n = self.spec.batch.num_envs;
         let stack_bytes = STACK * FRAME_PIXELS;
-        if self.spec.batch.obs != ObsMode::Pixels {
+        if !self.spec.batch.obs.pixels() {
             return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
         }
         if out.len() != n * stack_bytes {
@@ -535,7 +554,7 @@ impl<E: Env> VecEnv for CpuVecEnv<E> {
     }
 
     fn final_pixels_into(&self, i: usize, out: &mut [u8]) -> Result<()> {
-        if self.spec.batch.obs != ObsMode::Pixels {
+        if !self.spec.batch.obs.pixels() {
             return Err(Error::invalid("obs", "final pixels were asked for, but this batch runs in state mode"));
         }
         if out.len() != STACK * FRAME_PIXELS || i >= self.spec.batch.num_envs {

@@ -29,6 +29,10 @@ pub struct BatchSpec {
     pub max_steps: u32,
     /// Name of the env's per-episode metric, if any.
     pub metric_name: Option<&'static str>,
+    /// Names of the scalars `pixels+state` gives beside the frames (empty in the other modes).
+    pub scalar_names: Vec<&'static str>,
+    /// Their lower and upper bounds.
+    pub scalar_bounds: (Vec<f32>, Vec<f32>),
 }
 
 impl BatchSpec {
@@ -42,7 +46,24 @@ impl BatchSpec {
         // What every backend keeps on the host per instance (the GPU keeps these as
         // mirrors): state and final state, bookkeeping, observations, outputs; the CPU's
         // frame ring besides (checked by the CPU batch).
-        let obs = if batch.obs == ObsMode::Pixels { 0 } else { E::obs_dim(p) };
+        let scalar_names = E::scalar_names(p);
+        if batch.obs == ObsMode::Hybrid && scalar_names.is_empty() {
+            let with: Vec<&str> = crate::envs::REGISTRY
+                .iter()
+                .filter(|i| {
+                    crate::with_env!(i.name, E2 => !E2::scalar_names(&Default::default()).is_empty()).unwrap_or(false)
+                })
+                .map(|i| i.name)
+                .collect();
+            return Err(Error::invalid(
+                "obs",
+                format!(
+                    "\"pixels+state\": {name} exposes no scalars beside its frames (envs that do: {})",
+                    with.join(", ")
+                ),
+            ));
+        }
+        let obs = if batch.obs.pixels() { scalar_names.len() } else { E::obs_dim(p) };
         let per = 2 * std::mem::size_of::<E::State>() + 2 * std::mem::size_of::<Meta>() + 8 * obs + 14;
         crate::memory::check_host_bytes(
             "num_envs",
@@ -57,6 +78,8 @@ impl BatchSpec {
             obs_bounds: E::obs_bounds(p),
             max_steps: E::max_episode_steps(p),
             metric_name: E::metric_name(),
+            scalar_names: if batch.obs == ObsMode::Hybrid { scalar_names.to_vec() } else { Vec::new() },
+            scalar_bounds: if batch.obs == ObsMode::Hybrid { E::scalar_bounds(p) } else { Default::default() },
         })
     }
 }
@@ -93,6 +116,10 @@ pub trait VecEnv: Send {
     /// Name of the env's per-episode metric, if any.
     fn metric_name(&self) -> Option<&'static str> {
         self.spec().metric_name
+    }
+    /// Scalars per instance beside the frames (`pixels+state`; 0 in the other modes).
+    fn scalar_dim(&self) -> usize {
+        self.spec().scalar_names.len()
     }
     /// Which backend actually runs, and on what (`cpu (2 threads)`, the adapter name).
     fn describe(&self) -> String;
@@ -132,7 +159,8 @@ pub trait VecEnv: Send {
         self.step(&a)
     }
 
-    /// State observations `[N, obs_dim]` (state mode only; empty in pixel mode).
+    /// State observations `[N, obs_dim]` in state mode; the scalars `[N, scalar_dim]` in
+    /// `pixels+state` mode; empty in pixel mode.
     fn obs(&self) -> &[f32] {
         &self.outputs().obs
     }
@@ -147,8 +175,8 @@ pub trait VecEnv: Send {
     fn truncated(&self) -> &[u8] {
         &self.outputs().truncated
     }
-    /// State observation that instance `i` ended its episode with (valid where it was done
-    /// in the last step; state mode only).
+    /// State observation (`pixels+state`: the scalars) that instance `i` ended its episode
+    /// with (valid where it was done in the last step; empty in pixel mode).
     fn final_obs(&self, i: usize) -> &[f32] {
         self.outputs().final_obs(i)
     }

@@ -2,28 +2,45 @@
 //! them (host floats; on a shared GPU device, tensors gathered by `learn::core::device`), and the
 //! final observations of instances whose episodes ended, for bootstrapping truncations.
 
-use crate::envs::ObsMode;
 use crate::error::Result;
 use crate::learn::nets::PIXEL_OBS;
 use crate::sim::{StepOutputs, VecEnv};
 
-/// Floats per instance the networks take: the state vector, or a flattened `[4, 64, 64]`.
+/// Floats per instance the networks take: the state vector, or a flattened `[4, 64, 64]`
+/// (in `pixels+state` mode followed by the env's scalars).
 pub fn obs_len(env: &dyn VecEnv) -> usize {
-    if env.obs_mode() == ObsMode::Pixels { PIXEL_OBS } else { env.obs_dim() }
+    if env.obs_mode().pixels() { PIXEL_OBS + env.scalar_dim() } else { env.obs_dim() }
 }
 
 /// The batch's observations as floats into `out` (pixels keep their 0..255 values; the CNN
-/// scales them).
+/// scales them; `pixels+state`: each stack followed by its scalars).
 pub fn read_obs(env: &dyn VecEnv, out: &mut Vec<f32>) -> Result<()> {
     out.clear();
-    if env.obs_mode() == ObsMode::Pixels {
+    if env.obs_mode().pixels() {
         let mut px = vec![0u8; env.num_envs() * PIXEL_OBS];
         env.pixels_into(&mut px)?;
-        out.extend(px.iter().map(|&p| p as f32));
+        pixel_rows(&px, env.obs(), out);
     } else {
         out.extend_from_slice(env.obs());
     }
     Ok(())
+}
+
+/// Stacks `[n, 4 * 64 * 64]` as float rows into `out`, each followed by its `scalars`
+/// (`[n, k]`, `pixels+state`; empty for pixels alone).
+pub fn pixel_rows(px: &[u8], scalars: &[f32], out: &mut Vec<f32>) {
+    let n = px.len() / PIXEL_OBS;
+    let k = scalars.len() / n.max(1);
+    out.clear();
+    if k == 0 {
+        out.extend(px.iter().map(|&p| p as f32));
+        return;
+    }
+    out.reserve(n * (PIXEL_OBS + k));
+    for (stack, s) in px.chunks_exact(PIXEL_OBS).zip(scalars.chunks_exact(k)) {
+        out.extend(stack.iter().map(|&p| p as f32));
+        out.extend_from_slice(s);
+    }
 }
 
 /// The final observations of instances `idx` (which finished in the last step), `[idx.len(),
@@ -32,9 +49,10 @@ pub fn final_obs(env: &dyn VecEnv, idx: &[usize]) -> Result<Vec<f32>> {
     let mut out = Vec::with_capacity(idx.len() * obs_len(env));
     let mut px = vec![0u8; PIXEL_OBS];
     for &i in idx {
-        if env.obs_mode() == ObsMode::Pixels {
+        if env.obs_mode().pixels() {
             env.final_pixels_into(i, &mut px)?;
             out.extend(px.iter().map(|&p| p as f32));
+            out.extend_from_slice(env.final_obs(i));
         } else {
             out.extend_from_slice(env.final_obs(i));
         }

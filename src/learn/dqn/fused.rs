@@ -188,7 +188,7 @@ mod tests {
     fn fused_td_gradients_equal_burns_autodiff() {
         let device = Device::flex().autodiff();
         let (b, od, k) = (29, 4, 3);
-        let q = seeded(5, &device, |d| QNetwork::new(od, &[16, 8], k, None, d));
+        let q = seeded(5, &device, |d| QNetwork::new(od, &[16, 8], k, None, 0, d));
         let (tp, _) = read_params(&q).unwrap();
         let moved: Vec<f32> = tp.iter().enumerate().map(|(i, v)| v + 0.1 * (((i * 7) % 5) as f32 - 2.0)).collect();
         let target = write_params(q.clone(), &moved).valid();
@@ -236,7 +236,7 @@ mod tests {
     #[test]
     fn target_updates_copy_or_mix_the_online_network() {
         let device = Device::flex().autodiff();
-        let q = seeded(6, &device, |d| QNetwork::new(2, &[4], 2, None, d));
+        let q = seeded(6, &device, |d| QNetwork::new(2, &[4], 2, None, 0, d));
         let mut f = FusedQ::new(&q, &q.valid(), 1e-8).unwrap();
         f.q.iter_mut().for_each(|v| *v += 1.0);
         let before = f.target.clone();

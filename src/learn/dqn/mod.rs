@@ -36,7 +36,8 @@ use rand::RngExt;
 use rand::rngs::StdRng;
 use std::path::PathBuf;
 
-/// The Q-network: `[b, obs] -> [b, |A|]`; pixels through a CNN torso and a linear head.
+/// The Q-network: `[b, obs] -> [b, |A|]`; pixels through a CNN torso and a linear head
+/// (`pixels+state`: on the CNN's features and the scalars).
 #[derive(Module, Debug)]
 pub struct QNetwork {
     pub cnn: Option<Cnn>,
@@ -49,12 +50,14 @@ impl QNetwork {
         hidden: &[usize],
         actions: usize,
         pixels: Option<crate::learn::nets::CnnArch>,
+        scalars: usize,
         device: &Device,
     ) -> Self {
         match pixels {
-            Some(arch) => {
-                Self { cnn: Some(Cnn::new(arch, device)), head: Mlp::relu(CNN_FEATURES, &[], actions, device) }
-            }
+            Some(arch) => Self {
+                cnn: Some(Cnn::new(arch, device).with_scalars(scalars)),
+                head: Mlp::relu(CNN_FEATURES + scalars, &[], actions, device),
+            },
             None => Self { cnn: None, head: Mlp::relu(obs_dim, hidden, actions, device) },
         }
     }
@@ -142,7 +145,16 @@ impl Dqn {
             }
         };
         let od = obs_len(env.as_ref());
-        let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
+        let pixels = env.obs_mode().pixels().then_some(c.cnn);
+        if env.obs_mode() == ObsMode::Hybrid && c.random_shift > 0 {
+            return Err(Error::invalid(
+                "dqn.random_shift",
+                format!(
+                    "{}; it shifts pixel stacks alone, not env.obs = \"pixels+state\"'s rows, expected 0",
+                    c.random_shift
+                ),
+            ));
+        }
         if pixels.is_none() && c.random_shift > 0 {
             return Err(Error::invalid(
                 "dqn.random_shift",
@@ -152,7 +164,9 @@ impl Dqn {
                 ),
             ));
         }
-        let q = seeded(cfg.run.seed, device, |d| QNetwork::new(env.obs_dim(), &c.hidden, actions, pixels, d));
+        let q = seeded(cfg.run.seed, device, |d| {
+            QNetwork::new(env.obs_dim(), &c.hidden, actions, pixels, env.scalar_dim(), d)
+        });
         let mut col = Collector::for_learner(env, "dqn.buffer_size", c.buffer_size, device, cfg.run.replay_on_device)?;
         col.replay.set_returns(c.n_steps, c.gamma);
         let mut dqn = Self {

@@ -8,7 +8,7 @@
 use crate::learn::config::es as config;
 pub mod strategy;
 
-use crate::envs::{ActionSpace, ObsMode};
+use crate::envs::ActionSpace;
 use crate::error::{Error, Result};
 use crate::learn::config::{AlgoConfig, TrainConfig};
 use crate::learn::core::device::SimBackend;
@@ -144,10 +144,11 @@ impl Es {
             return Err(Error::Config(format!("[{}] is not the ES table", cfg.algo.name())));
         };
         let env = sim.make(&cfg.env, c.num_envs(), cfg.run.seed as u32)?;
-        if env.obs_mode() == ObsMode::Pixels {
+        if env.obs_mode().pixels() {
             return Err(Error::Config(format!(
-                "[es] evolves MLP policies on state observations; {} runs in pixel mode (env.obs = \"state\")",
-                cfg.env.env
+                "[es] evolves MLP policies on state observations; {} runs in {} mode (env.obs = \"state\")",
+                cfg.env.env,
+                env.obs_mode().name()
             )));
         }
         if c.fitness == Fitness::Metric && env.metric_name().is_none() {

@@ -12,7 +12,7 @@ pub mod genome;
 pub mod phenotype;
 pub mod species;
 
-use crate::envs::{ActionSpace, ObsMode};
+use crate::envs::ActionSpace;
 use crate::error::{Error, Result};
 use crate::learn::config::{AlgoConfig, TrainConfig};
 use crate::learn::core::device::SimBackend;
@@ -61,10 +61,11 @@ impl Neat {
         };
         let knobs = c.resolve()?;
         let env = sim.make(&cfg.env, c.num_envs(), cfg.run.seed as u32)?;
-        if env.obs_mode() == ObsMode::Pixels {
+        if env.obs_mode().pixels() {
             return Err(Error::Config(format!(
-                "[neat] evolves networks on state observations; {} runs in pixel mode (env.obs = \"state\")",
-                cfg.env.env
+                "[neat] evolves networks on state observations; {} runs in {} mode (env.obs = \"state\")",
+                cfg.env.env,
+                env.obs_mode().name()
             )));
         }
         if c.fitness == config::Fitness::Metric && env.metric_name().is_none() {

@@ -94,6 +94,8 @@ pub struct HostCnn {
     fc_w: Vec<f32>,
     fc_b: Vec<f32>,
     arch: CnnArch,
+    /// Scalars after each stack, passed beside the features ([`Cnn::with_scalars`]).
+    scalars: usize,
 }
 
 impl HostCnn {
@@ -128,11 +130,34 @@ impl HostCnn {
                 w
             }
         };
-        Ok(Self { convs, fc_w, fc_b: bias_floats(&cnn.fc, CNN_FEATURES, "the CNN's dense bias")?, arch })
+        let fc_b = bias_floats(&cnn.fc, CNN_FEATURES, "the CNN's dense bias")?;
+        Ok(Self { convs, fc_w, fc_b, arch, scalars: cnn.scalars() })
+    }
+
+    /// `[n, 4 * 64 * 64 + k]` flattened NCHW stacks (u8-valued floats), each followed by its
+    /// `k` scalars -> `[n, 512 + k]` features and scalars.
+    pub fn forward(&self, x: &[f32], n: usize) -> Vec<f32> {
+        let k = self.scalars;
+        if k == 0 {
+            return self.forward_pixels(x, n);
+        }
+        let row = PIXEL_OBS + k;
+        assert_eq!(x.len(), n * row, "host CNN input: {} floats for {n} stacks and {k} scalars each", x.len());
+        let mut px = Vec::with_capacity(n * PIXEL_OBS);
+        for r in x.chunks_exact(row) {
+            px.extend_from_slice(&r[..PIXEL_OBS]);
+        }
+        let f = self.forward_pixels(&px, n);
+        let mut out = Vec::with_capacity(n * (CNN_FEATURES + k));
+        for (f, r) in f.chunks_exact(CNN_FEATURES).zip(x.chunks_exact(row)) {
+            out.extend_from_slice(f);
+            out.extend_from_slice(&r[PIXEL_OBS..]);
+        }
+        out
     }
 
     /// `[n, 4 * 64 * 64]` flattened NCHW stacks (u8-valued floats) -> `[n, 512]` features.
-    pub fn forward(&self, x: &[f32], n: usize) -> Vec<f32> {
+    fn forward_pixels(&self, x: &[f32], n: usize) -> Vec<f32> {
         assert_eq!(x.len(), n * PIXEL_OBS, "host CNN input: {} floats for {n} stacks", x.len());
         let width = self.fc_w.len() / CNN_FEATURES;
         // The convolutions a few stacks per task; the fully connected layer over the whole

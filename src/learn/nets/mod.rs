@@ -209,6 +209,10 @@ pub struct Cnn {
     pub(crate) fc: Linear,
     #[module(skip)]
     arch: CnnArch,
+    /// Scalars after the stack in each input row (`pixels+state`), passed beside the
+    /// features: `[b, 4 * 64 * 64 + k] -> [b, 512 + k]`.
+    #[module(skip)]
+    scalars: usize,
 }
 
 /// Features out of the CNN.
@@ -278,17 +282,39 @@ fn spatial_softmax(x: Tensor<3>, o: usize) -> Tensor<2> {
 impl Cnn {
     pub fn new(arch: CnnArch, device: &Device) -> Self {
         let convs = arch.convs().iter().map(|c| layer_init(c.c_in * c.k * c.k, c.c_out, SQRT2, device)).collect();
-        Self { convs, fc: layer_init(arch.flat(), CNN_FEATURES, SQRT2, device), arch }
+        Self { convs, fc: layer_init(arch.flat(), CNN_FEATURES, SQRT2, device), arch, scalars: 0 }
+    }
+
+    /// The same torso taking `k` scalars after each stack and concatenating them to its
+    /// features, the hybrid model of the Atari write-up (frames plus lives and heat).
+    pub fn with_scalars(mut self, k: usize) -> Self {
+        self.scalars = k;
+        self
     }
 
     pub fn arch(&self) -> CnnArch {
         self.arch
     }
 
-    /// `[b, 4 * 64 * 64]` (flattened NCHW stacks) -> `[b, 512]`.
+    /// Scalars taken after each stack (0 for pixels alone).
+    pub fn scalars(&self) -> usize {
+        self.scalars
+    }
+
+    /// Width of [`Cnn::forward`]'s output: 512 features and the scalars.
+    pub fn out_width(&self) -> usize {
+        CNN_FEATURES + self.scalars
+    }
+
+    /// `[b, 4 * 64 * 64 + k]` (flattened NCHW stacks, then the `k` scalars) -> `[b, 512 + k]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         let fused = on_host(&x.device());
-        self.forward_with(x, fused)
+        if self.scalars == 0 {
+            return self.forward_with(x, fused);
+        }
+        let scalars = x.clone().narrow(1, PIXEL_OBS, self.scalars);
+        let features = self.forward_with(x.narrow(1, 0, PIXEL_OBS), fused);
+        Tensor::cat(vec![features, scalars], 1)
     }
 
     /// `fused`: the convolutions as [`conv_op`]'s op (burn's CPU backend only), else as

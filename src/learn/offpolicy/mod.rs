@@ -11,7 +11,7 @@ pub mod replay;
 
 use crate::envs::ObsMode;
 use crate::error::{Error, Result};
-use crate::learn::core::obs::read_obs;
+use crate::learn::core::obs::{pixel_rows, read_obs};
 use crate::learn::core::policy::Policy;
 use crate::learn::core::seed::iteration_rng;
 use crate::learn::core::stats::episode_charts;
@@ -85,12 +85,16 @@ impl Collector {
     /// `field`: the config key that sizes the buffer (`sac.buffer_size`), named in errors.
     pub fn new(env: Box<dyn VecEnv>, field: &str, buffer_size: usize) -> Result<Self> {
         let n = env.num_envs();
-        let kind = if env.obs_mode() == ObsMode::Pixels { ObsKind::Pixels } else { ObsKind::State(env.obs_dim()) };
+        let kind = match env.obs_mode() {
+            ObsMode::Pixels => ObsKind::Pixels,
+            ObsMode::Hybrid => ObsKind::Hybrid(env.scalar_dim()),
+            ObsMode::State => ObsKind::State(env.obs_dim()),
+        };
         let replay = Replay::new(field, buffer_size, n, kind, env.action_space().dim())?;
         let mut c = Self { env, replay, obs: Vec::new(), px: Vec::new(), episodes: Vec::new(), pending: None };
         c.observe()?;
-        if kind == ObsKind::Pixels {
-            c.replay.begin_pixels(&c.px);
+        if c.pixels() {
+            c.replay.begin_pixels(&c.px, c.env.obs());
         }
         Ok(c)
     }
@@ -113,15 +117,14 @@ impl Collector {
     }
 
     fn pixels(&self) -> bool {
-        self.env.obs_mode() == ObsMode::Pixels
+        self.env.obs_mode().pixels()
     }
 
     fn observe(&mut self) -> Result<()> {
         if self.pixels() {
             self.px.resize(self.env.num_envs() * PIXEL_OBS, 0);
             self.env.pixels_into(&mut self.px)?;
-            self.obs.clear();
-            self.obs.extend(self.px.iter().map(|&p| p as f32));
+            pixel_rows(&self.px, self.env.obs(), &mut self.obs);
             Ok(())
         } else {
             read_obs(self.env.as_ref(), &mut self.obs)
@@ -142,10 +145,10 @@ impl Collector {
             for &i in &done {
                 let mut s = vec![0u8; PIXEL_OBS];
                 self.env.final_pixels_into(i, &mut s)?;
-                finals.push((i, s));
+                finals.push((i, s, self.env.final_obs(i).to_vec()));
             }
             self.observe()?;
-            self.replay.push_pixels(&self.px, &finals, actions, &out.rewards, &out.terminated);
+            self.replay.push_pixels(&self.px, &out.obs, &finals, actions, &out.rewards, &out.terminated);
         } else {
             let d = self.env.obs_dim();
             let mut next = out.obs.clone();
@@ -197,7 +200,7 @@ impl Collector {
         self.replay.restore(&ck.learner, &path)?;
         if self.pixels() {
             // The batch starts new episodes: their first frames go in after the restored ones.
-            self.replay.begin_pixels(&self.px);
+            self.replay.begin_pixels(&self.px, self.env.obs());
         }
         Ok(Some(format!("{}: restored {} transitions (was {held})", path.display(), self.replay.len())))
     }

@@ -25,6 +25,10 @@
 //! or at the newest transition held. Each sample carries the discount of its bootstrap,
 //! `gamma^m` for the `m` rewards summed. With `n = 1` this is the one-step transition.
 //!
+//! `pixels+state` observations store their frames as pixel ones do, and beside each frame
+//! the scalars the batch gave with it: a sample's row is its stack then the scalars of its
+//! newest frame (the next observation's likewise).
+//!
 //! On a GPU learner the frames are also kept on the device ([`Replay::keep_frames_on`],
 //! `offpolicy::mirror`): each batch step uploads the frames it added, and a minibatch's stacks
 //! are gathered there ([`Replay::minibatch`]); the host ring stays the buffer's record (what
@@ -46,6 +50,8 @@ pub enum ObsKind {
     State(usize),
     /// `[4, 64, 64]` u8 stacks.
     Pixels,
+    /// Stacks and this many scalars after each (`pixels+state`).
+    Hybrid(usize),
 }
 
 /// A sampled minibatch, as floats the networks take (pixels as 0..255).
@@ -72,6 +78,10 @@ struct Frames {
     ring: usize,
     /// `[ring, n, FRAME]`.
     frames: Vec<u8>,
+    /// Scalars per frame (`pixels+state`; 0 for pixels alone), and `[ring, n, k]` of them:
+    /// those of the observation whose newest frame that is.
+    k: usize,
+    scalars: Vec<f32>,
     /// Frames written per instance (absolute count).
     written: Vec<u64>,
     /// Per transition: absolute index of its observation's newest frame, and how many earlier
@@ -86,10 +96,12 @@ struct Frames {
 }
 
 impl Frames {
-    fn append(&mut self, i: usize, n: usize, frame: &[u8]) -> u64 {
+    fn append(&mut self, i: usize, n: usize, frame: &[u8], scalars: &[f32]) -> u64 {
         let idx = self.written[i];
         let row = self.row(i, n, idx);
         self.frames[row * FRAME..(row + 1) * FRAME].copy_from_slice(frame);
+        let k = self.k;
+        self.scalars[row * k..(row + 1) * k].copy_from_slice(&scalars[..k]);
         self.written[i] += 1;
         if self.mirror.is_some() {
             self.dirty.push(row);
@@ -133,11 +145,13 @@ impl Frames {
         (k % n, last, last - self.back[k] as u64)
     }
 
-    /// That stack as floats.
+    /// That stack as floats, then its newest frame's scalars.
     fn stack_into(&self, i: usize, n: usize, newest: u64, start: u64, out: &mut Vec<f32>) {
         for idx in Self::stack_frames(newest, start) {
             out.extend(self.frame(i, n, idx).iter().map(|&p| p as f32));
         }
+        let (k, row) = (self.k, self.row(i, n, newest));
+        out.extend_from_slice(&self.scalars[row * k..(row + 1) * k]);
     }
 }
 
@@ -184,6 +198,10 @@ impl Replay {
         match obs {
             ObsKind::State(d) => slots * n * (per + 8 * d as u128),
             ObsKind::Pixels => slots * n * (per + 9) + Self::ring(slots as usize) as u128 * n * FRAME as u128,
+            ObsKind::Hybrid(k) => {
+                Self::bytes_for(buffer_size, n as usize, ObsKind::Pixels, action_dim)
+                    + Self::ring(slots as usize) as u128 * n * 4 * k as u128
+            }
         }
     }
 
@@ -204,11 +222,14 @@ impl Replay {
             ObsKind::State(dim) => {
                 Store::State { dim, obs: vec![0.0; slots * n * dim], next: vec![0.0; slots * n * dim] }
             }
-            ObsKind::Pixels => {
+            ObsKind::Pixels | ObsKind::Hybrid(_) => {
                 let ring = Self::ring(slots);
+                let k = if let ObsKind::Hybrid(k) = obs { k } else { 0 };
                 Store::Frames(Box::new(Frames {
                     ring,
                     frames: vec![0; ring * n * FRAME],
+                    k,
+                    scalars: vec![0.0; ring * n * k],
                     written: vec![0; n],
                     last: vec![0; slots * n],
                     back: vec![0; slots * n],
@@ -257,17 +278,33 @@ impl Replay {
 
     /// Bytes it takes.
     pub fn bytes(&self) -> u128 {
-        let obs = match &self.store {
+        Self::bytes_for(self.capacity(), self.n, self.kind(), self.action_dim)
+    }
+
+    /// What it stores.
+    pub fn kind(&self) -> ObsKind {
+        match &self.store {
             Store::State { dim, .. } => ObsKind::State(*dim),
+            Store::Frames(f) if f.k > 0 => ObsKind::Hybrid(f.k),
             Store::Frames(_) => ObsKind::Pixels,
-        };
-        Self::bytes_for(self.capacity(), self.n, obs, self.action_dim)
+        }
+    }
+
+    /// Floats per observation row of a sample.
+    fn width(&self) -> usize {
+        match &self.store {
+            Store::State { dim, .. } => *dim,
+            Store::Frames(f) => PIXEL_OBS + f.k,
+        }
     }
 
     /// One line for the start of a run.
     pub fn describe(&self) -> String {
         let how = match &self.store {
             Store::State { .. } => "state floats, observation and next observation".to_string(),
+            Store::Frames(f) if f.k > 0 => {
+                format!("u8 frames stored once, {} per instance, each with its {} scalars", f.ring, f.k)
+            }
             Store::Frames(f) => format!("u8 frames stored once, {} per instance", f.ring),
         };
         let device = match &self.store {
@@ -293,8 +330,12 @@ impl Replay {
     }
 
     /// As [`Replay::keep_frames_on`], with chunks of `chunk_rows` frames on the device (tests).
+    /// A `pixels+state` buffer samples on the host (its rows carry scalars the device's
+    /// frame gather does not).
     pub fn keep_frames_in_chunks(&mut self, device: &Device, chunk_rows: Option<usize>) {
-        if let Store::Frames(f) = &mut self.store {
+        if let Store::Frames(f) = &mut self.store
+            && f.k == 0
+        {
             let rows = f.frames.len() / FRAME;
             f.mirror = Some(match chunk_rows {
                 Some(c) => FrameMirror::with_chunk_rows(rows, device, c),
@@ -305,14 +346,16 @@ impl Replay {
         }
     }
 
-    /// Pixel buffers: the batch's current stacks `[n, 4 * 64 * 64]` start episodes (at the
-    /// start of a run, or of a resumed one). State buffers: nothing to do.
-    pub fn begin_pixels(&mut self, stacks: &[u8]) {
+    /// Pixel buffers: the batch's current stacks `[n, 4 * 64 * 64]` (and `pixels+state`'s
+    /// scalars `[n, k]`; empty without) start episodes (at the start of a run, or of a
+    /// resumed one). State buffers: nothing to do.
+    pub fn begin_pixels(&mut self, stacks: &[u8], scalars: &[f32]) {
         let n = self.n;
         if let Store::Frames(f) = &mut self.store {
+            let k = f.k;
             for i in 0..n {
                 let newest = &stacks[i * PIXEL_OBS + (STACK - 1) * FRAME..(i + 1) * PIXEL_OBS];
-                let idx = f.append(i, n, newest);
+                let idx = f.append(i, n, newest, &scalars[i * k..(i + 1) * k]);
                 f.cur[i] = (idx, 0);
             }
             f.sync();
@@ -352,18 +395,20 @@ impl Replay {
     }
 
     /// One batch step of pixel transitions: `stacks` the batch's stacks after the step
-    /// `[n, 4 * 64 * 64]` (a reset stack where an episode ended), `finals` the final stacks
-    /// of the instances whose episodes ended.
+    /// `[n, 4 * 64 * 64]` (a reset stack where an episode ended) and `scalars` their
+    /// `pixels+state` scalars `[n, k]` (empty without), `finals` the final stacks and
+    /// scalars of the instances whose episodes ended.
     pub fn push_pixels(
         &mut self,
         stacks: &[u8],
-        finals: &[(usize, Vec<u8>)],
+        scalars: &[f32],
+        finals: &[(usize, Vec<u8>, Vec<f32>)],
         actions: &[f32],
         rewards: &[f32],
         terminated: &[u8],
     ) {
         let mut ends = vec![0u8; self.n];
-        for (i, _) in finals {
+        for (i, _, _) in finals {
             ends[*i] = 1;
         }
         let slot = self.common(actions, rewards, terminated, &ends);
@@ -371,24 +416,26 @@ impl Replay {
         let Store::Frames(f) = &mut self.store else { return };
         let newest = |stack: &[u8]| stack[(STACK - 1) * FRAME..STACK * FRAME].to_vec();
         let mut ended = vec![None; n];
-        for (i, s) in finals {
-            ended[*i] = Some(newest(s));
+        for (i, s, x) in finals {
+            ended[*i] = Some((newest(s), x));
         }
+        let k = f.k;
         for (i, end) in ended.into_iter().enumerate() {
             let (last, back) = f.cur[i];
             f.last[slot * n + i] = last;
             f.back[slot * n + i] = back;
             let stack = &stacks[i * PIXEL_OBS..(i + 1) * PIXEL_OBS];
+            let sc = &scalars[i * k..(i + 1) * k];
             match end {
                 // The final frame closes the transition's next observation; the reset frame
                 // starts the next episode.
-                Some(final_frame) => {
-                    f.append(i, n, &final_frame);
-                    let idx = f.append(i, n, &newest(stack));
+                Some((final_frame, final_scalars)) => {
+                    f.append(i, n, &final_frame, final_scalars);
+                    let idx = f.append(i, n, &newest(stack), sc);
                     f.cur[i] = (idx, 0);
                 }
                 None => {
-                    let idx = f.append(i, n, &newest(stack));
+                    let idx = f.append(i, n, &newest(stack), sc);
                     f.cur[i] = (idx, (back + 1).min(STACK as u8 - 1));
                 }
             }
@@ -476,8 +523,8 @@ impl Replay {
                 }
             }
             Store::Frames(f) => {
-                b.obs.reserve(ks.len() * PIXEL_OBS);
-                b.next_obs.reserve(ks.len() * PIXEL_OBS);
+                b.obs.reserve(ks.len() * (PIXEL_OBS + f.k));
+                b.next_obs.reserve(ks.len() * (PIXEL_OBS + f.k));
                 for (&k, &e) in ks.iter().zip(&ends) {
                     let (i, last, start) = f.of(k, n);
                     f.stack_into(i, n, last, start, &mut b.obs);
@@ -493,10 +540,7 @@ impl Replay {
     /// RNG), their observations as tensors on `device`: gathered on the device where the
     /// frames are kept there ([`Replay::keep_frames_on`]), else uploaded from the host sample.
     pub fn minibatch(&self, batch: usize, rng: &mut StdRng, device: &Device) -> Minibatch {
-        let width = match &self.store {
-            Store::State { dim, .. } => *dim,
-            Store::Frames(_) => PIXEL_OBS,
-        };
+        let width = self.width();
         let upload = |v: Vec<f32>| {
             let b = v.len() / width.max(1);
             Tensor::<2>::from_data(TensorData::new(v, [b, width]), device)
@@ -566,6 +610,10 @@ impl Replay {
                 parts.push(("frames".into(), f.frames.clone()));
                 parts.push(("last".into(), f.last.iter().flat_map(|x| x.to_le_bytes()).collect()));
                 parts.push(("back".into(), f.back.clone()));
+                if f.k > 0 {
+                    state["scalars"] = f.k.into();
+                    parts.push(("scalars".into(), f32s(&f.scalars)));
+                }
             }
         }
         LearnerState { state, parts }
@@ -627,6 +675,11 @@ impl Replay {
                     .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
                     .collect();
                 let back = part("back", f.back.len())?.to_vec();
+                let k = s.state["scalars"].as_u64().unwrap_or(0) as usize;
+                if k != f.k {
+                    return Err(bad(format!("{k} scalars per frame, expected {} (env.obs changed?)", f.k)));
+                }
+                let scalars = if k > 0 { floats(part("scalars", f.scalars.len() * 4)?) } else { Vec::new() };
                 // Every held transition's frames must lie below what was written.
                 for k in 0..len * n {
                     if last[k] + 1 >= written[k % n] || back[k] >= STACK as u8 || back[k] as u64 > last[k] {
@@ -634,6 +687,7 @@ impl Replay {
                     }
                 }
                 f.frames = frames;
+                f.scalars = scalars;
                 f.last = last;
                 f.back = back;
                 f.written = written;
@@ -663,6 +717,50 @@ mod tests {
     /// terminated, episode ended).
     type Seq<O> = Vec<(O, O, f32, u8, u8)>;
 
+    /// `pixels+state`: each sampled row is a stack followed by the scalars the batch gave with
+    /// that observation (the final observation's where an episode ended), for the observation
+    /// and the next one; a restore keeps them, and a pixel-only file is refused.
+    #[test]
+    fn hybrid_rows_carry_the_scalars_of_their_observation() {
+        let (n, k) = (2, 2);
+        let frame = |v: u8| vec![v; FRAME];
+        let stacks = |v: &[u8]| v.iter().flat_map(|&x| (0..STACK).flat_map(move |_| frame(x))).collect::<Vec<u8>>();
+        // Observation t of instance i: frames of byte 10 t + i, scalars (t, i); an episode ends
+        // at every third step, its final observation's scalars (-t, i).
+        let sc = |t: usize| (0..n).flat_map(|i| [t as f32, i as f32]).collect::<Vec<f32>>();
+        let mut rb = Replay::new("x.buffer_size", 40, n, ObsKind::Hybrid(k), 1).unwrap();
+        assert_eq!(rb.kind(), ObsKind::Hybrid(2));
+        rb.begin_pixels(&stacks(&[0, 1]), &sc(0));
+        for t in 1..15usize {
+            let end = t % 3 == 0;
+            let finals: Vec<(usize, Vec<u8>, Vec<f32>)> = if end {
+                (0..n).map(|i| (i, stacks(&[(10 * t + i) as u8 | 0x80]), vec![-(t as f32), i as f32])).collect()
+            } else {
+                Vec::new()
+            };
+            let px: Vec<u8> = (0..n).map(|i| (10 * t + i) as u8).collect();
+            rb.push_pixels(&stacks(&px), &sc(t), &finals, &[0.0, 0.0], &[t as f32; 2], &[end as u8; 2]);
+        }
+        let b = rb.sample(64, &mut StdRng::seed_from_u64(1));
+        let row = PIXEL_OBS + k;
+        assert_eq!(b.obs.len(), 64 * row);
+        for j in 0..64 {
+            let (o, x) = (&b.obs[j * row..(j + 1) * row], &b.next_obs[j * row..(j + 1) * row]);
+            let t = b.rewards[j] as usize;
+            let i = o[row - 1] as usize;
+            assert_eq!(o[PIXEL_OBS..], [(t - 1) as f32, i as f32], "sample {j}: the observation acted on");
+            assert_eq!(o[PIXEL_OBS - 1] as usize, 10 * (t - 1) + i, "its newest frame");
+            let want = if t % 3 == 0 { [-(t as f32), i as f32] } else { [t as f32, i as f32] };
+            assert_eq!(x[PIXEL_OBS..], want, "sample {j}: the next observation (final where it ended)");
+        }
+        let mut again = Replay::new("x.buffer_size", 40, n, ObsKind::Hybrid(k), 1).unwrap();
+        again.restore(&rb.to_state(), std::path::Path::new("replay.bin")).unwrap();
+        assert_eq!(again.sample(64, &mut StdRng::seed_from_u64(1)).next_obs, b.next_obs);
+        let mut pixels = Replay::new("x.buffer_size", 40, n, ObsKind::Pixels, 1).unwrap();
+        let e = pixels.restore(&rb.to_state(), std::path::Path::new("replay.bin")).unwrap_err().to_string();
+        assert!(e.contains("2 scalars per frame, expected 0"), "{e}");
+    }
+
     /// A fake pixel batch: instance `i`'s frame at time `t` is filled with a byte that
     /// encodes (i, t); episodes end where `ends(i, t)`. Stacks are built as the env builds
     /// them (padded with the episode's first frame), and every sampled stack must be one of
@@ -686,8 +784,8 @@ mod tests {
             (0..STACK).flat_map(|s| frame(ep[(k + s).saturating_sub(STACK).min(k - 1)])).collect::<Vec<u8>>()
         };
         let cat = |v: Vec<Vec<u8>>| v.concat();
-        rb.begin_pixels(&cat(eps.iter().map(stack_of).collect()));
-        on_device.begin_pixels(&cat(eps.iter().map(stack_of).collect()));
+        rb.begin_pixels(&cat(eps.iter().map(stack_of).collect()), &[]);
+        on_device.begin_pixels(&cat(eps.iter().map(stack_of).collect()), &[]);
         // Every (obs, next) pair the batch showed, with its reward.
         let mut truth: Vec<(Vec<u8>, Vec<u8>, f32, u8)> = Vec::new();
         // Per instance, its transitions in order, with where its episodes ended.
@@ -700,7 +798,7 @@ mod tests {
             for i in 0..n {
                 eps[i].push(code(i, t));
                 if ends(i, t) {
-                    finals.push((i, stack_of(&eps[i])));
+                    finals.push((i, stack_of(&eps[i]), Vec::new()));
                     terms[i] = (t % 2) as u8;
                     truth.push((before[i].clone(), stack_of(&eps[i]), rewards[i], terms[i]));
                     eps[i] = vec![code(i, t + 1) ^ 0x80];
@@ -710,8 +808,15 @@ mod tests {
                 let (o, x, r, d) = truth[truth.len() - 1].clone();
                 seqs[i].push((o, x, r, d, ends(i, t) as u8));
             }
-            rb.push_pixels(&cat(eps.iter().map(stack_of).collect()), &finals, &vec![1.0; n], &rewards, &terms);
-            on_device.push_pixels(&cat(eps.iter().map(stack_of).collect()), &finals, &vec![1.0; n], &rewards, &terms);
+            rb.push_pixels(&cat(eps.iter().map(stack_of).collect()), &[], &finals, &vec![1.0; n], &rewards, &terms);
+            on_device.push_pixels(
+                &cat(eps.iter().map(stack_of).collect()),
+                &[],
+                &finals,
+                &vec![1.0; n],
+                &rewards,
+                &terms,
+            );
         }
         assert_eq!(rb.len(), 60, "full: 20 slots x 3");
         let mut rng = StdRng::seed_from_u64(3);

@@ -142,7 +142,7 @@ impl Ppo {
         }
         let space = env.action_space().clone();
         let dist = ActionDist::new(&space);
-        let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(cfg.cnn);
+        let pixels = env.obs_mode().pixels().then_some(cfg.cnn);
         // The auxiliary heads read a CNN torso's features.
         for (key, coef, head) in [
             (
@@ -159,6 +159,15 @@ impl Ppo {
             if coef > 0.0 && pixels.is_none() {
                 return Err(Error::invalid(key, format!("{coef}; {head}, expected 0")));
             }
+        }
+        if cfg.random_shift > 0 && env.obs_mode() == ObsMode::Hybrid {
+            return Err(Error::invalid(
+                format!("{table}.random_shift"),
+                format!(
+                    "{}; it shifts pixel stacks alone, not env.obs = \"pixels+state\"'s rows, expected 0",
+                    cfg.random_shift
+                ),
+            ));
         }
         if cfg.random_shift > 0 && pixels.is_none() {
             return Err(Error::invalid(
@@ -179,7 +188,8 @@ impl Ppo {
             per_step * cfg.num_steps as u128 * cfg.num_envs as u128,
         )?;
         let model = ActorCritic::seeded(seed, &device, |d| {
-            let m = ActorCritic::new(env.obs_dim(), &cfg.hidden, dist.outputs(), !space.is_discrete(), pixels, d);
+            let (od, k) = (env.obs_dim(), env.scalar_dim());
+            let m = ActorCritic::hybrid(od, &cfg.hidden, dist.outputs(), !space.is_discrete(), pixels, k, d);
             let m = if cfg.aux_reward_coef > 0.0 { m.with_aux_head(d) } else { m };
             let m = if cfg.aux_state_coef > 0.0 { m.with_state_head(env.obs_dim(), d) } else { m };
             if cfg.share_features_extractor { m } else { m.with_critic_torso(d) }

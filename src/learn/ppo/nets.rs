@@ -40,8 +40,22 @@ impl ActorCritic {
         pixels: Option<CnnArch>,
         device: &Device,
     ) -> Self {
+        Self::hybrid(obs_dim, hidden, outputs, continuous, pixels, 0, device)
+    }
+
+    /// [`ActorCritic::new`] whose pixel rows carry `scalars` floats after each stack
+    /// (`pixels+state`): the heads read the CNN's features and those scalars.
+    pub fn hybrid(
+        obs_dim: usize,
+        hidden: &[usize],
+        outputs: usize,
+        continuous: bool,
+        pixels: Option<CnnArch>,
+        scalars: usize,
+        device: &Device,
+    ) -> Self {
         let (cnn, d_in, hidden) = match pixels {
-            Some(arch) => (Some(Cnn::new(arch, device)), CNN_FEATURES, &[][..]),
+            Some(arch) => (Some(Cnn::new(arch, device).with_scalars(scalars)), CNN_FEATURES + scalars, &[][..]),
             None => (None, obs_dim, hidden),
         };
         Self {
@@ -57,7 +71,7 @@ impl ActorCritic {
 
     /// Give the critic a pixel torso of its own (same architecture, fresh weights).
     pub fn with_critic_torso(mut self, device: &Device) -> Self {
-        self.critic_cnn = self.cnn.as_ref().map(|c| Cnn::new(c.arch(), device));
+        self.critic_cnn = self.cnn.as_ref().map(|c| Cnn::new(c.arch(), device).with_scalars(c.scalars()));
         self
     }
 
@@ -92,7 +106,7 @@ impl ActorCritic {
         self.actor.input_width()
     }
 
-    /// Input features: the observation itself, or the CNN's `[b, 512]`.
+    /// Input features: the observation itself, or the CNN's `[b, 512]` (and the scalars).
     fn features(&self, obs: Tensor<2>) -> Tensor<2> {
         match &self.cnn {
             Some(cnn) => cnn.forward(obs),
@@ -225,6 +239,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `pixels+state`: the torso passes each row's scalars beside its features, the heads read
+    /// both (other scalars, other outputs), and the host copy gives burn's outputs.
+    #[test]
+    fn a_hybrid_actor_critic_reads_the_scalars_beside_the_cnn_features() {
+        let device = Device::flex();
+        let (b, k) = (5, 2);
+        let row = PIXEL_OBS + k;
+        let model = ActorCritic::hybrid(0, &[], 3, false, Some(CnnArch::Fine), k, &device).with_critic_torso(&device);
+        let mut x: Vec<f32> = (0..b * row).map(|i| ((i * 7919) % 251) as f32).collect();
+        for j in 0..b {
+            x[j * row + PIXEL_OBS] = 0.25 * j as f32;
+            x[j * row + PIXEL_OBS + 1] = -0.5;
+        }
+        let t = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [b, row]), &device);
+        let host = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap();
+        let f = host(model.cnn.as_ref().unwrap().forward(t(&x)));
+        assert_eq!(f.len(), b * (CNN_FEATURES + k));
+        for j in 0..b {
+            assert_eq!(
+                &f[j * (CNN_FEATURES + k) + CNN_FEATURES..(j + 1) * (CNN_FEATURES + k)],
+                &x[j * row + PIXEL_OBS..(j + 1) * row]
+            );
+        }
+        let (p, v) = model.policy_value(t(&x));
+        let (p, v) = (host(p), v.into_data().try_to_vec::<f32>().unwrap());
+        let (hp, hv) = HostActorCritic::new(&model).unwrap().forward(&x, b);
+        for (g, w) in hp.iter().chain(&hv).zip(p.iter().chain(&v)) {
+            assert!((g - w).abs() <= 1e-4 * (1.0 + w.abs()), "host {g} vs burn {w}");
+        }
+        let mut y = x.clone();
+        for j in 0..b {
+            y[j * row + PIXEL_OBS + 1] = 0.5;
+        }
+        let (p2, v2) = model.policy_value(t(&y));
+        let (p2, v2) = (host(p2), v2.into_data().try_to_vec::<f32>().unwrap());
+        assert!(p.iter().zip(&p2).all(|(a, c)| a != c) && v.iter().zip(&v2).all(|(a, c)| a != c), "{p:?} vs {p2:?}");
     }
 
     /// A separate critic torso feeds the value only: changing its weights moves the values

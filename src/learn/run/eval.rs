@@ -79,7 +79,7 @@ pub fn eval_config(cfg: &TrainConfig) -> Result<TrainConfig> {
 fn same_spaces(cfg: &TrainConfig, eval: &dyn VecEnv, sim: &SimBackend) -> Result<()> {
     let train = sim.make(&cfg.env, 1, 0)?;
     let (t, e) = (train.spec(), eval.spec());
-    if (t.obs_dim, &t.space, t.batch.obs) != (e.obs_dim, &e.space, e.batch.obs) {
+    if (t.obs_dim, &t.space, t.batch.obs, &t.scalar_names) != (e.obs_dim, &e.space, e.batch.obs, &e.scalar_names) {
         return Err(Error::invalid(
             "run.eval_set",
             format!(
@@ -194,7 +194,11 @@ pub fn record_gif(
             frames.push(stack[3 * FRAME_PIXELS..].to_vec());
         }
         let obs: Vec<f32> = match &driver {
-            Some(d) => d.obs().to_vec(),
+            Some(d) => {
+                let mut o = Vec::new();
+                read_obs(d.as_ref(), &mut o)?;
+                o
+            }
             None => stack.iter().map(|&p| p as f32).collect(),
         };
         let mode = if sampled { Sampling::Sample(&mut rng) } else { Sampling::Mode };

@@ -122,7 +122,7 @@ impl<E: Env> GpuVecEnv<E> {
         }
         let space = E::action_space(&params);
         let obs_dim = E::obs_dim(&params);
-        let pixels = batch.obs == ObsMode::Pixels;
+        let pixels = batch.obs.pixels();
         let dev = &ctx.device;
         let limits = dev.limits();
         let (act_low, act_high, act_discrete) = match &space {
@@ -278,16 +278,20 @@ impl<E: Env> GpuVecEnv<E> {
         };
         ctx.wait().map_err(|e| Error::Gpu(format!("building the {name} pipelines: {e}")))?;
 
+        let spec = BatchSpec::of::<E>(name, &params, batch)?;
+        // Host outputs: the state observations, or in `pixels+state` mode the scalars,
+        // which the host computes from the states it reads back (the shaders write none).
+        let host_od = if pixels { spec.scalar_names.len() } else { od as usize };
         let mut env = Self {
             ctx,
-            spec: BatchSpec::of::<E>(name, &params, batch)?,
+            spec,
             params,
             uniform,
             buf,
             pipes,
             bind,
             readback: true,
-            out: StepOutputs::new(n, od as usize),
+            out: StepOutputs::new(n, host_od),
             flags: vec![0; n],
             final_states: vec![E::State::zeroed(); n],
             deferred: None,
@@ -333,7 +337,7 @@ impl<E: Env> GpuVecEnv<E> {
             self.pass(enc, &self.pipes.random_actions, false);
         }
         self.pass(enc, &self.pipes.step, false);
-        if self.spec.batch.obs == ObsMode::Pixels {
+        if self.spec.batch.obs.pixels() {
             self.pass(enc, &self.pipes.render, true);
         }
     }
@@ -369,7 +373,7 @@ impl<E: Env> GpuVecEnv<E> {
     /// Draw each instance's current state into its ring head, as a step's render pass does
     /// (parity tests draw uploaded states this way; a pixel batch only).
     pub fn draw_heads(&mut self) -> Result<()> {
-        if self.spec.batch.obs != ObsMode::Pixels {
+        if !self.spec.batch.obs.pixels() {
             return Err(Error::invalid("obs", "frames were asked for, but this batch runs in state mode"));
         }
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
@@ -380,7 +384,7 @@ impl<E: Env> GpuVecEnv<E> {
 
     /// Read the whole frame ring `[N, 5, 64, 64]` and each instance's ring position.
     pub fn download_ring(&self) -> Result<(Vec<u8>, Vec<Meta>)> {
-        if self.spec.batch.obs != ObsMode::Pixels {
+        if !self.spec.batch.obs.pixels() {
             return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
         }
         let n = self.n();
@@ -396,7 +400,7 @@ impl<E: Env> GpuVecEnv<E> {
     /// Bytes per step of each deferred output, in [`Deferred`]'s field order.
     fn output_bytes(&self) -> [u64; 6] {
         let n = self.n() as u64;
-        let od = self.out.obs.len() as u64 / n.max(1);
+        let od = if self.spec.batch.obs.pixels() { 0 } else { self.spec.obs_dim as u64 };
         let state = std::mem::size_of::<E::State>() as u64;
         let meta = std::mem::size_of::<Meta>() as u64;
         [n * 4, n * 4, n * meta, n * state, n * od * 4, n * od * 4]
@@ -431,16 +435,30 @@ impl<E: Env> GpuVecEnv<E> {
     }
 
     fn read_outputs(&mut self) -> Result<()> {
-        let Self { ctx, buf, out, flags, final_states, .. } = self;
+        let hybrid = self.spec.batch.obs == ObsMode::Hybrid;
+        let mut states = vec![E::State::zeroed(); if hybrid { self.n() } else { 0 }];
+        let Self { ctx, buf, out, flags, final_states, params, .. } = self;
+        let (obs, final_obs): (&mut [f32], &mut [f32]) =
+            if hybrid { (&mut [], &mut []) } else { (&mut out.obs[..], &mut out.final_obs[..]) };
         ctx.read_many(&mut [
-            (&buf.obs, 0, bytemuck::cast_slice_mut(&mut out.obs[..])),
+            (&buf.obs, 0, bytemuck::cast_slice_mut(obs)),
             (&buf.rewards, 0, bytemuck::cast_slice_mut(&mut out.rewards[..])),
             (&buf.flags, 0, bytemuck::cast_slice_mut(&mut flags[..])),
-            (&buf.final_obs, 0, bytemuck::cast_slice_mut(&mut out.final_obs[..])),
+            (&buf.final_obs, 0, bytemuck::cast_slice_mut(final_obs)),
             (&buf.final_meta, 0, bytemuck::cast_slice_mut(&mut out.final_meta[..])),
             (&buf.final_states, 0, bytemuck::cast_slice_mut(&mut final_states[..])),
+            (&buf.states, 0, bytemuck::cast_slice_mut(&mut states[..])),
         ])?;
         unpack_flags::<E>(out, flags, final_states);
+        if hybrid {
+            let k = self.spec.scalar_names.len();
+            for (i, s) in states.iter().enumerate() {
+                E::scalars(s, params, &mut out.obs[i * k..(i + 1) * k]);
+                if out.done(i) {
+                    E::scalars(&final_states[i], params, &mut out.final_obs[i * k..(i + 1) * k]);
+                }
+            }
+        }
         Ok(())
     }
 }
@@ -456,7 +474,7 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
     fn reset(&mut self) -> Result<()> {
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         self.pass(&mut enc, &self.pipes.reset, false);
-        if self.spec.batch.obs == ObsMode::Pixels {
+        if self.spec.batch.obs.pixels() {
             self.pass(&mut enc, &self.pipes.render, true);
         }
         self.ctx.queue.submit([enc.finish()]);
@@ -531,7 +549,7 @@ impl<E: Env> VecEnv for GpuVecEnv<E> {
                 got: format!("{} bytes for instance {i}", out.len()),
             });
         }
-        if self.spec.batch.obs != ObsMode::Pixels {
+        if !self.spec.batch.obs.pixels() {
             return Err(Error::invalid("obs", "pixels were asked for, but this batch runs in state mode"));
         }
         // Only this instance's ring slots and bookkeeping cross to the host.
@@ -579,6 +597,12 @@ impl<E: Env> DeviceBatch for GpuVecEnv<E> {
         if steps == 0 {
             return Err(Error::invalid("deferred steps", "0; expected >= 1"));
         }
+        if self.spec.batch.obs == ObsMode::Hybrid {
+            return Err(Error::invalid(
+                "obs",
+                "\"pixels+state\": deferred outputs need obs = \"state\" or \"pixels\" (the host computes the scalars)",
+            ));
+        }
         let per = self.output_bytes();
         let max = self.ctx.device.limits().max_buffer_size;
         if let Some(bytes) = per.iter().map(|b| b * steps as u64).find(|&b| b > max) {
@@ -624,7 +648,7 @@ impl<E: Env> DeviceBatch for GpuVecEnv<E> {
         d.active = false;
         let d = self.deferred.as_ref().expect("checked above");
         let (n, steps) = (self.n(), d.steps);
-        let od = self.out.obs.len() / n.max(1);
+        let od = if self.spec.batch.obs.pixels() { 0 } else { self.spec.obs_dim };
         let mut rewards = vec![0f32; steps * n];
         let mut flags = vec![0u32; steps * n];
         let mut final_meta = vec![Meta::default(); steps * n];
