@@ -164,11 +164,12 @@ pub fn shapes() -> &'static Shapes {
 
 /// The terrain edges of a world: the floor (friction 0.2, the default), then the chunks (0.1).
 pub fn edges(terrain: &[f32; CHUNKS]) -> [Edge; EDGES] {
-    let mut e = [Edge { v1: v2(0.0, 0.0), v2: v2(W as f32, 0.0), friction: 0.2, restitution: 0.0 }; EDGES];
+    let mut e = [Edge { v1: v2(0.0, 0.0), v2: v2(W as f32, 0.0), friction: 0.2, restitution: 0.0, ground: 0 }; EDGES];
     for i in 0..CHUNKS - 1 {
         let x1 = (W / (CHUNKS - 1) as f64 * i as f64) as f32;
         let x2 = (W / (CHUNKS - 1) as f64 * (i + 1) as f64) as f32;
-        e[i + 1] = Edge { v1: v2(x1, terrain[i]), v2: v2(x2, terrain[i + 1]), friction: 0.1, restitution: 0.0 };
+        e[i + 1] =
+            Edge { v1: v2(x1, terrain[i]), v2: v2(x2, terrain[i + 1]), friction: 0.1, restitution: 0.0, ground: 0 };
     }
     e
 }

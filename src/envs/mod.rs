@@ -8,6 +8,7 @@
 //! [`crate::sim`], written once.
 
 pub mod assault;
+pub mod bipedal_walker;
 pub mod cartpole;
 pub mod dino;
 pub mod lander;
@@ -243,6 +244,7 @@ pub enum EnvKind {
     Pong,
     RaceCar,
     LunarLander,
+    BipedalWalker,
     Assault,
 }
 
@@ -383,6 +385,17 @@ pub const REGISTRY: &[EnvInfo] = &[
         gym_aliases: &[("gpugym/LunarLanderContinuous-v3", "action_mode", "continuous")],
     },
     EnvInfo {
+        name: "bipedal_walker",
+        kind: EnvKind::BipedalWalker,
+        summary: "Gymnasium's BipedalWalker-v3 on Box2D's algorithms (the normal course)",
+        default_obs: ObsMode::State,
+        gym_id: "gpugym/BipedalWalker-v3",
+        test_variants: &[&[]],
+        gray_levels: &[0, 128, 192, 255],
+        gpu: false,
+        gym_aliases: &[],
+    },
+    EnvInfo {
         name: "assault",
         kind: EnvKind::Assault,
         summary: "the Atari write-up's Assault: a cannon against a mothership's ships, with heat and lives",
@@ -439,6 +452,10 @@ macro_rules! with_env {
             }
             Ok($crate::envs::EnvKind::LunarLander) => {
                 type $E = $crate::envs::lunar_lander::LunarLander;
+                Ok($body)
+            }
+            Ok($crate::envs::EnvKind::BipedalWalker) => {
+                type $E = $crate::envs::bipedal_walker::BipedalWalker;
                 Ok($body)
             }
             Ok($crate::envs::EnvKind::Assault) => {

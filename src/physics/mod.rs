@@ -408,13 +408,17 @@ pub fn wgsl_consts() -> String {
     out
 }
 
-/// A terrain edge on the static body (at the origin, angle 0), without ghost vertices.
+/// A terrain edge on a static body (at the origin, angle 0), without ghost vertices.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Edge {
     pub v1: V2,
     pub v2: V2,
     pub friction: f32,
     pub restitution: f32,
+    /// The static body it is a fixture of (below [`MAX_GROUNDS`]): LunarLander's edges share
+    /// one, BipedalWalker's are a body each. Box2D keeps a sweep time per body, which the
+    /// time of impact reads ([`solve_toi`]).
+    pub ground: u32,
 }
 
 impl Edge {
@@ -426,6 +430,56 @@ impl Edge {
         let (lo, hi) = (v2(lo.x - r, lo.y - r), v2(hi.x + r, hi.y + r));
         [lo.x - AABB_EXTENSION, lo.y - AABB_EXTENSION, hi.x + AABB_EXTENSION, hi.y + AABB_EXTENSION]
     }
+}
+
+/// `b2EdgeShape::RayCast` for an edge on a static body at the origin: the fraction along
+/// `p1 -> p2` at which the segment meets the edge, where it does within `max_fraction`.
+pub fn ray_cast_edge(e: &Edge, p1: V2, p2: V2, max_fraction: f32) -> Option<f32> {
+    let d = p2 - p1;
+    let (v1, v2_) = (e.v1, e.v2);
+    let ev = v2_ - v1;
+    let normal = normalize(v2(ev.y, -ev.x));
+    let numerator = dot(normal, v1 - p1);
+    let denominator = dot(normal, d);
+    if denominator == 0.0 {
+        return None;
+    }
+    let t = numerator / denominator;
+    if t < 0.0 || max_fraction < t {
+        return None;
+    }
+    let q = p1 + t * d;
+    let r = v2_ - v1;
+    let rr = dot(r, r);
+    if rr == 0.0 {
+        return None;
+    }
+    let s = dot(q - v1, r) / rr;
+    #[allow(clippy::manual_range_contains)] // Box2D's test, NaN passing as there
+    if s < 0.0 || 1.0 < s {
+        return None;
+    }
+    Some(t)
+}
+
+/// `b2World::RayCast` from `p1` to `p2` with Gymnasium's lidar callback (every terrain
+/// fixture reports, each report clips the ray): the fraction of the closest edge hit, or 1
+/// where none is. The tree's visiting order cannot change it: each later report is closer.
+pub fn ray_cast_closest(edges: &[Edge], p1: V2, p2: V2) -> f32 {
+    // An edge wholly to one side of the ray's x range cannot be met: skipped, with the fat
+    // AABB's margin as Box2D's tree skips it (so that rounding at a shared vertex cannot
+    // tell the two apart).
+    let (lo_x, hi_x) = (p1.x.min(p2.x) - AABB_EXTENSION, p1.x.max(p2.x) + AABB_EXTENSION);
+    let mut fraction = 1.0f32;
+    for e in edges {
+        if e.v1.x.max(e.v2.x) < lo_x || e.v1.x.min(e.v2.x) > hi_x {
+            continue;
+        }
+        if let Some(t) = ray_cast_edge(e, p1, p2, fraction) {
+            fraction = t;
+        }
+    }
+    fraction
 }
 
 /// One dynamic body's changing state (`b2Body`'s transform, sweep, velocities, forces, sleep
@@ -516,7 +570,9 @@ impl Body {
         self.vy += shape.inv_mass * imp.y;
         self.w += shape.inv_inertia * cross(point - self.c(), imp);
     }
-    fn set_awake(&mut self) {
+    /// `b2Body::SetAwake(true)`: an asleep body wakes with its sleep clock at 0 (an awake
+    /// one keeps its clock). pybox2d's `motorSpeed` setter wakes both bodies of the joint.
+    pub fn set_awake(&mut self) {
         if self.awake == 0 {
             self.awake = 1;
             self.sleep_time = 0.0;
@@ -944,6 +1000,8 @@ struct Pv {
 
 /// Most contacts a world may hold (the slot arrays of the envs are at most this long).
 pub const MAX_CONTACTS: usize = 32;
+/// Most static bodies a world's edges belong to.
+pub const MAX_GROUNDS: usize = 256;
 /// Most bodies a world may hold.
 pub const MAX_BODIES: usize = 8;
 /// Most joints a world may hold.
@@ -2177,9 +2235,10 @@ fn solve_toi(
     events: &mut StepEvents,
 ) -> bool {
     let mut ok = true;
-    // Sweep times: the static body's is shared by every contact (Box2D's quirk kept).
+    // Sweep times, the static bodies' too: a static body's is shared by every contact of its
+    // edges (Box2D's quirk kept).
     let mut alpha0 = [0.0f32; MAX_BODIES];
-    let mut ground_alpha0 = 0.0f32;
+    let mut ground_alpha0 = [0.0f32; MAX_GROUNDS];
     let mut toi_count = [0u32; MAX_CONTACTS];
     let mut toi_valid = [false; MAX_CONTACTS];
     let mut toi = [1.0f32; MAX_CONTACTS];
@@ -2201,13 +2260,14 @@ fn solve_toi(
                     continue;
                 }
                 let shape = w.shapes[b];
+                let g = w.edges[contacts[i].edge as usize].ground as usize;
                 // Put the sweeps onto the same time interval.
-                let mut a0 = ground_alpha0;
-                if ground_alpha0 < alpha0[b] {
+                let mut a0 = ground_alpha0[g];
+                if ground_alpha0[g] < alpha0[b] {
                     a0 = alpha0[b];
-                    ground_alpha0 = a0;
-                } else if alpha0[b] < ground_alpha0 {
-                    a0 = ground_alpha0;
+                    ground_alpha0[g] = a0;
+                } else if alpha0[b] < ground_alpha0[g] {
+                    a0 = ground_alpha0[g];
                     let mut s = sweep_of(&bodies[b], shape, alpha0[b]);
                     s.advance(a0);
                     set_sweep(&mut bodies[b], &s);
@@ -2239,8 +2299,9 @@ fn solve_toi(
         // Advance the bodies to the time of impact.
         let b = contacts[mi].body as usize;
         let shape = w.shapes[b];
-        let backup = (bodies[b], alpha0[b], ground_alpha0);
-        ground_alpha0 = min_alpha;
+        let g = w.edges[contacts[mi].edge as usize].ground as usize;
+        let backup = (bodies[b], alpha0[b], ground_alpha0[g]);
+        ground_alpha0[g] = min_alpha;
         let mut s = sweep_of(&bodies[b], shape, alpha0[b]);
         s.advance(min_alpha);
         s.c = s.c0;
@@ -2255,25 +2316,36 @@ fn solve_toi(
         toi_count[mi] += 1;
         if contacts[mi].touching == 0 {
             enabled[mi] = false;
-            (bodies[b], alpha0[b], ground_alpha0) = backup;
+            (bodies[b], alpha0[b], ground_alpha0[g]) = backup;
             bodies[b].synchronize_transform(shape.local_center);
             continue;
         }
         bodies[b].set_awake();
-        // The island: this contact, then the body's other touching terrain contacts.
+        // The island: this contact, then the body's other touching terrain contacts. A static
+        // body met first here is advanced to the time of impact (its sweep time only) and
+        // kept there if its contact touches (Box2D's "other" body).
         let mut island = [0usize; MAX_CONTACTS];
         let mut ni = 0;
         island[ni] = mi;
         ni += 1;
+        let mut in_island = [false; MAX_GROUNDS];
+        in_island[g] = true;
         for &i in &order[..n] {
             if i == mi || contacts[i].body as usize != b {
                 continue;
             }
+            let gi = w.edges[contacts[i].edge as usize].ground as usize;
+            let backup = ground_alpha0[gi];
+            if !in_island[gi] {
+                ground_alpha0[gi] = min_alpha;
+            }
             manifolds[i] = update_contact(w, bodies, &mut contacts[i], events);
             enabled[i] = true;
             if contacts[i].touching == 0 {
+                ground_alpha0[gi] = backup;
                 continue;
             }
+            in_island[gi] = true;
             island[ni] = i;
             ni += 1;
         }

@@ -14,8 +14,8 @@
 pub const FRAME_SIDE: usize = 64;
 /// Pixels (bytes) in one frame.
 pub const FRAME_PIXELS: usize = FRAME_SIDE * FRAME_SIDE;
-/// Most shapes one scene holds (the busiest env, `quadcopter`, uses 4; `dino` 6).
-pub const MAX_SHAPES: usize = 32;
+/// Most shapes one scene holds (`bipedal_walker` draws up to 57, `lunar_lander` 30, most envs under 10).
+pub const MAX_SHAPES: usize = 64;
 
 const SIDE: f32 = FRAME_SIDE as f32;
 
