@@ -4,8 +4,9 @@
 
 Each run's policy (`gpugym.load_policy`) plays Gymnasium's `LunarLander-v3` (or
 `LunarLanderContinuous-v3`, by the run's `action_mode`) with Gymnasium's own dispersion, wind
-off, seeds 0 to episodes-1: one JSON line per run with the mean and standard deviation of the
-return and the share of episodes at or above 200. Needs `pip install ./python gymnasium
+off, or `BipedalWalker-v3` (`BipedalWalkerHardcore-v3` for a `hardcore` run), seeds 0 to
+episodes-1: one JSON line per run with the mean and standard deviation of the return and the
+share of episodes at or above Gymnasium's "solved" (200 for the lander, 300 for the walker). Needs `pip install ./python gymnasium
 "box2d==2.3.10"` (scripts/test.sh puts all of it in target/test-python).
 """
 
@@ -19,14 +20,21 @@ import numpy as np
 
 import gpugym
 
-IDS = {"lunar_lander": {"discrete": "LunarLander-v3", "continuous": "LunarLanderContinuous-v3"}}
+IDS = {
+    "lunar_lander": {"discrete": "LunarLander-v3", "continuous": "LunarLanderContinuous-v3"},
+    "bipedal_walker": {"normal": "BipedalWalker-v3", "hardcore": "BipedalWalkerHardcore-v3"},
+}
+SOLVED = {"lunar_lander": 200.0, "bipedal_walker": 300.0}
 
 
 def play(run: str, episodes: int, sample: bool) -> dict:
     policy = gpugym.load_policy(run, sample=sample)
     if policy.env not in IDS:
         raise SystemExit(f"{run}: a `{policy.env}` run; Gymnasium has a peer for {sorted(IDS)} only")
-    mode = "continuous" if not isinstance(policy.action_space, gym.spaces.Discrete) else "discrete"
+    if policy.env == "bipedal_walker":
+        mode = "hardcore" if str(policy._inner.env_kwargs().get("hardcore", False)).lower() == "true" else "normal"
+    else:
+        mode = "continuous" if not isinstance(policy.action_space, gym.spaces.Discrete) else "discrete"
     env = gym.make(IDS[policy.env][mode])
     returns = []
     for seed in range(episodes):
@@ -46,7 +54,7 @@ def play(run: str, episodes: int, sample: bool) -> dict:
         "episodes": episodes,
         "mean_return": round(float(r.mean()), 2),
         "std_return": round(float(r.std()), 2),
-        "solved_share": round(float((r >= 200).mean()), 3),
+        "solved_share": round(float((r >= SOLVED[policy.env]).mean()), 3),
     }
 
 

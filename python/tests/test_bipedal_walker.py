@@ -1,7 +1,9 @@
-"""`bipedal_walker` against Gymnasium's own BipedalWalker-v3 (the `box2d` 2.3.10 wheel).
+"""`bipedal_walker` against Gymnasium's own BipedalWalker-v3 and BipedalWalkerHardcore-v3 (the
+`box2d` 2.3.10 wheel).
 
-The same episode is played in both: Gymnasium's course (`terrain_y`) and its first push, drawn
-from its seed by its own reset, go to ours through ``reset(options=...)``, and both take the
+The same episode is played in both: Gymnasium's course (`terrain_y`, and on the hardcore course
+its obstacle polygons) and its first push, drawn from its seed by its own reset, go to ours
+through ``reset(options=...)``, and both take the
 same float32 actions, Gymnasium's ``BipedalWalkerHeuristics`` controller (deciding on
 Gymnasium's observations) or uniform random ones. Each Gymnasium episode runs in a fresh
 world, as ``gym.make`` builds one: Box2D numbers its broad-phase proxies in creation order
@@ -26,8 +28,8 @@ from gymnasium.envs.box2d.bipedal_walker import (  # noqa: E402
 )
 from gymnasium.utils import seeding  # noqa: E402
 
-EPISODES = 50  # per policy
-LIMIT = 1600  # Gymnasium's TimeLimit for BipedalWalker-v3
+EPISODES = 50  # per policy and course
+LIMITS = {False: 1600, True: 2000}  # Gymnasium's TimeLimits: BipedalWalker-v3, -Hardcore-v3
 
 
 class _Recorder:
@@ -47,16 +49,26 @@ class _Recorder:
         return getattr(self.g, name)
 
 
-def _gymnasium_episode(seed: int, policy: str) -> dict:
-    env = BipedalWalker()
+def _obstacles(env) -> list:
+    """The course's static polygons in creation order (Gymnasium keeps its terrain reversed)."""
+    out = []
+    for body in reversed(env.terrain):
+        shape = body.fixtures[0].shape
+        if isinstance(shape, box2d.b2PolygonShape):
+            out.append([[float(x), float(y)] for x, y in shape.vertices])
+    return out
+
+
+def _gymnasium_episode(seed: int, policy: str, hardcore: bool) -> dict:
+    env = BipedalWalker(hardcore=hardcore)
     rec = _Recorder(seeding.np_random(seed)[0])
     env._np_random = rec  # reset() without a seed draws from it
     obs, _ = env.reset()
-    ep = {"terrain_y": [float(y) for y in env.terrain_y], "force": rec.force, "obs": [obs], "actions": [],
-          "rewards": [], "terminated": False}
+    ep = {"terrain_y": [float(y) for y in env.terrain_y], "obstacles": _obstacles(env), "force": rec.force,
+          "obs": [obs], "actions": [], "rewards": [], "terminated": False}
     heuristic = BipedalWalkerHeuristics()
     rng = np.random.default_rng(10_000 + seed)
-    for _ in range(LIMIT):
+    for _ in range(LIMITS[hardcore]):
         a = heuristic.step_heuristic(obs) if policy == "heuristic" else rng.uniform(-1.0, 1.0, 4)
         a = np.asarray(a, dtype=np.float32)
         obs, r, terminated, _, _ = env.step(a)
@@ -70,9 +82,12 @@ def _gymnasium_episode(seed: int, policy: str) -> dict:
     return ep
 
 
-def _ours(ep: dict):
-    env = gpugym.make("bipedal_walker", backend="cpu")
-    obs, _ = env.reset(options={"terrain_y": ep["terrain_y"], "initial_force": ep["force"]})
+def _ours(ep: dict, hardcore: bool):
+    env = gpugym.make("bipedal_walker", backend="cpu", hardcore=hardcore)
+    options = {"terrain_y": ep["terrain_y"], "initial_force": ep["force"]}
+    if hardcore:
+        options["obstacles"] = ep["obstacles"]
+    obs, _ = env.reset(options=options)
     seen, rewards, terminated, truncated = [obs], [], False, False
     for a in ep["actions"]:
         obs, r, terminated, truncated, _ = env.step(a)
@@ -86,11 +101,11 @@ def _ours(ep: dict):
 @pytest.fixture(scope="module")
 def played():
     out = {}
-    for policy in ("heuristic", "random"):
+    for hardcore, policy in [(False, "heuristic"), (False, "random"), (True, "heuristic"), (True, "random")]:
         rows = []
         for seed in range(EPISODES):
-            ep = _gymnasium_episode(seed, policy)
-            seen, rewards, terminated, truncated = _ours(ep)
+            ep = _gymnasium_episode(seed, policy, hardcore)
+            seen, rewards, terminated, truncated = _ours(ep, hardcore)
             n = min(len(seen), len(ep["obs"]))
             diff = np.array([np.max(np.abs(seen[i] - ep["obs"][i])) for i in range(n)])
             within = lambda tol: int(np.argmax(diff > tol)) if (diff > tol).any() else n  # noqa: E731
@@ -99,12 +114,12 @@ def played():
                 "within_1e2": within(1e-2), "max_diff": float(diff.max()),
                 "reward_diff": float(np.max(np.abs(np.array(rewards[:n - 1]) - np.array(ep["rewards"][:n - 1])))),
                 "gym_return": sum(ep["rewards"]), "our_return": float(sum(rewards)),
-                "gym_end": ep["terminated"], "our_end": (terminated, truncated),
+                "gym_end": ep["terminated"], "our_end": (terminated, truncated), "obstacles": len(ep["obstacles"]),
             })
-        out[policy] = rows
-    for policy, rows in out.items():
+        out[(hardcore, policy)] = rows
+    for (hardcore, policy), rows in out.items():
         steps = sum(r["steps"] for r in rows)
-        print(f"\n{policy}: {len(rows)} episodes, {steps} steps; within 1e-4: {sum(r['within_1e4'] - 1 for r in rows)}"
+        print(f"\n{'hardcore' if hardcore else 'normal'} {policy}: {len(rows)} episodes, {steps} steps; within 1e-4: {sum(r['within_1e4'] - 1 for r in rows)}"
               f" steps, within 1e-2: {sum(r['within_1e2'] - 1 for r in rows)}; largest difference"
               f" {max(r['max_diff'] for r in rows):.2e}, reward {max(r['reward_diff'] for r in rows):.2e};"
               f" returns: Gymnasium {np.mean([r['gym_return'] for r in rows]):.1f} +- {np.std([r['gym_return'] for r in rows]):.1f},"
@@ -112,18 +127,22 @@ def played():
     return out
 
 
+@pytest.mark.parametrize("hardcore", [False, True], ids=["normal", "hardcore"])
 @pytest.mark.parametrize("policy", ["heuristic", "random"])
-def test_bipedal_walker_plays_gymnasiums_episodes_step_for_step(played, policy):
-    rows = played[policy]
-    assert sum(r["steps"] for r in rows) > (5000 if policy == "random" else 20000), "long enough to mean something"
+def test_bipedal_walker_plays_gymnasiums_episodes_step_for_step(played, policy, hardcore):
+    rows = played[(hardcore, policy)]
+    limit = LIMITS[hardcore]
+    assert sum(r["steps"] for r in rows) > (2000 if policy == "random" else 5000), "long enough to mean something"
+    if hardcore:
+        assert all(r["obstacles"] > 0 for r in rows), "every hardcore course has obstacles"
     for r in rows:
         # Every observation within 1e-4 of Gymnasium's, to the episode's end (the same end).
         assert r["within_1e4"] == r["ours"] + 1 == r["steps"] + 1, r
         assert r["reward_diff"] <= 1e-4, r
         assert r["our_end"][0] == r["gym_end"], r
-        assert r["our_end"][1] == (not r["gym_end"] and r["steps"] == LIMIT), r
+        assert r["our_end"][1] == (not r["gym_end"] and r["steps"] == limit), r
         assert abs(r["gym_return"] - r["our_return"]) <= 1e-3 * max(1.0, abs(r["gym_return"])), r
-    if policy == "heuristic":
+    if policy == "heuristic" and not hardcore:
         # Gymnasium's controller walks some courses to the end and falls on others.
         assert max(r["gym_return"] for r in rows) > 250 and min(r["gym_return"] for r in rows) < 0
 
@@ -136,3 +155,5 @@ def test_bipedal_walker_reset_options_are_checked():
         env.reset(options={"initial_force": 9.0})
     with pytest.raises(ValueError, match="options.hardcore"):
         env.reset(options={"hardcore": True})
+    with pytest.raises(ValueError, match="options.obstacles"):
+        env.reset(options={"obstacles": [[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]]})

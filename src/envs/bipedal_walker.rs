@@ -26,7 +26,7 @@
 
 use super::{ActionSpace, Env, StepOut};
 use crate::error::{Error, Result};
-use crate::physics::{self, Body, Contact, Edge, Joint, JointDef, Polygon, V2, World, v2};
+use crate::physics::{self, Body, Contact, Edge, Joint, JointDef, Polygon, StaticPolygon, V2, World, v2};
 use crate::render::{Scene, View};
 use crate::rng::Rng;
 use bytemuck::{Pod, Zeroable};
@@ -65,19 +65,26 @@ pub const SLOTS: usize = physics::MAX_CONTACTS;
 const BODY_ORDER: [usize; 5] = [4, 3, 2, 1, 0];
 /// The lower legs' bodies, whose ground contact the observation reports.
 const LOWER: [usize; 2] = [2, 4];
+/// Most obstacle polygons a hardcore course holds: from point 20 on, each obstacle follows at
+/// least 5 grass points; a staircase (up to 4 polygons) spans 12-16 points, a pit (2) 5-6, a
+/// stump (1) 1-2: staircases give the most, 4 per 17 points, 44 begun in 180.
+pub const MAX_OBSTACLES: usize = 48;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BipedalWalkerParams {
+    /// The hardcore course (`BipedalWalkerHardcore-v3`): stumps, stairs and pits.
+    pub hardcore: bool,
     /// Box2D's iteration counts per step (Gymnasium: 6 * 30 and 2 * 30).
     pub velocity_iterations: u32,
     pub position_iterations: u32,
+    /// Truncation; 0: the course's own (1600, hardcore 2000: Gymnasium's TimeLimits).
     pub max_episode_steps: u32,
 }
 
 impl Default for BipedalWalkerParams {
     fn default() -> Self {
-        Self { velocity_iterations: 180, position_iterations: 60, max_episode_steps: 1600 }
+        Self { hardcore: false, velocity_iterations: 180, position_iterations: 60, max_episode_steps: 0 }
     }
 }
 
@@ -92,8 +99,12 @@ pub struct BipedalWalkerState {
     pub joints: [Joint; 4],
     pub contacts: [Contact; SLOTS],
     /// The course's heights at x = 14/30 i.
-    #[serde(with = "serde_big_array")]
+    #[serde(with = "big_array")]
     pub terrain: [f32; TERRAIN_LENGTH],
+    /// The hardcore course's obstacle polygons, four points (x, y) each, in creation order.
+    #[serde(with = "big_array")]
+    pub obstacles: [[f32; 8]; MAX_OBSTACLES],
+    pub n_obstacles: u32,
     /// The lidar's fractions after the last step.
     pub lidar: [f32; 10],
     pub next_stamp: u32,
@@ -103,27 +114,30 @@ pub struct BipedalWalkerState {
     pub first: u32,
     /// Each lower leg's `ground_contact`, as the contact listener leaves it.
     pub leg_contact: [u32; 2],
-    pub _pad: [u32; 3],
+    pub _pad: [u32; 2],
 }
 
-/// serde for arrays longer than 32 (the course's heights) as sequences.
-mod serde_big_array {
+/// serde for arrays longer than 32 (the course) as sequences.
+mod big_array {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
-    pub fn serialize<S: Serializer>(a: &[f32; super::TERRAIN_LENGTH], s: S) -> Result<S::Ok, S::Error> {
+    pub fn serialize<S: Serializer, T: Serialize, const N: usize>(a: &[T; N], s: S) -> Result<S::Ok, S::Error> {
         a.as_slice().serialize(s)
     }
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f32; super::TERRAIN_LENGTH], D::Error> {
-        let v = Vec::<f32>::deserialize(d)?;
+    pub fn deserialize<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[T; N], D::Error> {
+        let v = Vec::<T>::deserialize(d)?;
         let n = v.len();
-        v.try_into()
-            .map_err(|_| serde::de::Error::custom(format!("{n} terrain heights; expected {}", super::TERRAIN_LENGTH)))
+        v.try_into().map_err(|_| serde::de::Error::custom(format!("{n} entries; expected {N}")))
     }
 }
 
-/// The draws a reset takes: the course's heights (Gymnasium's `terrain_y`) and the first push.
+/// The draws a reset takes: the course's heights (Gymnasium's `terrain_y`), the hardcore
+/// course's obstacle polygons (four points each, in creation order) and the first push.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ResetDraws {
     pub terrain: Vec<f64>,
+    pub obstacles: Vec<[[f64; 2]; 4]>,
     pub initial_force: f32,
 }
 
@@ -156,64 +170,142 @@ pub fn shapes() -> &'static Shapes {
             enable_motor: true,
             max_motor_torque: MOTORS_TORQUE,
         };
-        let knee = |upper: usize, i: f64| JointDef {
+        let knee = |upper: usize| JointDef {
             body_a: upper,
             body_b: upper + 1,
             local_anchor_a: v2(0.0, (-LEG_H / 2.0) as f32),
             local_anchor_b: v2(0.0, (LEG_H / 2.0) as f32),
-            reference_angle: (i * 0.05) as f32 - (i * 0.05) as f32,
+            // The two parts of a leg start at the same angle.
+            reference_angle: 0.0,
             enable_limit: true,
             lower_angle: -1.6,
             upper_angle: -0.1,
             enable_motor: true,
             max_motor_torque: MOTORS_TORQUE,
         };
-        Shapes { hull, leg, lower, joints: [hip(1, -1.0), knee(1, -1.0), hip(3, 1.0), knee(3, 1.0)] }
+        Shapes { hull, leg, lower, joints: [hip(1, -1.0), knee(1), hip(3, 1.0), knee(3)] }
     })
 }
 
-/// The course's edges: one static body each (friction 2.5), in Gymnasium's creation order.
-pub fn edges(terrain: &[f32; TERRAIN_LENGTH]) -> [Edge; EDGES] {
-    std::array::from_fn(|i| Edge {
-        v1: v2(terrain_x(i), terrain[i]),
-        v2: v2(terrain_x(i + 1), terrain[i + 1]),
+/// The course's fixtures in Gymnasium's creation order, each a static body of its own: the
+/// obstacle polygons (friction 2.5), then the edges (friction 2.5).
+pub fn terrain_fixtures(s: &BipedalWalkerState) -> (Vec<StaticPolygon>, [Edge; EDGES]) {
+    let n = s.n_obstacles as usize;
+    let polygons: Vec<StaticPolygon> = s.obstacles[..n]
+        .iter()
+        .enumerate()
+        .map(|(k, o)| {
+            let pts: [V2; 4] = std::array::from_fn(|j| v2(o[2 * j], o[2 * j + 1]));
+            StaticPolygon { shape: Polygon::from_points(&pts, 0.0, FRICTION, 0.0), ground: k as u32 }
+        })
+        .collect();
+    let edges = std::array::from_fn(|i| Edge {
+        v1: v2(terrain_x(i), s.terrain[i]),
+        v2: v2(terrain_x(i + 1), s.terrain[i + 1]),
         friction: FRICTION,
         restitution: 0.0,
-        ground: i as u32,
-    })
+        ground: (n + i) as u32,
+    });
+    (polygons, edges)
 }
 
 fn terrain_x(i: usize) -> f32 {
     (i as f64 * TERRAIN_STEP) as f32
 }
 
-/// Gymnasium's `_generate_terrain` for the normal course, with gpugym's draws: from the
-/// start pad on, the slope relaxes toward the mean height and drifts by a uniform draw in
-/// [-1, 1] / 30 a point; a point after each 5-9 stays level.
-pub fn generate_terrain(rng: &mut Rng) -> Vec<f64> {
+/// `np_random.integers(lo, hi)` from gpugym's draws.
+fn integers(rng: &mut Rng, lo: u32, hi: u32) -> u32 {
+    lo + rng.next_u32() % (hi - lo)
+}
+
+/// Gymnasium's `_generate_terrain`, with gpugym's draws: the course's heights and (hardcore)
+/// its obstacle polygons. From the start pad on, the grass's slope relaxes toward the mean
+/// height and drifts by a uniform draw in [-1, 1] / 30 a point; after each stretch of 5-9
+/// points the normal course keeps a point level, the hardcore one builds a stump (1-2 steps
+/// square), a staircase (3-4 steps of 4, up or down) or a pit (3-4 steps wide, 4 deep, with
+/// walls), then grass again.
+pub fn generate_terrain(rng: &mut Rng, hardcore: bool) -> (Vec<f64>, Vec<[[f64; 2]; 4]>) {
+    const GRASS: u32 = 0;
+    const STUMP: u32 = 1;
+    const STAIRS: u32 = 2;
+    const PIT: u32 = 3;
+    const STATES: u32 = 4;
+    let ts = TERRAIN_STEP;
+    let mut state = GRASS;
     let mut velocity = 0.0f64;
     let mut y = TERRAIN_HEIGHT;
     let mut counter = TERRAIN_STARTPAD as u32;
     let mut oneshot = false;
+    let (mut stair_steps, mut stair_width, mut stair_height) = (0u32, 0u32, 0.0f64);
+    let mut original_y = 0.0f64;
     let mut out = Vec::with_capacity(TERRAIN_LENGTH);
+    let mut polys = Vec::new();
     for i in 0..TERRAIN_LENGTH {
-        if !oneshot {
-            let sign = (TERRAIN_HEIGHT - y).signum() * ((TERRAIN_HEIGHT - y) != 0.0) as u32 as f64;
+        let x = i as f64 * ts;
+        if state == GRASS && !oneshot {
+            let sign = if TERRAIN_HEIGHT - y > 0.0 {
+                1.0
+            } else if TERRAIN_HEIGHT - y < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
             velocity = 0.8 * velocity + 0.01 * sign;
             if i > TERRAIN_STARTPAD {
                 velocity += rng.range(-1.0, 1.0) as f64 / SCALE;
             }
             y += velocity;
+        } else if state == PIT && oneshot {
+            counter = integers(rng, 3, 5);
+            let poly = [[x, y], [x + ts, y], [x + ts, y - 4.0 * ts], [x, y - 4.0 * ts]];
+            polys.push(poly);
+            polys.push(poly.map(|[px, py]| [px + ts * counter as f64, py]));
+            counter += 2;
+            original_y = y;
+        } else if state == PIT && !oneshot {
+            y = original_y;
+            if counter > 1 {
+                y -= 4.0 * ts;
+            }
+        } else if state == STUMP && oneshot {
+            counter = integers(rng, 1, 3);
+            let c = counter as f64;
+            polys.push([[x, y], [x + c * ts, y], [x + c * ts, y + c * ts], [x, y + c * ts]]);
+        } else if state == STAIRS && oneshot {
+            stair_height = if rng.uniform() > 0.5 { 1.0 } else { -1.0 };
+            stair_width = integers(rng, 4, 5);
+            stair_steps = integers(rng, 3, 5);
+            original_y = y;
+            let w = stair_width as f64;
+            for k in 0..stair_steps {
+                let k = k as f64;
+                polys.push([
+                    [x + (k * w) * ts, y + (k * stair_height) * ts],
+                    [x + ((1.0 + k) * w) * ts, y + (k * stair_height) * ts],
+                    [x + ((1.0 + k) * w) * ts, y + (-1.0 + k * stair_height) * ts],
+                    [x + (k * w) * ts, y + (-1.0 + k * stair_height) * ts],
+                ]);
+            }
+            counter = stair_steps * stair_width;
+        } else if state == STAIRS && !oneshot {
+            let s = (stair_steps * stair_width) as f64 - counter as f64 - stair_height;
+            let n = s / stair_width as f64;
+            y = original_y + (n * stair_height) * ts;
         }
         oneshot = false;
         out.push(y);
         counter -= 1;
         if counter == 0 {
-            counter = TERRAIN_GRASS / 2 + rng.next_u32() % (TERRAIN_GRASS - TERRAIN_GRASS / 2);
+            counter = integers(rng, TERRAIN_GRASS / 2, TERRAIN_GRASS);
+            if state == GRASS && hardcore {
+                state = integers(rng, 1, STATES);
+            } else {
+                state = GRASS;
+            }
             oneshot = true;
         }
     }
-    out
+    (out, polys)
 }
 
 pub struct BipedalWalker;
@@ -226,6 +318,12 @@ impl BipedalWalker {
         for (t, &y) in s.terrain.iter_mut().zip(&d.terrain) {
             *t = y as f32;
         }
+        for (o, poly) in s.obstacles.iter_mut().zip(&d.obstacles) {
+            for (j, [x, y]) in poly.iter().enumerate() {
+                (o[2 * j], o[2 * j + 1]) = (*x as f32, *y as f32);
+            }
+        }
+        s.n_obstacles = d.obstacles.len().min(MAX_OBSTACLES) as u32;
         let (x, y) = (INIT_X as f32, INIT_Y as f32);
         s.bodies[0] = Body::new(v2(x, y), 0.0, &sh.hull);
         s.bodies[0].apply_force_to_center(v2(d.initial_force, 0.0));
@@ -240,9 +338,9 @@ impl BipedalWalker {
         }
         s.first = 1;
         // The world's first step finds the new fixtures' pairs.
-        let edges = edges(&s.terrain);
+        let (polygons, edges) = terrain_fixtures(&s);
         let joints = sh.joints;
-        let world = world(&edges, &joints, p);
+        let world = world(&polygons, &edges, &joints, p);
         let BipedalWalkerState { bodies, contacts, next_stamp, .. } = &mut s;
         physics::find_new_contacts(&world, bodies, contacts, next_stamp);
         advance(&mut s, &[0.0; 4], p, 0.0);
@@ -250,18 +348,24 @@ impl BipedalWalker {
     }
 
     /// Gymnasium's draws from gpugym's RNG (f32 uniforms).
-    pub fn draws(rng: &mut Rng) -> ResetDraws {
-        let terrain = generate_terrain(rng);
-        ResetDraws { terrain, initial_force: rng.range(-INITIAL_RANDOM, INITIAL_RANDOM) }
+    pub fn draws(rng: &mut Rng, p: &BipedalWalkerParams) -> ResetDraws {
+        let (terrain, obstacles) = generate_terrain(rng, p.hardcore);
+        ResetDraws { terrain, obstacles, initial_force: rng.range(-INITIAL_RANDOM, INITIAL_RANDOM) }
     }
 }
 
-fn world<'a>(edges: &'a [Edge; EDGES], joints: &'a [JointDef; 4], p: &BipedalWalkerParams) -> World<'a> {
+fn world<'a>(
+    polygons: &'a [StaticPolygon],
+    edges: &'a [Edge; EDGES],
+    joints: &'a [JointDef; 4],
+    p: &BipedalWalkerParams,
+) -> World<'a> {
     static BODY_SHAPES: OnceLock<[&'static Polygon; 5]> = OnceLock::new();
     let sh = shapes();
     let body_shapes = BODY_SHAPES.get_or_init(|| [&sh.hull, &sh.leg, &sh.lower, &sh.leg, &sh.lower]);
     World {
         shapes: body_shapes,
+        polygons,
         edges,
         joints,
         gravity: v2(0.0, -10.0),
@@ -304,13 +408,13 @@ fn state_obs(s: &BipedalWalkerState) -> [f64; 24] {
     o
 }
 
-/// Gymnasium's lidar: 10 rays from the hull's origin, each clipped at the closest edge.
-fn lidar(s: &BipedalWalkerState, edges: &[Edge]) -> [f32; 10] {
+/// Gymnasium's lidar: 10 rays from the hull's origin, each clipped at the closest fixture.
+fn lidar(s: &BipedalWalkerState, polygons: &[StaticPolygon], edges: &[Edge]) -> [f32; 10] {
     let (px, py) = (s.bodies[0].px, s.bodies[0].py);
     std::array::from_fn(|i| {
         let a = 1.5 * i as f64 / 10.0;
         let p2 = v2((px as f64 + a.sin() * LIDAR_RANGE) as f32, (py as f64 - a.cos() * LIDAR_RANGE) as f32);
-        physics::ray_cast_closest(edges, v2(px, py), p2)
+        physics::ray_cast_closest(polygons, edges, v2(px, py), p2)
     })
 }
 
@@ -335,8 +439,8 @@ fn advance(s: &mut BipedalWalkerState, action: &[f32], p: &BipedalWalkerParams, 
         s.bodies[def.body_a].set_awake();
         s.bodies[def.body_b].set_awake();
     }
-    let edges = edges(&s.terrain);
-    let world = world(&edges, &joints, p);
+    let (polygons, edges) = terrain_fixtures(s);
+    let world = world(&polygons, &edges, &joints, p);
     let BipedalWalkerState { bodies, joints: js, contacts, next_stamp, .. } = s;
     let events = physics::step(&world, bodies, js, contacts, dt_ratio, next_stamp);
     let game_over = events.begin & 1 != 0;
@@ -346,7 +450,7 @@ fn advance(s: &mut BipedalWalkerState, action: &[f32], p: &BipedalWalkerParams, 
             s.leg_contact[leg] = (events.touch & bit != 0) as u32;
         }
     }
-    s.lidar = lidar(s, &edges);
+    s.lidar = lidar(s, &polygons, &edges);
 
     let st = state_obs(s);
     let x = s.bodies[0].px as f64;
@@ -378,8 +482,9 @@ fn advance(s: &mut BipedalWalkerState, action: &[f32], p: &BipedalWalkerParams, 
 impl Env for BipedalWalker {
     const NAME: &'static str = "bipedal_walker";
     const WGSL: &'static [&'static str] = &[];
-    // The ground in view (23 edges, two triangles each), the legs (8) and the hull (3).
-    const SCENE_SHAPES: usize = 58;
+    // The ground in view (19 edges, two triangles each), 6 obstacles (12), the legs (8) and
+    // the hull (3).
+    const SCENE_SHAPES: usize = 61;
     const OBS_MAX: usize = 24;
     type Params = BipedalWalkerParams;
     type State = BipedalWalkerState;
@@ -393,45 +498,54 @@ impl Env for BipedalWalker {
                 return Err(Error::invalid(key, format!("{v}; expected 1 to 10000")));
             }
         }
-        super::check_steps(p.max_episode_steps)
+        Ok(())
     }
 
     fn max_episode_steps(p: &BipedalWalkerParams) -> u32 {
-        p.max_episode_steps
+        match (p.max_episode_steps, p.hardcore) {
+            (0, false) => 1600,
+            (0, true) => 2000,
+            (n, _) => n,
+        }
     }
 
     fn action_space(_: &BipedalWalkerParams) -> ActionSpace {
         ActionSpace::Box { low: vec![-1.0; 4], high: vec![1.0; 4] }
     }
 
+    /// Gymnasium declares +-pi for the hull's angle and +-5 for the velocities and joint
+    /// speeds, and its own env leaves those bounds (a falling hull turns past pi); nothing in
+    /// the physics bounds them, so they are unbounded here. The joint angles stay near their
+    /// limits, the contacts and lidar fractions in [0, 1].
     fn obs_bounds(_: &BipedalWalkerParams) -> (Vec<f32>, Vec<f32>) {
-        let pi = std::f32::consts::PI;
-        let mut low = vec![-pi, -5.0, -5.0, -5.0, -pi, -5.0, -pi, -5.0, -0.0, -pi, -5.0, -pi, -5.0, -0.0];
-        let mut high = vec![pi, 5.0, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0];
+        let (pi, inf) = (std::f32::consts::PI, f32::INFINITY);
+        let mut low = vec![-inf, -inf, -inf, -inf, -pi, -inf, -pi, -inf, -0.0, -pi, -inf, -pi, -inf, -0.0];
+        let mut high = vec![inf, inf, inf, inf, pi, inf, pi, inf, 1.0, pi, inf, pi, inf, 1.0];
         low.extend([-1.0; 10]);
         high.extend([1.0; 10]);
         (low, high)
     }
 
     fn reset(rng: &mut Rng, p: &BipedalWalkerParams) -> BipedalWalkerState {
-        Self::reset_with(&Self::draws(rng), p)
+        Self::reset_with(&Self::draws(rng, p), p)
     }
 
-    /// `terrain_y`: Gymnasium's 200 course heights; `initial_force`: its first push along x.
-    /// What is not given is drawn.
+    /// `terrain_y`: Gymnasium's 200 course heights; `obstacles`: the hardcore course's polygons
+    /// (lists of four `[x, y]` points, in creation order); `initial_force`: its first push
+    /// along x. What is not given is drawn.
     fn reset_from_options(
         options: &serde_json::Map<String, serde_json::Value>,
         rng: &mut Rng,
         p: &BipedalWalkerParams,
     ) -> Result<BipedalWalkerState> {
-        const KEYS: [&str; 2] = ["terrain_y", "initial_force"];
+        const KEYS: [&str; 3] = ["terrain_y", "obstacles", "initial_force"];
         if let Some(k) = options.keys().find(|k| !KEYS.contains(&k.as_str())) {
             return Err(Error::invalid(
                 format!("options.{k}"),
                 format!("unknown key; expected one of {}", KEYS.join(", ")),
             ));
         }
-        let mut d = Self::draws(rng);
+        let mut d = Self::draws(rng, p);
         if let Some(v) = options.get("terrain_y") {
             let bad = || {
                 Error::invalid("options.terrain_y", format!("{v}; expected a list of {TERRAIN_LENGTH} finite numbers"))
@@ -443,6 +557,28 @@ impl Env for BipedalWalker {
                 return Err(bad());
             }
             d.terrain = ys;
+        }
+        if let Some(v) = options.get("obstacles") {
+            let bad = || {
+                Error::invalid(
+                    "options.obstacles",
+                    format!("{v}; expected a list of at most {MAX_OBSTACLES} polygons of four [x, y] points"),
+                )
+            };
+            let list = v.as_array().filter(|l| l.len() <= MAX_OBSTACLES).ok_or_else(bad)?;
+            let mut polys = Vec::with_capacity(list.len());
+            for poly in list {
+                let pts = poly.as_array().filter(|p| p.len() == 4).ok_or_else(bad)?;
+                let mut out = [[0.0f64; 2]; 4];
+                for (o, pt) in out.iter_mut().zip(pts) {
+                    let xy = pt.as_array().filter(|q| q.len() == 2).ok_or_else(bad)?;
+                    for (c, q) in o.iter_mut().zip(xy) {
+                        *c = q.as_f64().filter(|x| x.is_finite()).ok_or_else(bad)?;
+                    }
+                }
+                polys.push(out);
+            }
+            d.obstacles = polys;
         }
         if let Some(v) = options.get("initial_force") {
             d.initial_force =
@@ -465,17 +601,23 @@ impl Env for BipedalWalker {
     }
 
     fn draw(s: &BipedalWalkerState, _: &BipedalWalkerParams) -> Scene {
-        // A 10 x 10 window, the hull a quarter from the left and 60 % up.
+        // An 8 x 8 window, the hull a quarter from the left and 60 % up.
         let (hx, hy) = (s.bodies[0].px, s.bodies[0].py);
-        let (x0, y0) = (hx - 2.5, hy - 6.0);
-        let mut sc = Scene::new(View::y_up(x0, x0 + 10.0, y0, y0 + 10.0));
+        let (x0, y0) = (hx - 2.0, hy - 4.8);
+        let mut sc = Scene::new(View::y_up(x0, x0 + 8.0, y0, y0 + 8.0));
         let step = TERRAIN_STEP as f32;
         let first = ((x0 / step).floor().max(0.0) as usize).min(EDGES - 1);
-        for i in first..(first + 23).min(EDGES) {
+        for i in first..(first + 19).min(EDGES) {
             let (ax, bx) = (terrain_x(i), terrain_x(i + 1));
             let (ay, by) = (s.terrain[i], s.terrain[i + 1]);
             sc.triangle([ax, y0], [bx, y0], [bx, by], 128);
             sc.triangle([ax, y0], [bx, by], [ax, ay], 128);
+        }
+        // The obstacles in view (at most 6 drawn: the scene's room).
+        let in_view = |o: &&[f32; 8]| o.iter().step_by(2).any(|&x| x >= x0 - 2.0 && x <= x0 + 10.0);
+        for o in s.obstacles[..s.n_obstacles as usize].iter().filter(in_view).take(6) {
+            sc.triangle([o[0], o[1]], [o[2], o[3]], [o[4], o[5]], 128);
+            sc.triangle([o[0], o[1]], [o[4], o[5]], [o[6], o[7]], 128);
         }
         let sh = shapes();
         let (lw, lh) = ((LEG_W / 2.0) as f32, (LEG_H / 2.0) as f32);
@@ -512,15 +654,67 @@ mod tests {
     /// near the mean height; every edge a static body of its own.
     #[test]
     fn the_course_starts_level_and_its_edges_are_bodies_of_their_own() {
-        let t = generate_terrain(&mut Rng::new(7, 0));
+        let (t, obstacles) = generate_terrain(&mut Rng::new(7, 0), false);
+        assert!(obstacles.is_empty());
         assert_eq!(t.len(), TERRAIN_LENGTH);
         assert!(t[..=TERRAIN_STARTPAD].iter().all(|&y| (y - TERRAIN_HEIGHT).abs() < 1e-12), "{:?}", &t[..22]);
         assert!(t.iter().any(|&y| (y - TERRAIN_HEIGHT).abs() > 0.05), "the grass drifts");
         assert!(t.iter().all(|&y| (y - TERRAIN_HEIGHT).abs() < 3.0));
         let s = BipedalWalker::reset(&mut Rng::new(7, 0), &BipedalWalkerParams::default());
-        let e = edges(&s.terrain);
+        let (_, e) = terrain_fixtures(&s);
         assert_eq!((e[0].ground, e[EDGES - 1].ground), (0, EDGES as u32 - 1));
         assert_eq!(e[5].v2, e[6].v1);
+    }
+
+    /// The hardcore course: obstacles on every course, never more than the state holds; a
+    /// walker on it steps without a non-finite state.
+    #[test]
+    fn hardcore_courses_hold_their_obstacles() {
+        let p = BipedalWalkerParams { hardcore: true, ..BipedalWalkerParams::default() };
+        let mut most = 0;
+        for seed in 0..300 {
+            let (t, obstacles) = generate_terrain(&mut Rng::new(seed, 0), true);
+            assert!(!obstacles.is_empty() && t.len() == TERRAIN_LENGTH);
+            most = most.max(obstacles.len());
+            assert!(t.iter().all(|y| y.is_finite()), "seed {seed}");
+        }
+        assert!((8..=MAX_OBSTACLES).contains(&most), "{most}");
+        assert_eq!(BipedalWalker::max_episode_steps(&p), 2000);
+        let mut s = BipedalWalker::reset(&mut Rng::new(3, 0), &p);
+        assert!(s.n_obstacles > 0);
+        let mut draws = Rng::new(9, 1);
+        for _ in 0..300 {
+            let a: Vec<f32> = (0..4).map(|_| draws.range(-1.0, 1.0)).collect();
+            if BipedalWalker::step(&mut s, &a, &mut draws, &p).terminated {
+                break;
+            }
+            assert!(s.bodies.iter().all(|b| b.px.is_finite() && b.py.is_finite()));
+        }
+    }
+
+    /// A stump under the walker's feet: the lower legs stand on the polygon (their contacts are
+    /// with fixture 0, the obstacle), the ground below is not touched, and the lidar straight
+    /// down meets the stump's top.
+    #[test]
+    fn the_walker_stands_on_a_stump() {
+        let p = BipedalWalkerParams { hardcore: true, ..BipedalWalkerParams::default() };
+        // The ground half a unit below where the feet start, the stump's top there, wide
+        // enough for the hull's drift as the unpowered legs fold.
+        let (x0, x1, top, ground) = (INIT_X - 1.5, INIT_X + 2.5, TERRAIN_HEIGHT, TERRAIN_HEIGHT - 0.5);
+        let stump = [[x0, ground], [x1, ground], [x1, top], [x0, top]];
+        let d = ResetDraws { terrain: vec![ground; TERRAIN_LENGTH], obstacles: vec![stump], initial_force: 0.0 };
+        let mut s = BipedalWalker::reset_with(&d, &p);
+        let mut rng = Rng::new(0, 0);
+        for _ in 0..80 {
+            assert!(!BipedalWalker::step(&mut s, &[0.0; 4], &mut rng, &p).terminated);
+        }
+        assert_eq!(s.leg_contact, [1, 1]);
+        let touching: Vec<(u32, u32)> =
+            s.contacts.iter().filter(|c| c.live == 1 && c.touching == 1).map(|c| (c.edge, c.body)).collect();
+        assert!(!touching.is_empty() && touching.iter().all(|&(f, _)| f == 0), "{touching:?}");
+        let h = s.bodies[0].py as f64 - top;
+        assert!(s.bodies[0].px < x1 as f32, "the hull is over the stump");
+        assert!((s.lidar[0] as f64 - h / LIDAR_RANGE).abs() < 1e-4, "{} vs {}", s.lidar[0], h / LIDAR_RANGE);
     }
 
     /// Standing still on the start pad: the lidar sees the ground below and ahead at the
@@ -528,7 +722,7 @@ mod tests {
     #[test]
     fn the_walker_stands_on_the_start_pad_and_its_lidar_sees_the_ground() {
         let p = BipedalWalkerParams::default();
-        let d = ResetDraws { terrain: vec![TERRAIN_HEIGHT; TERRAIN_LENGTH], initial_force: 0.0 };
+        let d = ResetDraws { terrain: vec![TERRAIN_HEIGHT; TERRAIN_LENGTH], obstacles: Vec::new(), initial_force: 0.0 };
         let mut s = BipedalWalker::reset_with(&d, &p);
         let mut rng = Rng::new(0, 0);
         for _ in 0..60 {

@@ -249,6 +249,7 @@ fn world<'a>(edges: &'a [Edge; EDGES], p: &LunarLanderParams) -> World<'a> {
     let body_shapes = BODY_SHAPES.get_or_init(|| [&sh.lander, &sh.leg, &sh.leg]);
     World {
         shapes: body_shapes,
+        polygons: &[],
         edges,
         joints: &sh.joints,
         gravity: v2(0.0, p.gravity),

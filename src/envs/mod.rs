@@ -387,13 +387,13 @@ pub const REGISTRY: &[EnvInfo] = &[
     EnvInfo {
         name: "bipedal_walker",
         kind: EnvKind::BipedalWalker,
-        summary: "Gymnasium's BipedalWalker-v3 on Box2D's algorithms (the normal course)",
+        summary: "Gymnasium's BipedalWalker-v3 and its hardcore course on Box2D's algorithms",
         default_obs: ObsMode::State,
         gym_id: "gpugym/BipedalWalker-v3",
-        test_variants: &[&[]],
+        test_variants: &[&[], &["hardcore=true"]],
         gray_levels: &[0, 128, 192, 255],
         gpu: false,
-        gym_aliases: &[],
+        gym_aliases: &[("gpugym/BipedalWalkerHardcore-v3", "hardcore", "true")],
     },
     EnvInfo {
         name: "assault",

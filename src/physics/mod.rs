@@ -462,15 +462,52 @@ pub fn ray_cast_edge(e: &Edge, p1: V2, p2: V2, max_fraction: f32) -> Option<f32>
     Some(t)
 }
 
+/// `b2PolygonShape::RayCast` for a polygon in world coordinates: the fraction along
+/// `p1 -> p2` at which the segment enters it, where it does within `max_fraction` (a segment
+/// starting inside does not count).
+pub fn ray_cast_polygon(p: &Polygon, p1: V2, p2: V2, max_fraction: f32) -> Option<f32> {
+    let d = p2 - p1;
+    let (mut lower, mut upper) = (0.0f32, max_fraction);
+    let mut index = None;
+    for i in 0..p.count {
+        let numerator = dot(p.normals[i], p.vertices[i] - p1);
+        let denominator = dot(p.normals[i], d);
+        if denominator == 0.0 {
+            if numerator < 0.0 {
+                return None;
+            }
+        } else if denominator < 0.0 && numerator < lower * denominator {
+            lower = numerator / denominator;
+            index = Some(i);
+        } else if denominator > 0.0 && numerator < upper * denominator {
+            upper = numerator / denominator;
+        }
+        if upper < lower {
+            return None;
+        }
+    }
+    index.map(|_| lower)
+}
+
 /// `b2World::RayCast` from `p1` to `p2` with Gymnasium's lidar callback (every terrain
-/// fixture reports, each report clips the ray): the fraction of the closest edge hit, or 1
-/// where none is. The tree's visiting order cannot change it: each later report is closer.
-pub fn ray_cast_closest(edges: &[Edge], p1: V2, p2: V2) -> f32 {
+/// fixture reports, each report clips the ray): the fraction of the closest static polygon
+/// or edge hit, or 1 where none is. The tree's visiting order cannot change it: each later
+/// report is closer.
+pub fn ray_cast_closest(polygons: &[StaticPolygon], edges: &[Edge], p1: V2, p2: V2) -> f32 {
     // An edge wholly to one side of the ray's x range cannot be met: skipped, with the fat
     // AABB's margin as Box2D's tree skips it (so that rounding at a shared vertex cannot
     // tell the two apart).
     let (lo_x, hi_x) = (p1.x.min(p2.x) - AABB_EXTENSION, p1.x.max(p2.x) + AABB_EXTENSION);
     let mut fraction = 1.0f32;
+    for p in polygons {
+        let f = p.fat_aabb();
+        if f[2] < lo_x || f[0] > hi_x {
+            continue;
+        }
+        if let Some(t) = ray_cast_polygon(&p.shape, p1, p2, fraction) {
+            fraction = t;
+        }
+    }
     for e in edges {
         if e.v1.x.max(e.v2.x) < lo_x || e.v1.x.min(e.v2.x) > hi_x {
             continue;
@@ -480,6 +517,29 @@ pub fn ray_cast_closest(edges: &[Edge], p1: V2, p2: V2) -> f32 {
         }
     }
     fraction
+}
+
+/// A static polygon of the terrain (a body of its own at the origin, angle 0; BipedalWalker's
+/// stumps, stairs and pit walls): `shape` in world coordinates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StaticPolygon {
+    pub shape: Polygon,
+    /// The static body it is (see [`Edge::ground`]).
+    pub ground: u32,
+}
+
+impl StaticPolygon {
+    /// Its fat AABB: `b2PolygonShape::ComputeAABB` with the skin, plus the extension.
+    pub fn fat_aabb(&self) -> [f32; 4] {
+        let p = &self.shape;
+        let (mut lo, mut hi) = (p.vertices[0], p.vertices[0]);
+        for &v in &p.vertices[1..p.count] {
+            lo = vmin(lo, v);
+            hi = vmax(hi, v);
+        }
+        let r = POLYGON_RADIUS;
+        [lo.x - r - AABB_EXTENSION, lo.y - r - AABB_EXTENSION, hi.x + r + AABB_EXTENSION, hi.y + r + AABB_EXTENSION]
+    }
 }
 
 /// One dynamic body's changing state (`b2Body`'s transform, sweep, velocities, forces, sleep
@@ -685,9 +745,12 @@ impl StepEvents {
     }
 }
 
-/// The constants of one world: shapes per body, edges, joints, and the step's settings.
+/// The constants of one world: shapes per body, the terrain's fixtures, joints, and the step's
+/// settings. A contact's `edge` indexes the terrain's fixtures: the static polygons first, then
+/// the edges (their creation order in Gymnasium, so Box2D's proxy order).
 pub struct World<'a> {
     pub shapes: &'a [&'a Polygon],
+    pub polygons: &'a [StaticPolygon],
     pub edges: &'a [Edge],
     pub joints: &'a [JointDef],
     pub gravity: V2,
@@ -698,6 +761,53 @@ pub struct World<'a> {
     pub body_order: &'a [usize],
     /// Continuous collision against the terrain (`b2World::SolveTOI`), on in Box2D.
     pub continuous: bool,
+}
+
+/// A terrain fixture: a static polygon or an edge.
+#[derive(Clone, Copy)]
+enum Fixture<'a> {
+    Polygon(&'a StaticPolygon),
+    Edge(&'a Edge),
+}
+
+impl<'a> World<'a> {
+    fn fixtures(&self) -> usize {
+        self.polygons.len() + self.edges.len()
+    }
+    fn fixture(&self, f: u32) -> Fixture<'a> {
+        let f = f as usize;
+        match self.polygons.get(f) {
+            Some(p) => Fixture::Polygon(p),
+            None => Fixture::Edge(&self.edges[f - self.polygons.len()]),
+        }
+    }
+    fn fat_aabb(&self, f: u32) -> [f32; 4] {
+        match self.fixture(f) {
+            Fixture::Polygon(p) => p.fat_aabb(),
+            Fixture::Edge(e) => e.fat_aabb(),
+        }
+    }
+    /// (friction, restitution, static body).
+    fn material(&self, f: u32) -> (f32, f32, u32) {
+        match self.fixture(f) {
+            Fixture::Polygon(p) => (p.shape.friction, p.shape.restitution, p.ground),
+            Fixture::Edge(e) => (e.friction, e.restitution, e.ground),
+        }
+    }
+    /// Its vertices (a proxy for `b2Distance`).
+    fn vertices(&self, f: u32) -> ([V2; MAX_VERTICES], usize) {
+        let mut v = [V2::default(); MAX_VERTICES];
+        match self.fixture(f) {
+            Fixture::Polygon(p) => {
+                v[..p.shape.count].copy_from_slice(&p.shape.vertices[..p.shape.count]);
+                (v, p.shape.count)
+            }
+            Fixture::Edge(e) => {
+                (v[0], v[1]) = (e.v1, e.v2);
+                (v, 2)
+            }
+        }
+    }
 }
 
 #[inline(always)]
@@ -713,8 +823,8 @@ fn overlap(a: &[f32; 4], b: &[f32; 4]) -> bool {
 /// when `contacts` has no free slot (the env's slot count is sized so that it cannot happen).
 pub fn find_new_contacts(w: &World, bodies: &mut [Body], contacts: &mut [Contact], next_stamp: &mut u32) -> bool {
     let mut ok = true;
-    for (e, edge) in w.edges.iter().enumerate() {
-        let fe = edge.fat_aabb();
+    for e in 0..w.fixtures() {
+        let fe = w.fat_aabb(e as u32);
         for (b, body) in bodies.iter().enumerate() {
             if body.moved == 0 || !overlap(&fe, &body.fat) {
                 continue;
@@ -889,6 +999,134 @@ fn collide_edge_polygon(edge: &Edge, poly: &Polygon, xf_b: Xf) -> Manifold {
 const VERTEX: u32 = 0;
 const FACE: u32 = 1;
 
+/// `b2EdgeSeparation` (Box2D 2.3.0's, which pybox2d 2.3.10 bundles): the separation of `p2`
+/// from `p1`'s face `edge1`, at `p2`'s support vertex.
+fn edge_separation(p1: &Polygon, xf1: Xf, edge1: usize, p2: &Polygon, xf2: Xf) -> f32 {
+    let normal1_world = xf1.q.mul(p1.normals[edge1]);
+    let normal1 = xf2.q.mul_t(normal1_world);
+    let mut index = 0;
+    let mut min_dot = f32::MAX;
+    for i in 0..p2.count {
+        let d = dot(p2.vertices[i], normal1);
+        if d < min_dot {
+            min_dot = d;
+            index = i;
+        }
+    }
+    let v1 = xf1.mul(p1.vertices[edge1]);
+    let v2_ = xf2.mul(p2.vertices[index]);
+    dot(v2_ - v1, normal1_world)
+}
+
+/// `b2FindMaxSeparation` (2.3.0's, a local search from the face facing `p2`'s centroid).
+fn find_max_separation(p1: &Polygon, xf1: Xf, p2: &Polygon, xf2: Xf) -> (usize, f32) {
+    let n = p1.count;
+    let d = xf2.mul(p2.centroid) - xf1.mul(p1.centroid);
+    let d_local1 = xf1.q.mul_t(d);
+    let mut edge = 0;
+    let mut max_dot = -f32::MAX;
+    for i in 0..n {
+        let dd = dot(p1.normals[i], d_local1);
+        if dd > max_dot {
+            max_dot = dd;
+            edge = i;
+        }
+    }
+    let s = edge_separation(p1, xf1, edge, p2, xf2);
+    let prev = if edge >= 1 { edge - 1 } else { n - 1 };
+    let s_prev = edge_separation(p1, xf1, prev, p2, xf2);
+    let next = if edge + 1 < n { edge + 1 } else { 0 };
+    let s_next = edge_separation(p1, xf1, next, p2, xf2);
+    let (increment_back, mut best_edge, mut best) = if s_prev > s && s_prev > s_next {
+        (true, prev, s_prev)
+    } else if s_next > s {
+        (false, next, s_next)
+    } else {
+        return (edge, s);
+    };
+    loop {
+        let e = if increment_back {
+            if best_edge >= 1 { best_edge - 1 } else { n - 1 }
+        } else if best_edge + 1 < n {
+            best_edge + 1
+        } else {
+            0
+        };
+        let se = edge_separation(p1, xf1, e, p2, xf2);
+        if se > best {
+            best_edge = e;
+            best = se;
+        } else {
+            break;
+        }
+    }
+    (best_edge, best)
+}
+
+/// `b2CollidePolygons` (Box2D 2.3.0's) for a static polygon `a` at `xf_a` and a body's
+/// polygon `b` at `xf_b`: the normal points from `a` to `b`.
+fn collide_polygons(a: &Polygon, xf_a: Xf, b: &Polygon, xf_b: Xf) -> Manifold {
+    let mut m = Manifold::default();
+    let total_radius = 2.0 * POLYGON_RADIUS;
+    let (edge_a, separation_a) = find_max_separation(a, xf_a, b, xf_b);
+    if separation_a > total_radius {
+        return m;
+    }
+    let (edge_b, separation_b) = find_max_separation(b, xf_b, a, xf_a);
+    if separation_b > total_radius {
+        return m;
+    }
+    const RELATIVE_TOL: f32 = 0.98;
+    const ABSOLUTE_TOL: f32 = 0.001;
+    let flip = separation_b > RELATIVE_TOL * separation_a + ABSOLUTE_TOL;
+    let (p1, p2, xf1, xf2, edge1) = if flip { (b, a, xf_b, xf_a, edge_b) } else { (a, b, xf_a, xf_b, edge_a) };
+    m.face_b = flip;
+    // b2FindIncidentEdge.
+    let normal1 = xf2.q.mul_t(xf1.q.mul(p1.normals[edge1]));
+    let mut index = 0;
+    let mut min_dot = f32::MAX;
+    for i in 0..p2.count {
+        let d = dot(normal1, p2.normals[i]);
+        if d < min_dot {
+            min_dot = d;
+            index = i;
+        }
+    }
+    let i1 = index;
+    let i2 = if i1 + 1 < p2.count { i1 + 1 } else { 0 };
+    let incident = [
+        (xf2.mul(p2.vertices[i1]), feature(edge1 as u32, i1 as u32, FACE, VERTEX)),
+        (xf2.mul(p2.vertices[i2]), feature(edge1 as u32, i2 as u32, FACE, VERTEX)),
+    ];
+    let iv1 = edge1;
+    let iv2 = if edge1 + 1 < p1.count { edge1 + 1 } else { 0 };
+    let (lv11, lv12) = (p1.vertices[iv1], p1.vertices[iv2]);
+    let local_tangent = normalize(lv12 - lv11);
+    let local_normal = cross_vs(local_tangent, 1.0);
+    let plane_point = 0.5 * (lv11 + lv12);
+    let tangent = xf1.q.mul(local_tangent);
+    let normal = cross_vs(tangent, 1.0);
+    let (v11, v12) = (xf1.mul(lv11), xf1.mul(lv12));
+    let front_offset = dot(normal, v11);
+    let side_offset1 = -dot(tangent, v11) + total_radius;
+    let side_offset2 = dot(tangent, v12) + total_radius;
+    let Some(clip1) = clip_segment_to_line(&incident, -tangent, side_offset1, iv1 as u32) else { return m };
+    let Some(clip2) = clip_segment_to_line(&clip1, tangent, side_offset2, iv2 as u32) else { return m };
+    m.local_normal = local_normal;
+    m.local_point = plane_point;
+    let mut count = 0;
+    for (v, id) in clip2 {
+        let separation = dot(normal, v) - front_offset;
+        if separation <= total_radius {
+            m.points[count] = xf2.mul_t(v);
+            m.ids[count] = if flip { swap_feature(id) } else { id };
+            count += 1;
+        }
+    }
+    m.count = count;
+    m
+}
+
 /// `b2ContactID::key` of `b2ContactFeature { indexA, indexB, typeA, typeB }`.
 #[inline(always)]
 fn feature(index_a: u32, index_b: u32, type_a: u32, type_b: u32) -> u32 {
@@ -929,7 +1167,10 @@ fn clip_segment_to_line(vin: &[(V2, u32); 2], normal: V2, offset: f32, vertex_in
 /// flag and the begin / end event. Returns the manifold.
 fn update_contact(w: &World, bodies: &mut [Body], c: &mut Contact, events: &mut StepEvents) -> Manifold {
     let b = c.body as usize;
-    let m = collide_edge_polygon(&w.edges[c.edge as usize], w.shapes[b], bodies[b].xf());
+    let m = match w.fixture(c.edge) {
+        Fixture::Edge(e) => collide_edge_polygon(e, w.shapes[b], bodies[b].xf()),
+        Fixture::Polygon(p) => collide_polygons(&p.shape, Xf::IDENTITY, w.shapes[b], bodies[b].xf()),
+    };
     let was_touching = c.touching == 1;
     let touching = m.count > 0;
     let mut ni = [0.0f32; 2];
@@ -1029,7 +1270,7 @@ pub fn step(
         if bodies[b].awake == 0 {
             continue;
         }
-        if !overlap(&w.edges[c.edge as usize].fat_aabb(), &bodies[b].fat) {
+        if !overlap(&w.fat_aabb(c.edge), &bodies[b].fat) {
             if c.touching == 1 {
                 events.event(b, false);
             }
@@ -1283,13 +1524,13 @@ fn solve_island(
 fn new_constraint(w: &World, c: &Contact, slot: usize, m: Manifold, dt_ratio: f32) -> ContactConstraint {
     let b = c.body as usize;
     let shape = w.shapes[b];
-    let edge = &w.edges[c.edge as usize];
+    let (friction, restitution, _) = w.material(c.edge);
     let mut con = ContactConstraint {
         slot,
         body: b,
         m,
-        friction: (edge.friction * shape.friction).sqrt(),
-        restitution: edge.restitution.max(shape.restitution),
+        friction: (friction * shape.friction).sqrt(),
+        restitution: restitution.max(shape.restitution),
         point_count: m.count,
         ..ContactConstraint::default()
     };
@@ -2260,7 +2501,7 @@ fn solve_toi(
                     continue;
                 }
                 let shape = w.shapes[b];
-                let g = w.edges[contacts[i].edge as usize].ground as usize;
+                let g = w.material(contacts[i].edge).2 as usize;
                 // Put the sweeps onto the same time interval.
                 let mut a0 = ground_alpha0[g];
                 if ground_alpha0[g] < alpha0[b] {
@@ -2273,9 +2514,8 @@ fn solve_toi(
                     set_sweep(&mut bodies[b], &s);
                     alpha0[b] = a0;
                 }
-                let edge = &w.edges[contacts[i].edge as usize];
-                let ev = [edge.v1, edge.v2];
-                let pa = Proxy { vertices: &ev, radius: POLYGON_RADIUS };
+                let (ev, count) = w.vertices(contacts[i].edge);
+                let pa = Proxy { vertices: &ev[..count], radius: POLYGON_RADIUS };
                 let pb = Proxy { vertices: &shape.vertices[..shape.count], radius: POLYGON_RADIUS };
                 let sa = Sweep { alpha0: a0, ..Sweep::default() };
                 let sb = sweep_of(&bodies[b], shape, alpha0[b]);
@@ -2299,7 +2539,7 @@ fn solve_toi(
         // Advance the bodies to the time of impact.
         let b = contacts[mi].body as usize;
         let shape = w.shapes[b];
-        let g = w.edges[contacts[mi].edge as usize].ground as usize;
+        let g = w.material(contacts[mi].edge).2 as usize;
         let backup = (bodies[b], alpha0[b], ground_alpha0[g]);
         ground_alpha0[g] = min_alpha;
         let mut s = sweep_of(&bodies[b], shape, alpha0[b]);
@@ -2334,7 +2574,7 @@ fn solve_toi(
             if i == mi || contacts[i].body as usize != b {
                 continue;
             }
-            let gi = w.edges[contacts[i].edge as usize].ground as usize;
+            let gi = w.material(contacts[i].edge).2 as usize;
             let backup = ground_alpha0[gi];
             if !in_island[gi] {
                 ground_alpha0[gi] = min_alpha;

@@ -750,7 +750,7 @@ mod tests {
             let i = o[row - 1] as usize;
             assert_eq!(o[PIXEL_OBS..], [(t - 1) as f32, i as f32], "sample {j}: the observation acted on");
             assert_eq!(o[PIXEL_OBS - 1] as usize, 10 * (t - 1) + i, "its newest frame");
-            let want = if t % 3 == 0 { [-(t as f32), i as f32] } else { [t as f32, i as f32] };
+            let want = if t.is_multiple_of(3) { [-(t as f32), i as f32] } else { [t as f32, i as f32] };
             assert_eq!(x[PIXEL_OBS..], want, "sample {j}: the next observation (final where it ended)");
         }
         let mut again = Replay::new("x.buffer_size", 40, n, ObsKind::Hybrid(k), 1).unwrap();
