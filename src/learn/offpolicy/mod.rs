@@ -379,6 +379,20 @@ pub fn run_iteration<L: OffPolicy>(l: &mut L) -> Result<(u64, f64)> {
 }
 
 /// Every float parameter of a module, flattened and without autodiff, in visiting order.
+/// SAC's and TD3's networks take frames or a state vector, not both: `pixels+state` is
+/// refused naming `env.obs` and the learners that take it.
+pub(crate) fn refuse_hybrid(env: &dyn VecEnv, algo: &str) -> Result<()> {
+    if env.obs_mode() != ObsMode::Hybrid {
+        return Ok(());
+    }
+    Err(Error::invalid(
+        "env.obs",
+        format!(
+            "\"pixels+state\": {algo}'s networks take \"pixels\" or \"state\" (ppo, a2c, reinforce and dqn take \"pixels+state\")"
+        ),
+    ))
+}
+
 pub(crate) fn params<M: Module>(m: &M) -> Vec<Tensor<1>> {
     struct Collect(Vec<Tensor<1>>);
     impl ModuleVisitor for Collect {

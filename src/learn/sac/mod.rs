@@ -148,15 +148,7 @@ impl Sac {
         };
         let (counters, env) = Counters::open_run(cfg, ck, sim, c.num_envs, "sac")?;
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
-        if env.obs_mode() == ObsMode::Hybrid {
-            return Err(Error::invalid(
-                "env.obs",
-                format!(
-                    "\"pixels+state\": {}'s networks take \"pixels\" or \"state\" (ppo, a2c, reinforce and dqn take \"pixels+state\")",
-                    cfg.algo.name()
-                ),
-            ));
-        }
+        crate::learn::offpolicy::refuse_hybrid(env.as_ref(), cfg.algo.name())?;
         if pixels.is_none() && c.encoder == Encoder::Shared {
             return Err(Error::invalid(
                 "sac.encoder",

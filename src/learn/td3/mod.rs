@@ -152,15 +152,7 @@ impl Td3 {
         let noise_std = box_map.scale().iter().map(|s| s * c.exploration_noise).collect();
         let acting = Acting { box_map, low, high, noise_std };
         let pixels = (env.obs_mode() == ObsMode::Pixels).then_some(c.cnn);
-        if env.obs_mode() == ObsMode::Hybrid {
-            return Err(Error::invalid(
-                "env.obs",
-                format!(
-                    "\"pixels+state\": {}'s networks take \"pixels\" or \"state\" (ppo, a2c, reinforce and dqn take \"pixels+state\")",
-                    cfg.algo.name()
-                ),
-            ));
-        }
+        crate::learn::offpolicy::refuse_hybrid(env.as_ref(), cfg.algo.name())?;
         let (od, obs_dim, d) = (obs_len(env.as_ref()), env.obs_dim(), acting.low.len());
         let Nets { actor, critics } = seeded(cfg.run.seed, device, |dev| {
             let q = || TorsoNet::q(obs_dim, d, &c.hidden, pixels, dev);
