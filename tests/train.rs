@@ -12,6 +12,14 @@ use gpugym::learn::ppo::{Ppo, RolloutMode};
 use gpugym::learn::run::RunDir;
 use gpugym::learn::{SimBackend, Trainer, evaluate, save_checkpoint, train};
 
+/// `cfg` without its `[ppo.distill]` (the main job's config as a plain pixel PPO base).
+fn no_teacher(mut cfg: TrainConfig) -> TrainConfig {
+    if let gpugym::learn::config::AlgoConfig::Ppo(p) = &mut cfg.algo {
+        p.distill = None;
+    }
+    cfg
+}
+
 fn learner(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, resume: bool) -> gpugym::Result<Ppo> {
     Ppo::open_run(cfg, run, device, sim, resume)
 }
@@ -409,6 +417,7 @@ fn the_pixel_path_trains_a_cnn_policy_end_to_end() {
                 &share_set,
             ],
         );
+        let cfg = no_teacher(cfg);
         let mut run = RunDir::create(Some(tmp(&format!("pixels-{cnn}"))), &cfg).unwrap();
         let sim = SimBackend::cpu();
         let mut ppo = learner(&cfg, &run, &device(), &sim, false).unwrap();
@@ -453,7 +462,7 @@ fn the_random_shift_changes_the_update_and_not_the_rollout() {
             "ppo.total_timesteps=16".into(),
             format!("ppo.random_shift={pad}"),
         ];
-        let cfg = config("ppo_pixel_lander.toml", &sets.iter().map(String::as_str).collect::<Vec<_>>());
+        let cfg = no_teacher(config("ppo_pixel_lander.toml", &sets.iter().map(String::as_str).collect::<Vec<_>>()));
         let mut run = RunDir::create(Some(tmp(&format!("shift-{pad}"))), &cfg).unwrap();
         let mut ppo = learner(&cfg, &run, &device(), &SimBackend::cpu(), false).unwrap();
         train(&mut ppo, &cfg, &mut run, |_| {}).unwrap();
@@ -635,7 +644,7 @@ fn tiny_pixel_config(envs: usize, steps: usize, minibatches: usize, aux_state: f
         format!("ppo.total_timesteps={}", envs * steps),
         "env.params.max_episode_steps=12".into(),
     ];
-    config("ppo_pixel_lander.toml", &sets.iter().map(String::as_str).collect::<Vec<_>>())
+    no_teacher(config("ppo_pixel_lander.toml", &sets.iter().map(String::as_str).collect::<Vec<_>>()))
 }
 
 #[test]
@@ -763,4 +772,155 @@ fn ppo_lands_gymnasiums_lunar_lander_with_the_shipped_config() {
     eprintln!("lunar_lander: {}", report.summary());
     assert!(report.mean_return >= 150.0, "{}", report.summary());
     assert!(report.mean_metric.expect("lunar_lander reports its landings") >= 0.3, "{}", report.summary());
+}
+
+/// The shipped teacher config's path, absolute (a relative one is read from the working
+/// directory).
+fn teacher_config() -> String {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/ppo_pixel_lander_teacher.toml");
+    p.display().to_string()
+}
+
+/// A small pixel student of `[ppo.distill]` with `teacher`: 8 instances x 32 steps, one
+/// epoch, no auxiliary heads, a constant distillation weight of 5.
+fn tiny_student(teacher: &str, updates: usize, extra: &[&str]) -> TrainConfig {
+    let sets: Vec<String> = [
+        format!("ppo.distill.teacher={teacher}"),
+        "ppo.distill.coef=5.0".into(),
+        "ppo.distill.anneal_fraction=0".into(),
+        "ppo.aux_state_coef=0".into(),
+        "ppo.aux_reward_coef=0".into(),
+        "ppo.num_envs=8".into(),
+        "ppo.num_steps=32".into(),
+        "ppo.num_minibatches=2".into(),
+        "ppo.anneal_lr=false".into(),
+        format!("ppo.total_timesteps={}", 8 * 32 * updates),
+    ]
+    .into_iter()
+    .chain(extra.iter().map(|s| s.to_string()))
+    .collect();
+    config("ppo_pixel_lander.toml", &sets.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// `[ppo.distill]` with a teacher config: the teacher is trained first into the run's
+/// `teacher/` (with the student's seed, to its budget), then labels the pixel student's
+/// observations from their states; the student ends much closer to it (KL divergence) than
+/// the same run whose distillation weight is too small to train. A resumed run reuses the
+/// trained teacher.
+#[test]
+fn a_pixel_student_learns_to_act_like_its_state_teacher() {
+    let sim = SimBackend::cpu();
+    let kl_of = |coef: &str, name: &str| -> (Vec<f64>, RunDir) {
+        let cfg = tiny_student(&teacher_config(), 20, &["run.seed=3", coef]);
+        let mut run = RunDir::create(Some(tmp(name)), &cfg).unwrap();
+        let mut t = gpugym::learn::open_trainer(&cfg, &run, &device(), &sim, false).unwrap();
+        let notes = t.prepare_training().unwrap();
+        assert!(notes.iter().any(|n| n.contains("distillation teacher") && n.contains("teacher")), "{notes:?}");
+        train(t.as_mut(), &cfg, &mut run, |_| {}).unwrap();
+        let csv = std::fs::read_to_string(run.path.join("metrics.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let k = header.iter().position(|h| *h == "losses/distill_kl").expect("a distillation column");
+        let kl: Vec<f64> = csv.lines().skip(1).map(|l| l.split(',').nth(k).unwrap().parse().unwrap()).collect();
+        assert_eq!(kl.len(), 20);
+        (kl, run)
+    };
+    let (kl, run) = kl_of("ppo.distill.coef=5.0", "distill");
+    let (control, control_run) = kl_of("ppo.distill.coef=1e-6", "distill-control");
+    std::fs::remove_dir_all(&control_run.path).ok();
+    let last = |v: &[f64]| v[15..].iter().sum::<f64>() / 5.0;
+    eprintln!("distillation KL over the last five updates: {:.3}, without its weight {:.3}", last(&kl), last(&control));
+    assert!(last(&kl) < 0.7 * last(&control), "KL {kl:?} against {control:?}");
+    let (_, teacher_cfg) = RunDir::open(&run.path.join("teacher")).unwrap();
+    assert_eq!(teacher_cfg.run.seed, 3, "the teacher trains with the student's seed");
+    let teacher_metrics = std::fs::read_to_string(run.path.join("teacher/metrics.csv")).unwrap();
+    assert_eq!(teacher_metrics.lines().count() - 1, teacher_cfg.algo.on_policy().unwrap().num_updates());
+    // Resumed, the teacher is the one trained (its metrics are not appended to).
+    let (run2, cfg2) = RunDir::open(&run.path).unwrap();
+    let mut t2 = gpugym::learn::open_trainer(&cfg2, &run2, &device(), &sim, true).unwrap();
+    t2.prepare_training().unwrap();
+    assert_eq!(std::fs::read_to_string(run.path.join("teacher/metrics.csv")).unwrap(), teacher_metrics);
+    std::fs::remove_dir_all(&run.path).ok();
+}
+
+/// Every teacher that cannot teach this student is refused, naming `ppo.distill.teacher`
+/// and why: another env, another algorithm, a missing run or checkpoint, a pixel teacher,
+/// another action space, other env params; and a state student is refused by name.
+#[test]
+fn teachers_that_cannot_teach_are_refused_by_name() {
+    let sim = SimBackend::cpu();
+    let refusal = |teacher: &str, extra: &[&str]| -> String {
+        let cfg = tiny_student(teacher, 1, extra);
+        let run = RunDir::create(Some(tmp("distill-refused")), &cfg).unwrap();
+        let e = match gpugym::learn::open_trainer(&cfg, &run, &device(), &sim, false) {
+            Ok(mut t) => t.prepare_training().map(|_| ()).unwrap_err().to_string(),
+            Err(e) => e.to_string(),
+        };
+        std::fs::remove_dir_all(&run.path).ok();
+        e
+    };
+    // A trained teacher run from a shipped config with overrides (one update).
+    let teacher_run = |name: &str, cfg: TrainConfig| -> String {
+        let dir = tmp(name);
+        let mut run = RunDir::create(Some(dir.clone()), &cfg).unwrap();
+        let mut t = gpugym::learn::open_trainer(&cfg, &run, &device(), &sim, false).unwrap();
+        train(t.as_mut(), &cfg, &mut run, |_| {}).unwrap();
+        dir.display().to_string()
+    };
+    let short = ["ppo.total_timesteps=2048"];
+    let moon = teacher_run("teacher-moon", config("ppo_moon.toml", &short));
+    let continuous = teacher_run(
+        "teacher-continuous",
+        config("ppo_pixel_lander_teacher.toml", &["ppo.total_timesteps=2048", "env.params.action_mode=continuous"]),
+    );
+    let unshaped = teacher_run(
+        "teacher-unshaped",
+        config("ppo_pixel_lander_teacher.toml", &["ppo.total_timesteps=2048", "env.params.shaped=false"]),
+    );
+    let pixels = teacher_run(
+        "teacher-pixels",
+        no_teacher(config(
+            "ppo_pixel_lander.toml",
+            &["ppo.total_timesteps=64", "ppo.num_envs=2", "ppo.num_steps=32", "ppo.num_minibatches=1"],
+        )),
+    );
+    let untrained = tmp("teacher-untrained");
+    RunDir::create(Some(untrained.clone()), &config("ppo_pixel_lander_teacher.toml", &[])).unwrap();
+    let dqn = tmp("teacher-dqn");
+    RunDir::create(Some(dqn.clone()), &config("dqn_pixel_lander.toml", &[])).unwrap();
+    let dqn_config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/dqn_pixel_lander.toml");
+    let nowhere = tmp("teacher-nowhere");
+    for (teacher, extra, want) in [
+        (moon.as_str(), &[][..], "trained on `moon`, the student on `pixel_lander`"),
+        (&continuous, &[], "acts in"),
+        (&unshaped, &[], "env.params"),
+        (&pixels, &[], "a teacher observes the env's state"),
+        (&untrained.display().to_string(), &[], "checkpoint.bin"),
+        (&dqn.display().to_string(), &[], "trained by `dqn`"),
+        (&dqn_config.display().to_string(), &[], "trains with `dqn`"),
+        (&nowhere.display().to_string(), &[], "no such run directory"),
+    ] {
+        let e = refusal(teacher, extra);
+        assert!(e.contains("ppo.distill.teacher") && e.contains(want), "{teacher}: {e}");
+    }
+    let state = refusal(&moon, &["env.obs=state"]);
+    assert!(state.contains("ppo.distill") && state.contains("pixel policy"), "{state}");
+    for d in [&moon, &continuous, &unshaped, &pixels] {
+        std::fs::remove_dir_all(d).ok();
+    }
+    for d in [untrained, dqn] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+/// A relative teacher path in a config file is read from the file's directory, so the main
+/// job runs from any working directory; one given with `--set` stays as given (read from
+/// the working directory).
+#[test]
+fn a_teacher_path_in_a_config_file_is_read_from_the_files_directory() {
+    let teacher = |cfg: &TrainConfig| cfg.algo.ppo().and_then(|p| p.distill.clone()).expect("a teacher").teacher;
+    let got = teacher(&config("ppo_pixel_lander.toml", &[]));
+    let want = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/ppo_pixel_lander_teacher.toml");
+    assert!(std::path::Path::new(&got).is_absolute(), "{got}");
+    assert_eq!(std::fs::canonicalize(&got).unwrap(), std::fs::canonicalize(want).unwrap());
+    assert_eq!(teacher(&config("ppo_pixel_lander.toml", &["ppo.distill.teacher=runs/t"])), "runs/t");
 }

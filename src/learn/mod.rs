@@ -67,7 +67,9 @@ pub fn open_trainer(
     let replay = resume.then(|| run.replay_path());
     Ok(match &cfg.algo {
         AlgoConfig::Ppo(_) | AlgoConfig::A2c(_) | AlgoConfig::Reinforce(_) => {
-            Box::new(ppo::Ppo::open(cfg, sim, device, ck.as_ref())?)
+            let mut p = ppo::Ppo::open(cfg, sim, device, ck.as_ref())?;
+            p.set_run_dir(&run.path);
+            Box::new(p)
         }
         AlgoConfig::Sac(_) => Box::new(sac::Sac::open(cfg, sim, device, ck.as_ref(), replay)?),
         AlgoConfig::Dqn(_) => Box::new(dqn::Dqn::open(cfg, sim, device, ck.as_ref(), replay)?),

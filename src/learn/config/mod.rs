@@ -270,10 +270,23 @@ impl TrainConfig {
 
     pub fn load(path: &Path, sets: &[String]) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::from_toml(&text, sets).map_err(|e| match e {
+        let mut cfg = Self::from_toml(&text, sets).map_err(|e| match e {
             Error::Config(m) => Error::Config(format!("{}: {m}", path.display())),
             other => other,
-        })
+        })?;
+        // A relative teacher path written in the file is read from the file's directory (so
+        // the config works from any working directory); one given with `--set` from the
+        // working directory, as other command-line paths.
+        let from_set = sets.iter().any(|s| s.split_once('=').is_some_and(|(k, _)| k.trim() == "ppo.distill.teacher"));
+        if let (AlgoConfig::Ppo(p), false) = (&mut cfg.algo, from_set)
+            && let Some(d) = p.distill.as_mut()
+            && Path::new(&d.teacher).is_relative()
+        {
+            let dir = path.parent().unwrap_or(Path::new(""));
+            let joined = std::path::absolute(dir.join(&d.teacher)).map_err(|e| Error::io(path, e))?;
+            d.teacher = joined.display().to_string();
+        }
+        Ok(cfg)
     }
 
     /// The resolved config as TOML: `[env]`, the algorithm's table, `[run]`, each in its

@@ -75,6 +75,9 @@ pub struct PpoConfig {
     /// other. `false`: burn's autodiff ops, the reference it is tested against. Elsewhere
     /// (pixels, the GPU learner) burn's ops always.
     pub fused: bool,
+    /// Teacher-student distillation (`[ppo.distill]`): a state policy's action
+    /// distribution as a second target of this pixel policy. `None`: off.
+    pub distill: Option<DistillConfig>,
     /// Which on-policy algorithm the learner runs: PPO, or A2C / REINFORCE mapped onto this
     /// table by their own (`[a2c]`, `[reinforce]`); not a key.
     #[serde(skip)]
@@ -82,6 +85,35 @@ pub struct PpoConfig {
     /// The optimiser (PPO: Adam, epsilon 1e-5, CleanRL's); set by A2C's table, not a key.
     #[serde(skip)]
     pub optimizer: Optimizer,
+}
+
+/// `[ppo.distill]`: kickstarting (Schmitt et al. 2018), DAgger's labelling (Ross et al.
+/// 2011) on the student's own rollouts. A teacher trained from the env's state labels every
+/// observation the pixel student meets with its action distribution; the student's loss
+/// gains `coef` times the cross-entropy from the teacher's distribution to its own (for a
+/// Gaussian policy, the KL divergence), beside PPO's. The student drives the rollouts, so
+/// it learns on the states it visits; the teacher acts nowhere, and evaluation and the
+/// checkpoint's policy see frames only.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DistillConfig {
+    /// A run directory of an on-policy learner trained on this env's state (`checkpoint.bin`
+    /// and `config.toml` in it), or a run config (`*.toml`) to train such a teacher first
+    /// into the student's run directory (`teacher/`, with the student's `run.seed`). A
+    /// relative path in a config file is read from that file's directory
+    /// (`TrainConfig::load`), one given with `--set` from the working directory.
+    pub teacher: String,
+    /// The distillation loss's weight at the first update.
+    pub coef: f32,
+    /// The share of the run over which `coef` falls linearly to 0, after which PPO alone
+    /// trains (0: `coef` throughout).
+    pub anneal_fraction: f32,
+}
+
+impl Default for DistillConfig {
+    fn default() -> Self {
+        Self { teacher: String::new(), coef: 1.0, anneal_fraction: 0.0 }
+    }
 }
 
 /// The on-policy algorithms that share PPO's rollout, policies and update loop.
@@ -140,6 +172,7 @@ impl Default for PpoConfig {
             random_shift: 0,
             share_features_extractor: true,
             fused: true,
+            distill: None,
             algo: OnPolicy::Ppo,
             optimizer: ADAM,
         }
@@ -161,6 +194,20 @@ impl PpoConfig {
         } else {
             self.ent_coef
         }
+    }
+    /// The distillation loss's weight at update `update` (1-based); 0 without a teacher.
+    pub fn distill_coef_at(&self, update: usize) -> f32 {
+        let Some(d) = &self.distill else { return 0.0 };
+        if d.anneal_fraction == 0.0 {
+            return d.coef;
+        }
+        let done = (update - 1) as f32 / self.num_updates() as f32;
+        d.coef * (1.0 - done / d.anneal_fraction).max(0.0)
+    }
+    /// Whether the rollout reads the env's state beside the pixels every step (the
+    /// privileged head's targets, the teacher's inputs).
+    pub fn reads_state(&self) -> bool {
+        self.aux_state_coef > 0.0 || self.distill.is_some()
     }
     pub fn num_updates(&self) -> usize {
         (self.total_timesteps / self.batch_size().max(1) as u64) as usize
@@ -210,13 +257,27 @@ impl PpoConfig {
             return bad("random_shift", format!("{}; expected pixels in 0..={most}", self.random_shift));
         }
         crate::learn::config::require_widths("ppo", &self.hidden)?;
+        if let Some(d) = &self.distill {
+            if d.teacher.trim().is_empty() {
+                return bad("distill.teacher", "empty; expected a run directory or a run config (*.toml)".into());
+            }
+            if !(d.coef.is_finite() && d.coef > 0.0) {
+                return bad("distill.coef", format!("{}; expected a finite value > 0", d.coef));
+            }
+            if !(0.0..=1.0).contains(&d.anneal_fraction) {
+                return bad(
+                    "distill.anneal_fraction",
+                    format!("{}; expected a share of the run in [0, 1]", d.anneal_fraction),
+                );
+            }
+        }
         Ok(())
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::PpoConfig;
+    use super::{DistillConfig, PpoConfig};
 
     /// `anneal_ent` takes the entropy coefficient from its value at the first update down by
     /// the learning rate's fraction; without it the coefficient stays.
@@ -228,5 +289,36 @@ mod tests {
         assert_eq!(at, [0.02, 0.015, 0.01, 0.005]);
         let fixed = PpoConfig { anneal_ent: false, ..c };
         assert!((1..=4).all(|u| fixed.ent_coef_at(u) == 0.02));
+    }
+
+    /// The distillation weight falls linearly to 0 over `anneal_fraction` of the updates and
+    /// stays there; with 0 it holds; without a teacher it is 0.
+    #[test]
+    fn the_distillation_weight_anneals_over_its_share_of_the_run() {
+        let d = DistillConfig { teacher: "t".into(), coef: 2.0, anneal_fraction: 0.5 };
+        let c = PpoConfig { total_timesteps: 8 * 512, distill: Some(d.clone()), ..PpoConfig::default() };
+        assert_eq!(c.num_updates(), 8);
+        let at: Vec<f32> = (1..=8).map(|u| c.distill_coef_at(u)).collect();
+        assert_eq!(at, [2.0, 1.5, 1.0, 0.5, 0.0, 0.0, 0.0, 0.0]);
+        let held = PpoConfig { distill: Some(DistillConfig { anneal_fraction: 0.0, ..d }), ..c.clone() };
+        assert!((1..=8).all(|u| held.distill_coef_at(u) == 2.0));
+        assert!((1..=8).all(|u| PpoConfig { distill: None, ..c.clone() }.distill_coef_at(u) == 0.0));
+    }
+
+    /// Each distillation key out of range is refused by name.
+    #[test]
+    fn bad_distillation_keys_are_refused_by_name() {
+        let with = |d: DistillConfig| PpoConfig { distill: Some(d), ..PpoConfig::default() }.validate();
+        let ok = DistillConfig { teacher: "runs/t".into(), ..DistillConfig::default() };
+        assert!(with(ok.clone()).is_ok());
+        for (bad, key) in [
+            (DistillConfig { teacher: " ".into(), ..ok.clone() }, "ppo.distill.teacher"),
+            (DistillConfig { coef: 0.0, ..ok.clone() }, "ppo.distill.coef"),
+            (DistillConfig { coef: f32::NAN, ..ok.clone() }, "ppo.distill.coef"),
+            (DistillConfig { anneal_fraction: 1.5, ..ok.clone() }, "ppo.distill.anneal_fraction"),
+        ] {
+            let e = with(bad).unwrap_err().to_string();
+            assert!(e.contains(key), "{e}");
+        }
     }
 }

@@ -226,6 +226,43 @@ impl ActionDist {
     }
 }
 
+impl ActionDist {
+    /// Per row the KL divergence `[b]` from a teacher's distribution (its outputs
+    /// `teacher` `[b, outputs]`, host floats, and for a Gaussian its log std) to the
+    /// student's (`out`, differentiable, and its `log_std`): the distillation loss, whose
+    /// gradient is the cross-entropy's.
+    pub fn kl_from_teacher(
+        &self,
+        teacher: Vec<f32>,
+        teacher_log_std: Option<&[f32]>,
+        out: Tensor<2>,
+        log_std: Option<Tensor<1>>,
+        device: &Device,
+    ) -> Result<Tensor<1>> {
+        let [b, k] = out.dims();
+        if teacher.len() != b * k {
+            return Err(Error::invalid("teacher outputs", format!("{} floats; expected {b} x {k}", teacher.len())));
+        }
+        let t = Tensor::<2>::from_data(TensorData::new(teacher, [b, k]), device);
+        Ok(match self {
+            ActionDist::Categorical { .. } => {
+                let lt = log_softmax(t, 1);
+                (lt.clone().exp() * (lt - log_softmax(out, 1))).sum_dim(1).flatten(0, 1)
+            }
+            ActionDist::DiagGaussian { .. } => {
+                let missing = || Error::invalid("log_std", "missing; continuous policies have one");
+                let tls = teacher_log_std.ok_or_else(missing)?;
+                let tls: Tensor<2> = Tensor::<1>::from_data(TensorData::new(tls.to_vec(), [k]), device).unsqueeze();
+                let ls: Tensor<2> = log_std.ok_or_else(missing)?.unsqueeze(); // [1, k]
+                // log(s_s / s_t) + (s_t^2 + (m_t - m_s)^2) / (2 s_s^2) - 1/2, per component.
+                let num = tls.clone().mul_scalar(2.0).exp() + (t - out).powf_scalar(2.0);
+                let per = (ls.clone() - tls) + num / ls.mul_scalar(2.0).exp().mul_scalar(2.0) - 0.5;
+                per.sum_dim(1).flatten(0, 1)
+            }
+        })
+    }
+}
+
 /// Standard normals `[n, k]` from uniforms `[n, 2k]` in (0, 1) by Box-Muller: the first `k`
 /// columns give the radius, the last `k` the angle.
 pub fn box_muller(noise: Tensor<2>) -> Tensor<2> {
@@ -364,6 +401,37 @@ mod tests {
 
     fn host(t: Tensor<1>) -> Vec<f32> {
         t.into_data().try_to_vec::<f32>().unwrap()
+    }
+
+    /// The distillation KL against the closed forms: 0 between equal distributions, the
+    /// categorical sum and the Gaussian formula otherwise.
+    #[test]
+    fn the_kl_from_a_teacher_matches_its_closed_forms() {
+        let d = Device::flex();
+        let cat = ActionDist::Categorical { k: 3 };
+        let (t, s) = ([0.5f32, -1.0, 2.0], [1.0f32, 0.0, -0.5]);
+        let p = |x: &[f32]| {
+            let z: f32 = x.iter().map(|v| v.exp()).sum();
+            x.iter().map(|v| v.exp() / z).collect::<Vec<f32>>()
+        };
+        let (pt, ps) = (p(&t), p(&s));
+        let want: f32 = pt.iter().zip(&ps).map(|(a, b)| a * (a / b).ln()).sum();
+        let got = host(cat.kl_from_teacher(t.repeat(2), None, rows(&s, 2, &d), None, &d).unwrap());
+        assert!(got.iter().all(|g| (g - want).abs() < 1e-5), "{got:?} vs {want}");
+        let same = host(cat.kl_from_teacher(t.to_vec(), None, rows(&t, 1, &d), None, &d).unwrap());
+        assert!(same[0].abs() < 1e-6, "{same:?}");
+        let gauss = ActionDist::DiagGaussian { low: vec![-1.0; 2], high: vec![1.0; 2] };
+        let (mt, lt, ms, ls) = ([0.3f32, -0.2], [-0.5f32, 0.1], [0.0f32, 0.4], [0.2f32, -0.3]);
+        let want: f32 = (0..2)
+            .map(|j| {
+                let (st, ss) = (lt[j].exp(), ls[j].exp());
+                (ss / st).ln() + (st * st + (mt[j] - ms[j]).powi(2)) / (2.0 * ss * ss) - 0.5
+            })
+            .sum();
+        let lst = Tensor::<1>::from_data(TensorData::new(ls.to_vec(), [2]), &d);
+        let got = host(gauss.kl_from_teacher(mt.to_vec(), Some(&lt), rows(&ms, 1, &d), Some(lst), &d).unwrap());
+        assert!((got[0] - want).abs() < 1e-5, "{got:?} vs {want}");
+        assert!(cat.kl_from_teacher(vec![0.0; 2], None, rows(&s, 1, &d), None, &d).is_err());
     }
 
     #[test]

@@ -25,10 +25,12 @@ pub mod fused;
 pub mod nets;
 pub mod policy;
 pub mod rollout;
+pub mod teacher;
 
 pub use config::{OnPolicy, PpoConfig};
 pub use rollout::{RolloutLog, RolloutMode};
 
+use crate::config::EnvConfig;
 use crate::envs::ObsMode;
 use crate::error::{Error, Result};
 use crate::learn::config::TrainConfig;
@@ -84,6 +86,12 @@ pub struct Ppo {
     /// The rollout mode with its state (current observations, device pipelines).
     rollout_loop: Loop,
     last_rollout: RolloutLog,
+    /// `[ppo.distill]`'s teacher, loaded before the first update of a training run.
+    teacher: Option<teacher::Teacher>,
+    /// The run directory (`learn::open_trainer` sets it): where a teacher config trains.
+    home: Option<std::path::PathBuf>,
+    /// The env config the batch was made from (`Ppo::open`), that a teacher's must match.
+    env_cfg: Option<EnvConfig>,
 }
 
 /// PPO's part of a checkpoint besides the weights: the per-update sampler RNG is derived
@@ -102,6 +110,9 @@ struct Targets<'a> {
     adv: &'a [f32],
     ret: &'a [f32],
     used: &'a [usize],
+    /// The teacher's outputs per rollout row, and the distillation weight (empty, 0: off).
+    teacher: &'a [f32],
+    distill_coef: f32,
 }
 
 /// What one update's epochs measured.
@@ -113,6 +124,7 @@ struct UpdateStats {
     clipfrac: f32,
     aux_loss: f32,
     aux_state_loss: f32,
+    distill_kl: f32,
 }
 
 impl Ppo {
@@ -160,6 +172,12 @@ impl Ppo {
                 return Err(Error::invalid(key, format!("{coef}; {head}, expected 0")));
             }
         }
+        if cfg.distill.is_some() && pixels.is_none() {
+            return Err(Error::invalid(
+                "ppo.distill",
+                "the student observes the env's state; distillation trains a pixel policy (env.obs = \"pixels\" or \"pixels+state\") from a state teacher",
+            ));
+        }
         if cfg.random_shift > 0 && env.obs_mode() == ObsMode::Hybrid {
             return Err(Error::invalid(
                 format!("{table}.random_shift"),
@@ -180,8 +198,9 @@ impl Ppo {
         // (log-prob, reward, done, value, auxiliary target, advantage), sized before anything
         // is allocated.
         let obs_floats = if env.device().is_some() { 0 } else { obs_len(env.as_ref()) };
-        let state_floats = if cfg.aux_state_coef > 0.0 { env.obs_dim() } else { 0 };
-        let per_step = 4 * (obs_floats + state_floats + dist.action_dim() + 6) as u128;
+        let state_floats = if cfg.reads_state() { env.obs_dim() } else { 0 };
+        let teacher_floats = if cfg.distill.is_some() { dist.outputs() } else { 0 };
+        let per_step = 4 * (obs_floats + state_floats + teacher_floats + dist.action_dim() + 6) as u128;
         crate::memory::check_host_bytes(
             &format!("{table}.num_steps"),
             &format!("a rollout of {} steps x {} envs", cfg.num_steps, cfg.num_envs),
@@ -220,6 +239,9 @@ impl Ppo {
             done: vec![1.0; n],
             rollout_loop: Loop::Host { obs: Vec::new() },
             last_rollout: RolloutLog::default(),
+            teacher: None,
+            home: None,
+            env_cfg: None,
         };
         // The rollout stays on the device wherever the batch's frames and the learner's
         // tensors share one.
@@ -251,6 +273,7 @@ impl Ppo {
         let env_seed = (seed as u32).wrapping_add(state.as_ref().map_or(0, |s| s.update as u32));
         let env = sim.make(&cfg.env, p.num_envs, env_seed)?;
         let mut ppo = Ppo::new(p.clone(), env, device.clone(), seed)?;
+        ppo.env_cfg = Some(cfg.env.clone());
         if let (Some(s), Some(ck)) = (state, ck) {
             ppo.model = load_module(ppo.model.clone(), &ck.learner, "model")?;
             if let Some(f) = ppo.fused.as_mut() {
@@ -269,7 +292,42 @@ impl Ppo {
     /// [`Ppo::open`] for a run directory: with `resume`, from its checkpoint.
     pub fn open_run(cfg: &TrainConfig, run: &RunDir, device: &Device, sim: &SimBackend, resume: bool) -> Result<Self> {
         let ck = if resume { Some(read_checkpoint(cfg, run)?) } else { None };
-        Self::open(cfg, sim, device, ck.as_ref())
+        let mut ppo = Self::open(cfg, sim, device, ck.as_ref())?;
+        ppo.set_run_dir(&run.path);
+        Ok(ppo)
+    }
+
+    /// The run directory the learner trains in: where a `[ppo.distill]` teacher config is
+    /// trained (`teacher/`).
+    pub fn set_run_dir(&mut self, path: &std::path::Path) {
+        self.home = Some(path.to_path_buf());
+    }
+
+    /// Load (or first train) the `[ppo.distill]` teacher, if there is one and it is not
+    /// loaded; a line saying what was loaded.
+    fn load_teacher(&mut self) -> Result<Option<String>> {
+        let Some(d) = self.cfg.distill.clone() else { return Ok(None) };
+        if self.teacher.is_some() {
+            return Ok(None);
+        }
+        let (home, env) = match (&self.home, &self.env_cfg) {
+            (Some(h), Some(e)) => (h.clone(), e.clone()),
+            _ => {
+                return Err(Error::invalid(
+                    "ppo.distill",
+                    "the learner has no run directory; open it with learn::open_trainer",
+                ));
+            }
+        };
+        let student = teacher::Student {
+            env: &env,
+            action_space: self.env.action_space(),
+            state_dim: self.env.obs_dim(),
+            seed: self.seed,
+        };
+        let (t, note) = teacher::Teacher::prepare(&d.teacher, &student, &home)?;
+        self.teacher = Some(t);
+        Ok(Some(note))
     }
 
     pub fn mode(&self) -> RolloutMode {
@@ -296,6 +354,7 @@ impl Ppo {
 
     /// One PPO iteration: a rollout of `num_steps` steps, GAE, `update_epochs` epochs.
     pub fn iterate(&mut self) -> Result<Metrics> {
+        self.load_teacher()?;
         let c = self.cfg.clone();
         let (n, t_max) = (c.num_envs, c.num_steps);
         self.update += 1;
@@ -336,7 +395,13 @@ impl Ppo {
             ro.prev_rew_b.iter_mut().for_each(|r| *r = (*r - m) / (sd + 1e-8));
         }
 
-        let targets = Targets { adv: &adv_b, ret: &ret_b, used: &used };
+        // The teacher labels every observation of the rollout from its state.
+        let distill_coef = c.distill_coef_at(self.update);
+        let teacher_b = match &self.teacher {
+            Some(t) if distill_coef > 0.0 => t.outputs(&ro.state_b, n * t_max)?,
+            _ => Vec::new(),
+        };
+        let targets = Targets { adv: &adv_b, ret: &ret_b, used: &used, teacher: &teacher_b, distill_coef };
         let s = if self.fused.is_some() {
             self.update_epochs_fused(&ro, &targets, lr, ent_coef, &mut rng)
         } else {
@@ -360,6 +425,8 @@ impl Ppo {
         let optional = [
             (c.anneal_ent, "charts/ent_coef", ent_coef as f64),
             (c.aux_state_coef > 0.0, "losses/aux_state_loss", s.aux_state_loss as f64),
+            (c.distill.is_some(), "charts/distill_coef", distill_coef as f64),
+            (c.distill.is_some(), "losses/distill_kl", s.distill_kl as f64),
             (
                 matches!(c.algo, OnPolicy::Reinforce { .. }),
                 "charts/trained_fraction",
@@ -419,6 +486,8 @@ impl Ppo {
         let obs_all = (!ro.obs_steps.is_empty()).then(|| Tensor::cat(std::mem::take(&mut ro.obs_steps), 0));
         // The last minibatch's losses and approx_kl, every minibatch's clipfrac (`[1]` each).
         let (mut pg_l, mut v_l, mut ent_l, mut kl, mut aux_l, mut aux_s) = (None, None, None, None, None, None);
+        let mut distill_l = None;
+        let teacher_log_std = self.teacher.as_ref().and_then(|t| t.log_std.clone());
         let mut clipfracs: Vec<Tensor<1>> = Vec::new();
         let d = &self.device.clone();
         let tensor1 = |data: Vec<f32>| {
@@ -455,6 +524,20 @@ impl Ppo {
                 v_l = Some(l.v_loss);
                 ent_l = Some(l.entropy);
                 let (mut loss, aux) = (l.loss, l.aux);
+                if tg.distill_coef > 0.0 && !tg.teacher.is_empty() {
+                    let k = self.dist.outputs();
+                    let log_std = self.model.log_std.as_ref().map(|p| p.val());
+                    let kl_rows = self.dist.kl_from_teacher(
+                        take(tg.teacher, k),
+                        teacher_log_std.as_deref(),
+                        l.out,
+                        log_std,
+                        d,
+                    )?;
+                    let distill = kl_rows.mean();
+                    distill_l = Some(distill.clone().detach());
+                    loss = loss + distill.mul_scalar(tg.distill_coef);
+                }
                 if let Some(pred) = l.aux_state {
                     // Every observation shows its state, episode starts included.
                     let target = Tensor::<2>::from_data(
@@ -494,6 +577,7 @@ impl Ppo {
             approx_kl: scalar(kl),
             aux_loss: scalar(aux_l),
             aux_state_loss: scalar(aux_s),
+            distill_kl: scalar(distill_l),
         })
     }
 }
@@ -510,6 +594,8 @@ pub(crate) struct BurnLoss {
     pub aux: Option<Tensor<1>>,
     /// The privileged head's state predictions `[b, state_dim]`, likewise.
     pub aux_state: Option<Tensor<2>>,
+    /// The policy's outputs `[b, outputs]` (differentiable), for a distillation loss.
+    pub out: Tensor<2>,
 }
 
 /// PPO's loss on burn's ops: the clipped surrogate, the (clipped) value loss and the entropy
@@ -526,7 +612,7 @@ pub(crate) fn burn_loss(
     let heads = model.policy_value_aux(x);
     let (out, newvalue) = (heads.out, heads.value); // [mb, k], [mb]
     let log_std = model.log_std.as_ref().map(|p| p.val()); // [ad]
-    let (newlogprob, entropy) = dist.log_prob_entropy(out, log_std, mb.act.to_vec(), d)?;
+    let (newlogprob, entropy) = dist.log_prob_entropy(out.clone(), log_std, mb.act.to_vec(), d)?;
     let logratio = newlogprob - tensor1(mb.logp);
     let ratio = logratio.clone().exp();
     // Diagnostics as device tensors, read once after the update (CleanRL's
@@ -558,6 +644,7 @@ pub(crate) fn burn_loss(
         clipfrac,
         aux: heads.reward,
         aux_state: heads.state,
+        out,
     })
 }
 
@@ -621,6 +708,7 @@ impl Ppo {
             clipfrac: if steps == 0 { 0.0 } else { clipfrac / steps as f32 },
             aux_loss: f32::NAN,
             aux_state_loss: f32::NAN,
+            distill_kl: f32::NAN,
         }
     }
 }
@@ -733,6 +821,10 @@ impl Trainer for Ppo {
 
     fn policy(&self) -> Result<Box<dyn Policy>> {
         Ok(Box::new(ActorCriticPolicy::new(&self.model, self.dist.clone(), obs_len(self.env.as_ref()), &self.device)?))
+    }
+
+    fn prepare_training(&mut self) -> Result<Vec<String>> {
+        Ok(self.load_teacher()?.into_iter().collect())
     }
 
     fn sample_on_host(&mut self) -> Result<()> {

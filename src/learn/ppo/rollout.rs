@@ -104,10 +104,10 @@ impl Ppo {
                 format!("needs {what} (a GPU pixel batch and the learner on burn's wgpu backend on the same device)"),
             )
         };
-        if mode == RolloutMode::Device && self.cfg.aux_state_coef > 0.0 {
+        if mode == RolloutMode::Device && self.cfg.reads_state() {
             return Err(Error::invalid(
                 "rollout mode Device",
-                "needs ppo.aux_state_coef = 0 (its targets are read from the batch every step)",
+                "needs ppo.aux_state_coef = 0 and no ppo.distill (the state is read from the batch every step)",
             ));
         }
         if mode == RolloutMode::Host {
@@ -166,7 +166,7 @@ impl Ppo {
             done_b: vec![0.0; t_max * n],
             val_b: vec![0.0; t_max * n],
             prev_rew_b: vec![0.0; t_max * n],
-            state_b: vec![0.0; if self.cfg.aux_state_coef > 0.0 { t_max * n * self.env.obs_dim() } else { 0 }],
+            state_b: vec![0.0; if self.cfg.reads_state() { t_max * n * self.env.obs_dim() } else { 0 }],
             ep_returns: Vec::new(),
             ep_lengths: Vec::new(),
             ep_metrics: Vec::new(),
