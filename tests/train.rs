@@ -12,10 +12,13 @@ use gpugym::learn::ppo::{Ppo, RolloutMode};
 use gpugym::learn::run::RunDir;
 use gpugym::learn::{SimBackend, Trainer, evaluate, save_checkpoint, train};
 
-/// `cfg` without its `[ppo.distill]` (the main job's config as a plain pixel PPO base).
+/// `cfg` with its `[ppo.distill]` off (weight 0: no teacher is loaded, no state read), the
+/// main job's config as a plain pixel PPO base.
 fn no_teacher(mut cfg: TrainConfig) -> TrainConfig {
-    if let gpugym::learn::config::AlgoConfig::Ppo(p) = &mut cfg.algo {
-        p.distill = None;
+    if let gpugym::learn::config::AlgoConfig::Ppo(p) = &mut cfg.algo
+        && let Some(d) = p.distill.as_mut()
+    {
+        d.coef = 0.0;
     }
     cfg
 }

@@ -103,7 +103,8 @@ pub struct DistillConfig {
     /// relative path in a config file is read from that file's directory
     /// (`TrainConfig::load`), one given with `--set` from the working directory.
     pub teacher: String,
-    /// The distillation loss's weight at the first update.
+    /// The distillation loss's weight at the first update; 0 turns distillation off (no
+    /// teacher is loaded: `--set ppo.distill.coef=0` runs a config without it).
     pub coef: f32,
     /// The share of the run over which `coef` falls linearly to 0, after which PPO alone
     /// trains (0: `coef` throughout).
@@ -261,8 +262,8 @@ impl PpoConfig {
             if d.teacher.trim().is_empty() {
                 return bad("distill.teacher", "empty; expected a run directory or a run config (*.toml)".into());
             }
-            if !(d.coef.is_finite() && d.coef > 0.0) {
-                return bad("distill.coef", format!("{}; expected a finite value > 0", d.coef));
+            if !(d.coef.is_finite() && d.coef >= 0.0) {
+                return bad("distill.coef", format!("{}; expected a finite value >= 0 (0: off)", d.coef));
             }
             if !(0.0..=1.0).contains(&d.anneal_fraction) {
                 return bad(
@@ -313,7 +314,7 @@ mod tests {
         assert!(with(ok.clone()).is_ok());
         for (bad, key) in [
             (DistillConfig { teacher: " ".into(), ..ok.clone() }, "ppo.distill.teacher"),
-            (DistillConfig { coef: 0.0, ..ok.clone() }, "ppo.distill.coef"),
+            (DistillConfig { coef: -1.0, ..ok.clone() }, "ppo.distill.coef"),
             (DistillConfig { coef: f32::NAN, ..ok.clone() }, "ppo.distill.coef"),
             (DistillConfig { anneal_fraction: 1.5, ..ok.clone() }, "ppo.distill.anneal_fraction"),
         ] {

@@ -129,10 +129,14 @@ struct UpdateStats {
 
 impl Ppo {
     /// A fresh learner on `device` (an autodiff device) for the batch `env`.
-    pub fn new(cfg: PpoConfig, env: Box<dyn VecEnv>, device: Device, seed: u64) -> Result<Self> {
+    pub fn new(mut cfg: PpoConfig, env: Box<dyn VecEnv>, device: Device, seed: u64) -> Result<Self> {
         // A2C's and REINFORCE's settings were checked by their own tables, naming their keys.
         if cfg.algo == OnPolicy::Ppo {
             cfg.validate()?;
+        }
+        // A distillation weight of 0 is no distillation: no teacher, no state read.
+        if cfg.distill.as_ref().is_some_and(|d| d.coef == 0.0) {
+            cfg.distill = None;
         }
         let table = cfg.algo.table();
         if env.num_envs() != cfg.num_envs {

@@ -47,9 +47,13 @@ impl Teacher {
             let updates = train_teacher(&given, student.seed, &dir)?;
             let t = Self::open(student, &dir)?;
             let secs = started.elapsed().as_secs_f64();
+            // The config as the working directory sees it (a config file's teacher path was
+            // made absolute when it was loaded).
+            let cwd = std::env::current_dir().unwrap_or_default();
+            let shown = given.strip_prefix(&cwd).unwrap_or(&given);
             let what = format!(
                 "distillation teacher: {} in {} ({updates} updates, {secs:.1} s)",
-                given.display(),
+                shown.display(),
                 dir.display()
             );
             return Ok((t, what));
