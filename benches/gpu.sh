@@ -80,19 +80,19 @@ run() {
     }
     cp /tmp/gg-main/metrics.csv "$out/pixel_lander_main_job_metrics.csv" 2>/dev/null || true
     # charts/SPS per update in each metrics.csv: the device loop (without the privileged state
-    # head, whose targets each step reads back) against host sampling with per-step
-    # readback, and against the CPU learner, on the same GPU simulator.
-    echo "== pixel lander without the state head, simulator and learner on the GPU, device loop, 60 s"
+    # head and the teacher, whose inputs each step reads back) against host sampling with
+    # per-step readback, and against the CPU learner, on the same GPU simulator.
+    echo "== pixel lander without the state head and the teacher, simulator and learner on the GPU, device loop, 60 s"
     timeout 60 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-pl --quiet \
-      --set ppo.aux_state_coef=0 || true
+      --set ppo.aux_state_coef=0 --set ppo.distill.coef=0 || true
     cp /tmp/gg-pl/metrics.csv "$out/pixel_lander_metrics.csv" 2>/dev/null || true
     echo "== the same with --host-actions, 45 s"
     timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plh --quiet --host-actions \
-      --set ppo.aux_state_coef=0 || true
+      --set ppo.aux_state_coef=0 --set ppo.distill.coef=0 || true
     cp /tmp/gg-plh/metrics.csv "$out/pixel_lander_host_actions_metrics.csv" 2>/dev/null || true
     echo "== the same with --learner cpu (burn flex on every core), 45 s"
     timeout 45 "$bin/gpugym" train --config configs/ppo_pixel_lander.toml --out /tmp/gg-plc --quiet --learner cpu \
-      --set ppo.aux_state_coef=0 || true
+      --set ppo.aux_state_coef=0 --set ppo.distill.coef=0 || true
     cp /tmp/gg-plc/metrics.csv "$out/pixel_lander_cpu_learner_metrics.csv" 2>/dev/null || true
     # Pixel DQN with the learner on the GPU: the replay frames on the device (minibatches
     # gathered there) against host sampling and a minibatch upload per update (charts/SPS).
